@@ -1,0 +1,1 @@
+"""Crazyflie 2.1 rigid-body simulator (pure physics core; the ROS node lives beside it)."""

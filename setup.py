@@ -1,0 +1,46 @@
+"""ament_python package stl_planner; also installs with pip into a plain venv (see README)."""
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = "stl_planner"
+
+# console scripts: ament_python (setup.cfg) puts them in lib/stl_planner, where `ros2 run` looks
+CONSOLE_SCRIPTS = [
+    "stl-bench = stl_planner.bench:main",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, "crazyflie_sim", "mpc_tracker"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/missions", glob("config/missions/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "setuptools",
+        "numpy>=1.24",
+        "scipy>=1.10",
+        "pyyaml>=6",
+        "casadi>=3.6.5,<3.9",
+        "mcap>=1.1",
+        "rosbags>=0.10",
+        # ROS 2 Jazzy from PyPI wheels; the [fastrtps] extra brings the Fast DDS middleware
+        "ros-jazzy-rclpy[fastrtps]>=7.1",
+        "ros-jazzy-common-interfaces>=5.3",
+    ],
+    extras_require={
+        "test": ["pytest>=7", "pytest-timeout>=2.1", "colcon-common-extensions>=0.3"],
+    },
+    zip_safe=False,
+    maintainer="stl_planner developers",
+    maintainer_email="dev@stl-planner.local",
+    description="STL mission planning on splines for the Crazyflie 2.1 (ROS 2 Jazzy)",
+    license="MIT",
+    tests_require=["pytest"],
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)

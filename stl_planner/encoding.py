@@ -1,0 +1,140 @@
+"""Smooth robustness of the STL fragment on spline control points (chapters 3-4), in CasADi SX.
+
+Every value is a `Smooth` (expression, lo, hi): `lo <= smooth - exact <= hi` bounds how far the
+log-sum-exp expression can be from the same encoding with exact min/max (Definitions 2.1.5-2.1.6).
+For m arguments, max <= smax <= max + ln(m)/k and min - ln(m)/k <= smin <= min; the thesis's (2.7)
+states the min bound with the wrong sign. The bounds compose through nested operators, so
+`hi` of the whole formula is the epsilon of (4.17f): smooth robustness >= hi implies the exact
+encoding is >= 0.
+
+Encodings, for control points q_i at times t_i and segment hull half-widths h_i
+(h_i = ||q_{i+1}-q_i||/4 for Catmull-Rom (2.48), 0 for rest-to-rest straight segments):
+
+* F[a,b] s  (3.20)/(4.10): max_i min(mu_s(q_i), M(t_i - a), M(b - t_i)); the last point may also
+  count from the moment it is reached, as the plan hovers there afterwards.
+* G[a,b] s  (4.11)-(4.12), written per segment: every segment whose time span meets [a,b] has
+  its hull in s: min_i max(hull_s(i), M(a - t_{i+1}), M(t_i - b)), and the final hover point is
+  in s if t_{N-1} <= b. This is the same condition as the thesis's phi_1 & phi_2 & phi_3 (a
+  segment spanning a, one spanning b, every point between), but it charges each segment its own
+  hull width, which phi_3's per-point V_k cannot (a point belongs to two segments), and it covers
+  the hover after the last point.
+* F[a,b] G[0,tau] s  (4.14)-(4.15): an auxiliary start time t' in [a,b] and G[t', t'+tau] s.
+* G[a,b] F[0,tau] s  (4.16), relaxed less than in the thesis: with sample times
+  t_j = a + j*tau/D (j = 0..K, t_K >= b), every window [t, t+tau] with t in [t_j, t_{j+1}]
+  contains W_j = [t_{j+1}, t_j + tau], so F s on every W_j is sufficient. The thesis's windows
+  are tau/2 wide (D = 2, plus a shift variable tau''); with D = 4 they are 3 tau/4 wide, which
+  accepts any sequence of visits at most 3 tau/4 apart instead of demanding one visit in each of
+  a fixed grid of half-windows. On persistent surveillance, Catmull-Rom's fixed time scale makes
+  one R1-R2-R1 round trip take ~12 s, and D = 2 then cannot certify the 20 s revisits at all.
+
+A point's robustness for a box is its depth min_j min(x_j - lo_j, hi_j - x_j); for a hull it is
+min over both hypercubes' vertices (4.1), (4.13), which for an affine predicate with unit normal
+is exactly the centre's value minus h, so the 2^n vertices never need to be enumerated.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+
+from . import spec as stl
+
+
+@dataclass(frozen=True)
+class Smooth:
+    expr: object
+    lo: float = 0.0
+    hi: float = 0.0
+
+
+class Encoder:
+    def __init__(self, regions: dict, k: float, M: float):
+        self.regions, self.k, self.M = regions, float(k), float(M)
+
+    # ---------------------------------------------------------------- smooth max / min
+    def smax(self, terms: list) -> Smooth:
+        if len(terms) == 1:
+            return terms[0]
+        v = ca.vertcat(*[t.expr for t in terms])
+        # logsumexp shifts by the max before exponentiating: k*M*T would overflow otherwise
+        return Smooth(ca.logsumexp(self.k * v) / self.k, min(t.lo for t in terms),
+                      max(t.hi for t in terms) + math.log(len(terms)) / self.k)
+
+    def smin(self, terms: list) -> Smooth:
+        if len(terms) == 1:
+            return terms[0]
+        v = ca.vertcat(*[t.expr for t in terms])
+        return Smooth(-ca.logsumexp(-self.k * v) / self.k,
+                      min(t.lo for t in terms) - math.log(len(terms)) / self.k,
+                      max(t.hi for t in terms))
+
+    def time(self, expr) -> Smooth:
+        """A temporal predicate, scaled by M so it never caps the spatial robustness."""
+        return Smooth(self.M * expr)
+
+    # ---------------------------------------------------------------- state formulas
+    def _faces(self, atom: stl.Atom, q) -> list:
+        """Affine face predicates (unit normals) whose min (atom) or max (negation) is the depth."""
+        box = self.regions[atom.region]
+        if atom.negated:
+            return [box.lo[j] - q[j] for j in range(box.dim)] + [q[j] - box.hi[j] for j in range(box.dim)]
+        return [q[j] - box.lo[j] for j in range(box.dim)] + [box.hi[j] - q[j] for j in range(box.dim)]
+
+    def point(self, s: stl.Formula, q) -> Smooth:
+        """Smooth robustness of state formula s at position q."""
+        if isinstance(s, stl.Atom):
+            faces = [Smooth(f) for f in self._faces(s, q)]
+            return self.smax(faces) if s.negated else self.smin(faces)
+        kids = [self.point(c, q) for c in s.children]
+        return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
+
+    def hull(self, s: stl.Formula, qa, qb, h) -> Smooth:
+        """Robustness that the whole hull of segment (qa, qb, h) lies in s (Proposition 4.0.2).
+
+        A box needs both hypercubes inside; a negated box (a union of half-spaces) needs both
+        inside one common half-space (3.26). '&' is exact, '|' conservative (one disjunct for
+        the whole segment).
+        """
+        if isinstance(s, stl.Atom):
+            fa, fb = self._faces(s, qa), self._faces(s, qb)
+            if s.negated:
+                return self.smax([self.smin([Smooth(x - h), Smooth(y - h)]) for x, y in zip(fa, fb)])
+            return self.smin([Smooth(x - h) for x in fa + fb])
+        kids = [self.hull(c, qa, qb, h) for c in s.children]
+        return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
+
+    # ---------------------------------------------------------------- temporal operators
+    def eventually(self, s, a, b, q, t) -> Smooth:
+        n = len(q)
+        terms = [self.smin([self.point(s, q[i]), self.time(t[i] - a), self.time(b - t[i])])
+                 for i in range(n - 1)]
+        terms.append(self.smin([self.point(s, q[-1]), self.time(b - t[-1])]))   # hover counts
+        return self.smax(terms)
+
+    def always_terms(self, s, a, b, q, t, h, every_segment: bool = False) -> list:
+        """One term per segment (and the final hover); G holds iff all are >= 0.
+
+        every_segment drops the time excuses and asks every segment to satisfy s. That is the
+        exact condition when the window opens at or before t_0 and is only conservative after b;
+        for avoidance it removes an ln(3)/k of error bound from every safety constraint.
+        """
+        def excused(term, start, end):
+            if every_segment:
+                return term
+            return self.smax([term, self.time(a - end), self.time(start - b)])
+
+        terms = [excused(self.hull(s, q[i], q[i + 1], h[i]), t[i], t[i + 1]) for i in range(len(q) - 1)]
+        last = self.point(s, q[-1])
+        terms.append(last if every_segment else self.smax([last, self.time(t[-1] - b)]))
+        return terms
+
+    def always(self, s, a, b, q, t, h) -> Smooth:
+        return self.smin(self.always_terms(s, a, b, q, t, h))
+
+
+def always_eventually_windows(a: float, b: float, tau: float, divisions: int) -> list:
+    """The sufficient F-windows (lo, hi) for G[a,b] F[0,tau] (see the module docstring)."""
+    step = tau / divisions
+    count = max(1, int(math.ceil((b - a) / step - 1e-9)))
+    return [(a + (j + 1) * step, a + j * step + tau) for j in range(count)]

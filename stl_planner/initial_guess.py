@@ -1,0 +1,274 @@
+"""A planner's own initial guess: a tour through the formula's regions, built before any solve.
+
+IPOPT finds a local optimum of a very non-convex problem, so where it starts decides what it
+finds. The guess is a control polygon that already visits one region of every required task,
+in deadline order, detours around obstacle boxes, splits segments whose hull (2.48) would touch
+an obstacle, and *dwells* where a task asks to stay (F G) or to wait for its window to open:
+for Catmull-Rom a dwell is a short zig-zag inside the region, because time along the spline is
+tied to distance by (4.2); for rest-to-rest it is simply a longer segment duration. A task whose
+dwell comes last needs no dwell points at all, as the plan hovers at its last point, so the
+planner also tries the order with each dwell task moved to the end and keeps the guess with the
+best smooth robustness.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import spec as stl
+from .mission import Box
+from .splines import CENTRIPETAL_BETA
+
+
+@dataclass
+class Goal:
+    box: Box
+    a: float          # window in which the visit (or the dwell's start) must happen
+    b: float
+    dwell: float      # seconds to stay inside
+    task: int         # index of the TemporalTask (for auxiliary variables)
+    group: int        # requirement this goal belongs to (one alternative per group is needed)
+
+
+def _target_box(state: stl.Formula, regions: dict) -> Box | None:
+    """A box where the state formula holds (intersection of its positive atoms), if any."""
+    if isinstance(state, stl.Atom):
+        return None if state.negated else regions[state.region]
+    kids = [_target_box(c, regions) for c in state.children]
+    kids = [k for k in kids if k is not None]
+    if not kids:
+        return None
+    if isinstance(state, stl.Or):
+        return kids[0]
+    lo = np.max([k.lo for k in kids], axis=0)
+    hi = np.min([k.hi for k in kids], axis=0)
+    return Box(lo, hi) if np.all(hi > lo) else kids[0]
+
+
+def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[list[list[Goal]]]:
+    """Groups of alternatives of goal lists: every group needs one of its alternatives."""
+    if frag is None:
+        return []
+    parts = frag.children if isinstance(frag, stl.Junction) and frag.op == "&" else (frag,)
+    groups = []
+    for part in parts:
+        alts = part.children if isinstance(part, stl.Junction) and part.op == "|" else (part,)
+        options = []
+        for alt in alts:
+            goals = []
+            for task in stl.fragment_tasks(alt):
+                box = _target_box(task.state, regions)
+                if box is None:
+                    continue
+                idx = tasks.index(task)
+                if task.kind == "F":
+                    goals.append(Goal(box, task.a, task.b, 0.0, idx, len(groups)))
+                elif task.kind == "G":
+                    goals.append(Goal(box, task.a, task.a, task.b - task.a, idx, len(groups)))
+                elif task.kind == "FG":
+                    goals.append(Goal(box, task.a, task.b, task.tau, idx, len(groups)))
+                else:  # GF: repeated visits, scheduled by cycling (see _cycle)
+                    goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx, len(groups)))
+            if goals:
+                options.append(goals)
+        if options:
+            groups.append(options)
+    return groups
+
+
+def _segment_hits_box(p, q, box: Box, pad: float) -> bool:
+    """Does segment p->q pass within `pad` (Chebyshev) of box? Slab test on the padded box."""
+    lo, hi = box.lo - pad, box.hi + pad
+    d = q - p
+    t0, t1 = 0.0, 1.0
+    for j in range(len(p)):
+        if abs(d[j]) < 1e-12:
+            if p[j] < lo[j] or p[j] > hi[j]:
+                return False
+            continue
+        u, v = (lo[j] - p[j]) / d[j], (hi[j] - p[j]) / d[j]
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+        if t0 > t1:
+            return False
+    return True
+
+
+class GuessBuilder:
+    def __init__(self, mission, frag, tasks, obstacles: list[Box], spline: str, gamma: float,
+                 delta: float, clearance: float):
+        self.m, self.tasks, self.obstacles = mission, tasks, obstacles
+        self.spline, self.gamma, self.delta, self.clearance = spline, gamma, delta, clearance
+        self.groups = requirements(frag, tasks, mission.regions)
+        ws = mission.workspace
+        self.ws_lo, self.ws_hi = ws.lo + 1e-3, ws.hi - 1e-3
+
+    # --- timing
+    def seg_time(self, p, q) -> float:
+        L = float(np.sqrt(np.sum((q - p) ** 2) + self.delta ** 2))
+        if self.spline == "catmull_rom":
+            return self.gamma * L ** CENTRIPETAL_BETA
+        lim = self.m.limits
+        # (2.34)/(2.35): shortest rest-to-rest duration within the velocity and acceleration bounds
+        dmax = float(np.max(np.abs(q - p)))
+        return max(0.1, 15 / 8 * dmax / lim.velocity, np.sqrt(10 * np.sqrt(3) * dmax / (3 * lim.acceleration)))
+
+    # --- geometry
+    def path(self, p, q) -> list[np.ndarray]:
+        """Waypoints after p up to q that go around the obstacle boxes (corner detours)."""
+        return self._detour(p, q, depth=0)
+
+    def _detour(self, p, q, depth) -> list:
+        pad = self.clearance
+        for box in self.obstacles:
+            if depth < 4 and _segment_hits_box(p, q, box, 0.5 * pad):
+                corners = self._corners(box, pad)
+                best = min(corners, key=lambda c: np.linalg.norm(c - p) + np.linalg.norm(q - c)
+                           + (1e3 if _segment_hits_box(p, c, box, 0.5 * pad)
+                              or _segment_hits_box(c, q, box, 0.5 * pad) else 0.0))
+                return self._detour(p, best, depth + 1) + self._detour(best, q, depth + 1)
+        return [q]
+
+    def intrusion(self, p, q) -> float:
+        """How far the segment's hull (h = L/4, CR only) reaches into the nearest obstacle."""
+        if self.spline != "catmull_rom" or not self.obstacles:
+            return 0.0
+        h = np.linalg.norm(q - p) / 4
+        worst = 0.0
+        for box in self.obstacles:
+            lo, hi = 0.0, h + self.clearance
+            if not _segment_hits_box(p, q, box, hi):
+                continue
+            for _ in range(12):   # bisect the padding at which the segment first touches the box
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if _segment_hits_box(p, q, box, mid) else (mid, hi)
+            worst = max(worst, h + self.clearance - lo)
+        return worst
+
+    def _corners(self, box: Box, pad) -> list:
+        lo, hi = box.lo - pad, box.hi + pad
+        d = len(lo)
+        planar = [np.array([x, y]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])]
+        out = []
+        for c in planar:
+            if d == 3:
+                c = np.array([c[0], c[1], 0.5 * (box.lo[2] + box.hi[2])])
+            out.append(np.clip(c, self.ws_lo, self.ws_hi))
+        return out
+
+    def dwell_points(self, box: Box, seconds: float) -> list:
+        """Catmull-Rom points that stay inside `box` for about `seconds`, entry point first.
+
+        A zig-zag of k legs of length L along the box's longest axis takes k*gamma*sqrt(L) (4.2)
+        and keeps a margin of half-width - L/2 - L/4 (its hull, (2.48)); take the fewest legs
+        that keep at least 40% of the half-width.
+        """
+        half = 0.5 * (box.hi - box.lo)
+        axis = int(np.argmax(half))
+        for legs in range(1, 7):
+            L = (seconds / (legs * self.gamma)) ** 2
+            if half[axis] - 0.75 * L >= 0.4 * half[axis]:
+                break
+        e = np.zeros_like(half)
+        e[axis] = 0.5 * L
+        c = box.center
+        side = 1.0 if self.pts[-2][axis] > c[axis] else -1.0    # enter on the near side
+        return [c + side * e * (1 if i % 2 == 0 else -1) for i in range(legs + 1)]
+
+    # --- tour
+    def build(self, start, t0, N, last_groups=()) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(points (N, d), segment durations (N-1,), auxiliary values by task index).
+
+        First the skeleton: every goal (with detours and dwells); then the spare points split
+        the segments whose hulls reach into obstacles, worst first; the rest hover at the end.
+        """
+        self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
+        now = t0
+        pending = [g for g in range(len(self.groups)) if g not in last_groups] + list(last_groups)
+        cyclic = []
+        while pending:
+            free = [g for g in pending if g not in last_groups] or pending
+            here = self.pts[-1]
+
+            def nearest(g):
+                return min(self.groups[g], key=lambda alt: self.seg_time(here, alt[0].box.center))
+
+            # earliest deadline first, ties by travel time
+            g = min(free, key=lambda g: (round(nearest(g)[0].b), self.seg_time(here, nearest(g)[0].box.center)))
+            pending.remove(g)
+            alt = nearest(g)
+            for goal in alt:
+                if goal.dwell < 0:
+                    cyclic.append(goal)
+                else:
+                    now = self._visit(goal, now, final=(not pending and goal is alt[-1]))
+        if cyclic:
+            self._cycle(cyclic, now, N)
+        pts, stay = self.pts[:N], self.stay[:N]
+        while len(pts) < N:
+            bad = [self.intrusion(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
+            i = int(np.argmax(bad)) if bad else 0
+            if not bad or bad[i] <= 0:
+                break
+            pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
+            stay.insert(i + 1, 0.0)
+        while len(pts) < N:       # spare points hover at the end
+            pts.append(pts[-1] + 1e-3 * (len(pts) % 2))
+            stay.append(0.0)
+        points = np.clip(np.array(pts), self.ws_lo, self.ws_hi)
+        points[0] = start
+        durs = np.array([max(self.seg_time(points[i], points[i + 1]), stay[i + 1]) for i in range(N - 1)])
+        return points, durs, self.aux
+
+    def _go(self, target, now) -> float:
+        for w in self.path(self.pts[-1], target):
+            now += self.seg_time(self.pts[-1], w)
+            self.pts.append(w)
+            self.stay.append(0.0)
+        return now
+
+    def aim(self, box: Box, now: float, deadline: float) -> np.ndarray:
+        """Where to enter a region: its centre (most robust), unless that would miss the
+        deadline; then the nearest point of its inner half (centre +- half the half-width)."""
+        c, half = box.center, 0.5 * (box.hi - box.lo)
+        if now + self.travel_time(self.pts[-1], c) <= deadline - 0.5:
+            return c
+        return np.clip(self.pts[-1], c - 0.5 * half, c + 0.5 * half)
+
+    def travel_time(self, p, q) -> float:
+        total, prev = 0.0, p
+        for w in self.path(p, q):
+            total += self.seg_time(prev, w)
+            prev = w
+        return total
+
+    def _visit(self, goal: Goal, now, final: bool) -> float:
+        c = self.aim(goal.box, now, goal.b)
+        now = self._go(c, now)
+        task = self.tasks[goal.task]
+        wait = max(0.0, goal.a - now + 0.5)
+        dwell = goal.dwell + (0.5 if goal.dwell > 0 else 0.0)
+        if task.kind in ("FG", "G"):
+            self.aux[goal.task] = float(np.clip(max(now, goal.a) + 0.25, task.a, task.b))
+        if final:                      # the hover after the last point does the dwelling
+            return now + dwell
+        need = wait + dwell
+        if need <= 0:
+            return now
+        if self.spline == "rest_to_rest":
+            self.pts.append(self.pts[-1] + 1e-3)   # stay: a second point in the region, its duration is free
+            self.stay.append(need)
+            return now + need
+        extra = self.dwell_points(goal.box, need)
+        self.pts[-1] = extra[0]       # the centre we headed for becomes the zig-zag's entry
+        self.pts.extend(extra[1:])
+        self.stay.extend([0.0] * (len(extra) - 1))
+        return now + need
+
+    def _cycle(self, goals: list, now, N):
+        """G[a,b] F[0,tau]: keep visiting the regions round-robin until the last window closes."""
+        end = max(g.b for g in goals)
+        i = 0
+        while now < end and len(self.pts) < N:
+            now = self._go(goals[i % len(goals)].box.center, now)
+            i += 1

@@ -1,0 +1,363 @@
+"""STL planning on spline control points with CasADi + IPOPT: problems (3.30) and (4.17).
+
+`SplinePlanner(mission, options)` builds the NLP once per mission structure (formula, regions,
+N, spline, mode); the start position, the current mission time and the warm start are
+parameters, so every `solve()` after the first costs only IPOPT's iterations.
+
+Decision variables: the free control points q_1..q_{N-1} (q_0 is the start, a parameter), one
+auxiliary start time t' per F G task (4.17c), and for rest-to-rest the segment durations T_i
+(3.30d); G F tasks need no shift variable (4.17d) with our relaxation (encoding.py).
+Catmull-Rom time stamps follow (4.2).
+
+Modes (thesis sections 3.2.3 / 4.2.3):
+* robust: maximise the smooth robustness of the formula without its always-avoid conjuncts;
+  those stay hard constraints, one per segment hull (the thesis keeps always-safe out of the
+  maximisation too). No rho >= eps constraint: it would only turn a best-effort plan into an
+  "infeasible" status; whether a plan satisfies the formula is decided by its exact robustness.
+* boolean: find any plan with smooth robustness >= epsilon + margin, epsilon being the formula's
+  error bound, with the same safety constraints (objective 0).
+
+Every plan is checked afterwards by the exact robustness of the dense spline (robustness.py);
+one whose exact robustness is <= 0 is reported as not satisfying, whatever IPOPT said.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from . import spec as stl
+from .encoding import Encoder, Smooth, always_eventually_windows
+from .initial_guess import GuessBuilder
+from .mission import Mission
+from .robustness import DEFAULT_DT, robustness
+from .splines import CENTRIPETAL_BETA, DEFAULT_DELTA, make_spline
+
+SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
+MODES = ("robust", "boolean")
+
+# Empirical constants of centripetal Catmull-Rom with gamma = 1 (90th percentile over random
+# 8-point polygons with 0.2-1.2 m segments and turns up to 90 deg): peak per-axis speed 1.25 m/s,
+# peak per-axis acceleration 3.6 m/s^2; speed scales with 1/gamma, acceleration with 1/gamma^2 (4.3).
+_CR_SPEED_AT_GAMMA_1 = 1.25
+_CR_ACCEL_AT_GAMMA_1 = 3.6
+
+
+def default_gamma(limits) -> float:
+    """The time scale of (4.2), chosen before solving (the thesis sets it heuristically)."""
+    return round(max(_CR_SPEED_AT_GAMMA_1 / limits.velocity,
+                     math.sqrt(_CR_ACCEL_AT_GAMMA_1 / limits.acceleration)), 2)
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    spline: str = "catmull_rom"
+    mode: str = "robust"
+    N: int = 8
+    k: float = 50.0            # log-sum-exp sharpness (thesis: 50)
+    M: float = 10.0            # weight of temporal predicates (section 3.2.2)
+    gamma: float | None = None  # Catmull-Rom time scale (4.2); None: default_gamma(limits)
+    delta: float = DEFAULT_DELTA
+    safety_margin: float = 0.0  # extra metres of clearance demanded from always-avoid hulls
+    boolean_margin: float = 0.01
+    max_iter: int = 300
+    tol: float = 1e-6
+    warm_mu_init: float = 1e-4
+    robustness_dt: float = DEFAULT_DT
+    gf_divisions: int = 4      # G F relaxation: windows 1 - 1/D of tau wide (encoding.py)
+    ipopt: dict = field(default_factory=dict)   # extra IPOPT options, e.g. {"mu_strategy": ...}
+
+    def __post_init__(self):
+        if self.spline not in SPLINE_KINDS:
+            raise ValueError(f"spline must be one of {SPLINE_KINDS}, got {self.spline!r}")
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if int(self.N) < 2:
+            raise ValueError(f"N must be >= 2, got {self.N}")
+        if self.k < 1 or self.M <= 0:
+            raise ValueError("need k >= 1 and M > 0")
+
+
+@dataclass
+class Plan:
+    spline: str
+    control_points: np.ndarray   # (N, d)
+    times: np.ndarray            # (N,) mission time of each control point
+    smooth_robustness: float
+    robustness: float            # exact, of the dense spline, full formula from times[0]
+    relaxed_robustness: float | None   # exact, without the always-avoid conjuncts (rho*)
+    status: str                  # "ok", "not_satisfying", or the solver's reason
+    solver_status: str
+    iterations: int
+    solve_time: float            # seconds of wall time in IPOPT (incl. function evaluations)
+    epsilon: float               # error bound of the smooth robustness (Definition 2.1.6)
+    gamma: float | None
+    k: float
+    aux: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    guess_time: float = 0.0
+    warm_started: bool = False
+    _warm: dict | None = field(default=None, repr=False)
+
+    @property
+    def satisfied(self) -> bool:
+        return self.robustness > 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def make_spline(self):
+        return make_spline(self.spline, self.control_points, self.times)
+
+    def to_dict(self) -> dict:
+        return {"spline": self.spline, "control_points": self.control_points.tolist(),
+                "times": self.times.tolist(), "smooth_robustness": self.smooth_robustness,
+                "robustness": self.robustness, "relaxed_robustness": self.relaxed_robustness,
+                "status": self.status, "solver_status": self.solver_status,
+                "iterations": self.iterations, "solve_time_s": self.solve_time,
+                "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k}
+
+
+class SplinePlanner:
+    def __init__(self, mission: Mission, options: PlannerOptions = PlannerOptions()):
+        t_build = time.perf_counter()
+        self.mission, self.opt = mission, options
+        self.N, self.d = int(options.N), mission.dim
+        self.gamma = (options.gamma or default_gamma(mission.limits)) if options.spline == "catmull_rom" else None
+        self.rest, self.avoid = stl.split_avoidance(mission.fragment)
+        if self.rest is None:       # nothing but safety: then safety is what we maximise
+            self.rest, self.avoid = mission.fragment, []
+        self.tasks = list(dict.fromkeys(stl.fragment_tasks(mission.fragment)))
+        self.rest_formula = self.rest.to_formula()
+        self._build()
+        obstacles = [mission.regions[a.region] for t in self.avoid for a in stl.atoms(t.state)]
+        clearance = 0.25 + options.safety_margin   # detour corners this far out
+        self.guess = GuessBuilder(mission, self.rest, self.tasks, obstacles, options.spline,
+                                  self.gamma or 1.0, options.delta, clearance)
+        self.build_time = time.perf_counter() - t_build
+
+    # ------------------------------------------------------------------ problem construction
+    def _build(self):
+        N, d, opt, m = self.N, self.d, self.opt, self.mission
+        enc = Encoder(m.regions, opt.k, opt.M)
+        q0, t0 = ca.SX.sym("q0", d), ca.SX.sym("t0")
+        Q = ca.SX.sym("Q", d, N - 1)
+        q = [q0] + [Q[:, i] for i in range(N - 1)]
+        aux_kinds = [t for t in self.tasks if t.kind == "FG"]
+        A = ca.SX.sym("aux", len(aux_kinds))
+        aux_of = {task: A[i] for i, task in enumerate(aux_kinds)}
+        lengths = [ca.sqrt(ca.sumsqr(q[i + 1] - q[i]) + opt.delta ** 2) for i in range(N - 1)]
+        lbg, ubg, g = [], [], []
+        if opt.spline == "catmull_rom":
+            Tdur = ca.SX.sym("T", 0)
+            durations = [self.gamma * L ** CENTRIPETAL_BETA for L in lengths]   # (4.2)
+            h = [L / 4.0 for L in lengths]                                          # (2.48)
+        else:
+            Tdur = ca.SX.sym("T", N - 1)
+            durations = [Tdur[i] for i in range(N - 1)]
+            h = [0.0] * (N - 1)       # straight segments (Proposition 2.3.1)
+            cv = 8.0 / 15.0 * m.limits.velocity                      # (2.34): |dp| <= 8/15 v T
+            ca_ = 3.0 / (10.0 * math.sqrt(3.0)) * m.limits.acceleration  # (2.35): |dp| <= 3a T^2/(10 sqrt3)
+            for i in range(N - 1):
+                dp = q[i + 1] - q[i]
+                for j in range(d):
+                    g += [dp[j] - cv * Tdur[i], -dp[j] - cv * Tdur[i],
+                          dp[j] - ca_ * Tdur[i] ** 2, -dp[j] - ca_ * Tdur[i] ** 2]
+                    lbg += [-ca.inf] * 4
+                    ubg += [0.0] * 4
+        t = [t0]
+        for dur in durations:
+            t.append(t[-1] + dur)
+
+        def encode(frag) -> Smooth:
+            if isinstance(frag, stl.Junction):
+                kids = [encode(c) for c in frag.children]
+                return enc.smin(kids) if frag.op == "&" else enc.smax(kids)
+            s = frag.state
+            if frag.kind == "F":
+                return enc.eventually(s, frag.a, frag.b, q, t)
+            if frag.kind == "G":
+                return enc.always(s, frag.a, frag.b, q, t, h)
+            if frag.kind == "FG":                  # (4.14): G[t', t'+tau] with a <= t' <= b
+                tp = aux_of[frag]
+                return enc.always(s, tp, tp + frag.tau, q, t, h)
+            windows = always_eventually_windows(frag.a, frag.b, frag.tau, opt.gf_divisions)   # (4.16)
+            return enc.smin([enc.eventually(s, lo, hi, q, t) for lo, hi in windows])
+
+        rho = encode(self.rest)
+        self.epsilon_hi, self.epsilon = rho.hi, max(abs(rho.lo), abs(rho.hi))
+        # always-avoid conjuncts: one hard constraint per segment hull (and the final hover)
+        for task in self.avoid:
+            terms = enc.always_terms(task.state, task.a, task.b, q, t, h, every_segment=task.a <= 0.0)
+            for term in terms:
+                g.append(term.expr)
+                lbg.append(max(term.hi, 0.0) + opt.safety_margin)
+                ubg.append(ca.inf)
+        if opt.mode == "boolean":
+            # rho~ + s >= eps + margin, minimise the slack s >= 0: feasible from any guess (IPOPT
+            # needs no restoration phase), and s = 0 is exactly "find rho~ >= eps" (4.5a)
+            slack = ca.SX.sym("slack")
+            g.append(rho.expr + slack)
+            lbg.append(max(rho.hi, 0.0) + opt.boolean_margin)
+            ubg.append(ca.inf)
+            objective = slack
+        else:
+            slack = ca.SX.sym("slack", 0)
+            objective = -rho.expr
+
+        x = ca.vertcat(ca.vec(Q), A, Tdur, slack)
+        p = ca.vertcat(q0, t0)
+        self.n_x, self.n_g = x.numel(), len(g)
+        nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+        base = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": opt.max_iter, "ipopt.tol": opt.tol,
+                "ipopt.hessian_approximation": "exact",
+                # adaptive barrier updates: 2-3x fewer iterations on two_target than monotone
+                "ipopt.mu_strategy": "adaptive",
+                **{f"ipopt.{key}": val for key, val in opt.ipopt.items()}}
+        self._cold = ca.nlpsol("stl_cold", "ipopt", nlp, base)
+        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {
+            **base, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": opt.warm_mu_init,
+            "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+            "ipopt.warm_start_slack_bound_push": 1e-6})
+        self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
+        self._rho = ca.Function("rho", [x, p], [rho.expr])
+        self._times = ca.Function("times", [x, p], [ca.vertcat(*t)])
+        # bounds: control points in the workspace, aux windows, durations
+        ws = m.workspace
+        lbx = [np.tile(ws.lo, N - 1)]
+        ubx = [np.tile(ws.hi, N - 1)]
+        self._aux_tasks = aux_kinds
+        for task in aux_kinds:
+            lbx.append([task.a])
+            ubx.append([task.b])
+        if opt.spline == "rest_to_rest":
+            lbx.append(np.full(N - 1, 0.1))                 # (3.30d)
+            ubx.append(np.full(N - 1, m.horizon))
+        if opt.mode == "boolean":
+            lbx.append([0.0])
+            ubx.append([ca.inf])
+        self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
+
+    # ------------------------------------------------------------------ guesses
+    def _pack(self, points, durations, aux) -> np.ndarray:
+        avals = [aux.get(self.tasks.index(task), 0.5 * (lo + hi))
+                 for task, lo, hi in zip(self._aux_tasks, self._lbx[(self.N - 1) * self.d:],
+                                         self._ubx[(self.N - 1) * self.d:])]
+        parts = [points[1:].reshape(-1), np.array(avals, float)]
+        if self.opt.spline == "rest_to_rest":
+            parts.append(np.clip(durations, 0.1, self.mission.horizon))
+        if self.opt.mode == "boolean":
+            parts.append([0.0])
+        x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
+        if self.opt.mode == "boolean":     # start with the slack that makes the guess feasible
+            x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, self._p_guess)))
+        return x
+
+    def initial_guess(self, start, t0: float = 0.0) -> np.ndarray:
+        """The best of a few tours (deadline order, and each dwell task moved last)."""
+        p = self._p_guess = np.concatenate([start, [t0]])
+        orders = [()] + [(g,) for g, alts in enumerate(self.guess.groups)
+                         if any(goal.dwell > 0 for alt in alts for goal in alt)]
+        best, best_val = None, -np.inf
+        for last in orders:
+            pts, durs, aux = self.guess.build(start, t0, self.N, last)
+            x = self._pack(pts, durs, aux)
+            val = float(self._rho(x, p)) - 10.0 * self._violation(x, p)
+            if val > best_val:
+                best, best_val = x, val
+        return best
+
+    def _violation(self, x, p) -> float:
+        if not self.n_g:
+            return 0.0
+        gv = np.asarray(self._g_fun(x, p)).ravel()
+        return float(np.sum(np.maximum(self._lbg - gv, 0)) + np.sum(np.maximum(gv - self._ubg, 0)))
+
+    @property
+    def _g_fun(self):
+        if not hasattr(self, "_g_cache"):
+            self._g_cache = self._cold.get_function("nlp_g")
+        return self._g_cache
+
+    # ------------------------------------------------------------------ solving
+    def solve(self, start=None, t0: float = 0.0, warm: Plan | None = None,
+              x0: np.ndarray | None = None) -> Plan:
+        """Plan from `start` at mission time `t0`.
+
+        warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
+        warm solve not give a satisfying plan, a cold solve from the planner's own guess follows
+        (solve_time then counts both). x0: a primal start to use instead of the guess.
+        """
+        start = np.asarray(self.mission.start if start is None else start, float)
+        if start.shape != (self.d,) or not np.all(np.isfinite(start)):
+            raise ValueError(f"start must be {self.d} finite numbers, got {start}")
+        p = np.concatenate([start, [t0]])
+        args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
+        if warm is not None and warm._warm is not None:
+            plan = self._run(self._warm, p, dict(args, x0=warm._warm["x"], lam_x0=warm._warm["lam_x"],
+                                                 lam_g0=warm._warm["lam_g"]))
+            plan.warm_started = True
+            if plan.ok:
+                return plan
+            spent = plan.solve_time
+        else:
+            spent = 0.0
+        t_guess = time.perf_counter()
+        x_start = self.initial_guess(start, t0) if x0 is None else np.asarray(x0, float)
+        guess_time = time.perf_counter() - t_guess
+        plan = self._run(self._cold, p, dict(args, x0=x_start))
+        plan.guess_time, plan.solve_time = guess_time, plan.solve_time + spent
+        return plan
+
+    def _run(self, solver, p, args) -> Plan:
+        t_solve = time.perf_counter()
+        try:
+            sol = solver(**args)
+        except RuntimeError as err:     # evaluation errors: report, never raise in normal use
+            return self._failed(p[:self.d], float(p[-1]), f"solver_error: {err}")
+        solve_time = time.perf_counter() - t_solve
+        stats = solver.stats()
+        x = np.asarray(sol["x"]).ravel()
+        plan = self._plan_from(x, p, stats.get("return_status", "unknown"),
+                               int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")))
+        plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
+                      "lam_g": np.asarray(sol["lam_g"]).ravel()}
+        return plan
+
+    def _plan_from(self, x, p, solver_status, iterations, solve_time, success) -> Plan:
+        nq = (self.N - 1) * self.d
+        points = np.vstack([p[:self.d], x[:nq].reshape(self.N - 1, self.d)])
+        times = np.asarray(self._times(x, p)).ravel()
+        aux = x[nq:nq + len(self._aux_tasks)]
+        smooth = float(self._rho(x, p))
+        t0 = float(p[-1])
+        if np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
+            spline = make_spline(self.opt.spline, points, times)
+            regions = self.mission.regions
+            rho = robustness(self.mission.formula, spline, regions, t0, self.opt.robustness_dt)
+            relaxed = (robustness(self.rest_formula, spline, regions, t0, self.opt.robustness_dt)
+                       if self.avoid else None)
+        else:
+            rho, relaxed = -math.inf, None
+        feasible = success or self._violation(x, p) < 1e-6
+        if not feasible:
+            status = solver_status
+        else:
+            status = "ok" if rho > 0 else "not_satisfying"
+        return Plan(self.opt.spline, points, times, smooth, rho, relaxed, status, solver_status,
+                    iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux)
+
+    def _failed(self, start, t0, reason) -> Plan:
+        return Plan(self.opt.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
+                    None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k)
+
+
+def options_for(mission: Mission, **overrides) -> PlannerOptions:
+    """PlannerOptions with the mission file's optional planner hints (N, gamma, k) applied."""
+    hints = {k: v for k, v in mission.planner.items() if k in ("N", "gamma", "k")}
+    opt = PlannerOptions(**{**hints, **{k: v for k, v in overrides.items() if v is not None}})
+    return replace(opt, N=int(opt.N))

@@ -1,0 +1,101 @@
+"""Exact (quantitative) robustness, Definition 2.1.4, of a densely sampled trajectory.
+
+This is the ground truth every test and report uses: it knows nothing about splines or
+encodings, only positions over time. The trajectory is sampled on a uniform grid of step `dt`
+covering the formula's whole time bound (Definition 2.1.2) from `t0`; before its first sample a
+trajectory holds its first position, after its last sample its last one (a plan hovers at its
+final control point). Temporal windows [t+a, t+b] are taken on the grid; bounds that are
+multiples of `dt` are exact, others are rounded inwards for F and outwards for G, so a window
+edge never makes a trajectory look better than it is.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from . import spec as stl
+
+DEFAULT_DT = 0.01
+
+
+def box_robustness(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Signed depth inside an axis-aligned box: min over faces of the face distance (metres).
+
+    Positive inside, negative outside; it is the min of the affine predicates x_j - lo_j and
+    hi_j - x_j (each with unit normal), exactly as the encodings use it.
+    """
+    points = np.atleast_2d(points)
+    return np.minimum(points - lo, hi - points).min(axis=1)
+
+
+def _grid_index(x: float, dt: float, inward_up: bool) -> int:
+    r = x / dt
+    if abs(r - round(r)) < 1e-6:
+        return int(round(r))
+    return math.ceil(r) if inward_up else math.floor(r)
+
+
+def _window(x: np.ndarray, lo: int, hi: int, reduce) -> np.ndarray:
+    """out[j] = reduce(x[j+lo .. j+hi]); past the end the signal holds its last value."""
+    n = len(x)
+    hi = max(hi, lo)
+    padded = np.concatenate([x, np.full(hi + 1, x[-1])])
+    return reduce(sliding_window_view(padded[lo:lo + n + hi - lo], hi - lo + 1), axis=1)[:n]
+
+
+def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict) -> np.ndarray:
+    """Robustness rho^phi(x, t_j) at every grid time t_j = t0 + j dt."""
+    if isinstance(phi, stl.Atom):
+        box = regions[phi.region]
+        rho = box_robustness(positions, box.lo, box.hi)
+        return -rho if phi.negated else rho
+    if isinstance(phi, (stl.And, stl.Or)):
+        kids = np.stack([signal(c, positions, dt, regions) for c in phi.children])
+        return kids.min(axis=0) if isinstance(phi, stl.And) else kids.max(axis=0)
+    child = signal(phi.child, positions, dt, regions)
+    if isinstance(phi, stl.Eventually):   # inward: [ceil(a), floor(b)]
+        lo, hi = _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False)
+        return _window(child, lo, hi, np.max)
+    lo, hi = _grid_index(phi.a, dt, False), _grid_index(phi.b, dt, True)   # outward
+    return _window(child, lo, hi, np.min)
+
+
+def grid(t0: float, bound: float, dt: float = DEFAULT_DT) -> np.ndarray:
+    n = int(math.ceil(bound / dt - 1e-9)) + 1
+    return t0 + dt * np.arange(n)
+
+
+def robustness(phi: stl.Formula, sample: Callable[[np.ndarray], np.ndarray], regions: dict,
+               t0: float = 0.0, dt: float = DEFAULT_DT) -> float:
+    """rho^phi(x, t0) for a trajectory given as `sample(times) -> (len(times), d) positions`."""
+    times = grid(t0, stl.time_bound(phi), dt)
+    return float(signal(phi, sample(times), dt, regions)[0])
+
+
+def robustness_signal(phi: stl.Formula, sample, regions: dict, t0: float, t1: float,
+                      dt: float = DEFAULT_DT) -> tuple[np.ndarray, np.ndarray]:
+    """rho^phi(x, t) for t on the grid [t0, t1] (e.g. the remaining formula along a flight)."""
+    times = grid(t0, (t1 - t0) + stl.time_bound(phi), dt)
+    rho = signal(phi, sample(times), dt, regions)
+    keep = times <= t1 + 1e-9
+    return times[keep], rho[keep]
+
+
+class SampledTrajectory:
+    """A recorded trajectory (e.g. flown poses): linear interpolation, held at both ends."""
+
+    def __init__(self, times, positions):
+        times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        if times.ndim != 1 or positions.ndim != 2 or len(times) != len(positions) or not len(times):
+            raise ValueError("need times (n,) and positions (n, d) with n >= 1")
+        order = np.argsort(times, kind="stable")
+        self.times, self.positions = times[order], positions[order]
+
+    def __call__(self, query: np.ndarray) -> np.ndarray:
+        query = np.asarray(query, dtype=float)
+        return np.stack([np.interp(query, self.times, self.positions[:, j])
+                         for j in range(self.positions.shape[1])], axis=1)

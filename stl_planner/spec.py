@@ -1,0 +1,404 @@
+"""STL formulas over box regions: syntax tree, parser and the planner's fragment.
+
+Two layers:
+
+* The *syntax tree* (`Atom`, `And`, `Or`, `Eventually`, `Always`) is plain STL in positive
+  normal form. Exact robustness (`stl_planner.robustness`) evaluates any tree built from it.
+* The *fragment* (`normalize`) is what the spline encodings of chapters 3-4 handle
+  (thesis Definition 2.1.1): a boolean combination of `F[a,b] s`, `G[a,b] s`,
+  `F[a,b] G[0,tau] s` and `G[a,b] F[0,tau] s`, where `s` is a *state formula* (atoms, negated
+  atoms, `&`, `|`, no time).
+
+Grammar of the text form (temporal operators bind tighter than `&`, which binds tighter than `|`):
+
+    formula := conj ('|' conj)*
+    conj    := unary ('&' unary)*
+    unary   := '!' NAME | ('F' | 'G') '[' NUM ',' NUM ']' unary | '(' formula ')' | NAME
+
+`F` and `G` are operators only when followed by `[`, so regions may be called `F` or `G`
+(the two-target benchmark's goal is `G`).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Iterator, Union
+
+
+class SpecError(ValueError):
+    """A formula that does not parse or is outside the supported fragment.
+
+    `position` is the 0-based character offset in the formula text (None if unknown).
+    """
+
+    def __init__(self, message: str, position: int | None = None, text: str | None = None):
+        self.message = message
+        self.position = position
+        self.text = text
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        if self.position is None:
+            return self.message
+        out = f"{self.message} (at character {self.position})"
+        if self.text is not None:
+            out += f"\n    {self.text}\n    {' ' * self.position}^"
+        return out
+
+
+# --------------------------------------------------------------------------- syntax tree
+
+@dataclass(frozen=True)
+class Atom:
+    """'position inside box `region`', or its negation. `pos` is where it appears in the text."""
+    region: str
+    negated: bool = False
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return ("!" if self.negated else "") + self.region
+
+
+@dataclass(frozen=True)
+class And:
+    children: tuple
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return "(" + " & ".join(map(str, self.children)) + ")"
+
+
+@dataclass(frozen=True)
+class Or:
+    children: tuple
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return "(" + " | ".join(map(str, self.children)) + ")"
+
+
+@dataclass(frozen=True)
+class Eventually:
+    a: float
+    b: float
+    child: "Formula"
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return f"F[{_num(self.a)},{_num(self.b)}] {self.child}"
+
+
+@dataclass(frozen=True)
+class Always:
+    a: float
+    b: float
+    child: "Formula"
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return f"G[{_num(self.a)},{_num(self.b)}] {self.child}"
+
+
+Formula = Union[Atom, And, Or, Eventually, Always]
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def atoms(phi: Formula) -> Iterator[Atom]:
+    """Every atom occurrence in a formula, left to right."""
+    if isinstance(phi, Atom):
+        yield phi
+    elif isinstance(phi, (And, Or)):
+        for c in phi.children:
+            yield from atoms(c)
+    else:
+        yield from atoms(phi.child)
+
+
+def time_bound(phi: Formula) -> float:
+    """Definition 2.1.2: the largest sum of nested upper bounds."""
+    if isinstance(phi, Atom):
+        return 0.0
+    if isinstance(phi, (And, Or)):
+        return max(time_bound(c) for c in phi.children)
+    return phi.b + time_bound(phi.child)
+
+
+def temporal_depth(phi: Formula) -> int:
+    if isinstance(phi, Atom):
+        return 0
+    if isinstance(phi, (And, Or)):
+        return max(temporal_depth(c) for c in phi.children)
+    return 1 + temporal_depth(phi.child)
+
+
+# --------------------------------------------------------------------------- parser
+
+_TOKEN = re.compile(
+    r"\s*(?:(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
+    r"|(?P<op>[!&|()\[\],]))")
+
+
+def _tokenize(text: str) -> list[tuple[str, str, int]]:
+    tokens, i = [], 0
+    while i < len(text):
+        if text[i].isspace():
+            i += 1
+            continue
+        m = _TOKEN.match(text, i)
+        if not m or m.end() == i:
+            raise SpecError(f"unexpected character {text[i]!r}", i, text)
+        kind = m.lastgroup
+        start = m.start(kind)
+        tokens.append((kind, m.group(kind), start))
+        i = m.end()
+    tokens.append(("end", "", len(text)))
+    return tokens
+
+
+class _Parser:
+    def __init__(self, text: str):
+        self.text = text
+        self.tokens = _tokenize(text)
+        self.i = 0
+
+    def peek(self, k: int = 0):
+        return self.tokens[min(self.i + k, len(self.tokens) - 1)]
+
+    def take(self):
+        tok = self.tokens[self.i]
+        self.i += 1
+        return tok
+
+    def error(self, message: str, pos: int | None = None) -> SpecError:
+        return SpecError(message, self.peek()[2] if pos is None else pos, self.text)
+
+    def expect(self, value: str):
+        kind, val, pos = self.peek()
+        if val != value or kind == "name":
+            found = "end of formula" if kind == "end" else repr(val)
+            raise self.error(f"expected {value!r}, found {found}")
+        return self.take()
+
+    def parse(self) -> Formula:
+        if self.peek()[0] == "end":
+            raise self.error("empty formula")
+        phi = self.disjunction()
+        kind, val, pos = self.peek()
+        if kind != "end":
+            if val == ")":
+                raise self.error("unbalanced parenthesis: ')' without a matching '('")
+            raise self.error(f"unexpected {val!r}; expected '&', '|' or end of formula")
+        return phi
+
+    def disjunction(self) -> Formula:
+        pos = self.peek()[2]
+        items = [self.conjunction()]
+        while self.peek()[1] == "|":
+            self.take()
+            items.append(self.conjunction())
+        return items[0] if len(items) == 1 else Or(tuple(items), pos)
+
+    def conjunction(self) -> Formula:
+        pos = self.peek()[2]
+        items = [self.unary()]
+        while self.peek()[1] == "&":
+            self.take()
+            items.append(self.unary())
+        return items[0] if len(items) == 1 else And(tuple(items), pos)
+
+    def unary(self) -> Formula:
+        kind, val, pos = self.peek()
+        if val == "!" and kind == "op":
+            self.take()
+            nkind, nval, npos = self.peek()
+            if nkind != "name" or self._is_temporal():
+                raise self.error("'!' must be followed by a region name (positive normal form)")
+            self.take()
+            return Atom(nval, True, npos)
+        if val == "(" and kind == "op":
+            self.take()
+            phi = self.disjunction()
+            if self.peek()[1] != ")":
+                raise SpecError("unbalanced parenthesis: '(' is never closed", pos, self.text)
+            self.take()
+            return phi
+        if kind == "name" and self._is_temporal():
+            self.take()
+            a, b = self.interval()
+            child = self.unary()
+            return (Eventually if val == "F" else Always)(a, b, child, pos)
+        if kind == "name":
+            self.take()
+            return Atom(val, False, pos)
+        if kind == "end":
+            raise self.error("formula ends where a region, '!', '(' , 'F[' or 'G[' was expected")
+        raise self.error(f"unexpected {val!r}; expected a region, '!', '(', 'F[' or 'G['")
+
+    def _is_temporal(self) -> bool:
+        kind, val, _ = self.peek()
+        return kind == "name" and val in ("F", "G") and self.peek(1)[1] == "["
+
+    def interval(self) -> tuple[float, float]:
+        open_pos = self.expect("[")[2]
+        a = self.number()
+        self.expect(",")
+        b = self.number()
+        self.expect("]")
+        if a < 0:
+            raise SpecError(f"interval [{_num(a)},{_num(b)}] starts before 0", open_pos, self.text)
+        if b < a:
+            raise SpecError(f"reversed interval [{_num(a)},{_num(b)}]: the end must not come before "
+                            "the start", open_pos, self.text)
+        return a, b
+
+    def number(self) -> float:
+        kind, val, pos = self.peek()
+        if kind != "num":
+            found = "end of formula" if kind == "end" else repr(val)
+            raise self.error(f"expected a number, found {found}")
+        self.take()
+        x = float(val)
+        if not math.isfinite(x):
+            raise SpecError(f"interval bound {val} is not finite", pos, self.text)
+        return x
+
+
+def parse(text: str) -> Formula:
+    """Parse the text form of a formula; raise `SpecError` with the character position."""
+    if not isinstance(text, str):
+        raise SpecError(f"the formula must be a string, got {type(text).__name__}")
+    return _Parser(text).parse()
+
+
+# --------------------------------------------------------------------------- fragment
+
+@dataclass(frozen=True)
+class TemporalTask:
+    """One temporal operator of the fragment, over a state formula `state`.
+
+    kind: 'F' (eventually), 'G' (always), 'FG' (F[a,b] G[0,tau]), 'GF' (G[a,b] F[0,tau]).
+    """
+    kind: str
+    a: float
+    b: float
+    state: Formula
+    tau: float = 0.0
+    pos: int | None = None
+
+    def to_formula(self) -> Formula:
+        if self.kind == "F":
+            return Eventually(self.a, self.b, self.state, self.pos)
+        if self.kind == "G":
+            return Always(self.a, self.b, self.state, self.pos)
+        if self.kind == "FG":
+            return Eventually(self.a, self.b, Always(0.0, self.tau, self.state), self.pos)
+        return Always(self.a, self.b, Eventually(0.0, self.tau, self.state), self.pos)
+
+    def __str__(self) -> str:
+        return str(self.to_formula())
+
+
+@dataclass(frozen=True)
+class Junction:
+    """A boolean combination of fragment nodes: op is '&' or '|'."""
+    op: str
+    children: tuple
+
+    def to_formula(self) -> Formula:
+        kids = tuple(c.to_formula() for c in self.children)
+        return And(kids) if self.op == "&" else Or(kids)
+
+    def __str__(self) -> str:
+        return str(self.to_formula())
+
+
+Fragment = Union[TemporalTask, Junction]
+
+
+def is_state(phi: Formula) -> bool:
+    return temporal_depth(phi) == 0
+
+
+def is_avoidance(task: Fragment) -> bool:
+    """An 'always-safe' conjunct: G over negated atoms only (the thesis keeps these as constraints)."""
+    return (isinstance(task, TemporalTask) and task.kind == "G"
+            and all(at.negated for at in atoms(task.state))
+            and not _has_or(task.state))
+
+
+def _has_or(phi: Formula) -> bool:
+    if isinstance(phi, Or):
+        return True
+    if isinstance(phi, And):
+        return any(_has_or(c) for c in phi.children)
+    return False
+
+
+def normalize(phi: Formula, text: str | None = None) -> Fragment:
+    """Rewrite a syntax tree into the encodable fragment, or raise `SpecError` where it cannot be.
+
+    Rewrites that keep the semantics exactly: `F(x | y) = F x | F y`, `G(x & y) = G x & G y`,
+    `F[a,b] G[c,d] s = F[a+c,b+c] G[0,d-c] s` (and the same for `G F`), and a bare state formula
+    at top level (a condition at t = 0) becomes `F[0,0] s`.
+    """
+    if isinstance(phi, (And, Or)):
+        op = "&" if isinstance(phi, And) else "|"
+        kids = []
+        for c in phi.children:
+            n = normalize(c, text)
+            # flatten same-operator junctions so the smooth min/max sees all arguments at once
+            kids.extend(n.children if isinstance(n, Junction) and n.op == op else [n])
+        return kids[0] if len(kids) == 1 else Junction(op, tuple(kids))
+    if isinstance(phi, Atom):
+        return TemporalTask("F", 0.0, 0.0, phi, pos=phi.pos)
+    # temporal operator
+    kind = "F" if isinstance(phi, Eventually) else "G"
+    child = phi.child
+    if is_state(child):
+        return TemporalTask(kind, phi.a, phi.b, child, pos=phi.pos)
+    # distribute over the matching junction
+    if kind == "F" and isinstance(child, Or):
+        return normalize(Or(tuple(Eventually(phi.a, phi.b, c, phi.pos) for c in child.children),
+                            child.pos), text)
+    if kind == "G" and isinstance(child, And):
+        return normalize(And(tuple(Always(phi.a, phi.b, c, phi.pos) for c in child.children),
+                             child.pos), text)
+    if isinstance(child, (Eventually, Always)) and is_state(child.child):
+        inner = "F" if isinstance(child, Eventually) else "G"
+        if inner == kind:
+            # F[a,b] F[c,d] s = F[a+c, b+d] s ; G[a,b] G[c,d] s = G[a+c, b+d] s
+            return TemporalTask(kind, phi.a + child.a, phi.b + child.b, child.child, pos=phi.pos)
+        return TemporalTask(kind + inner, phi.a + child.a, phi.b + child.a, child.child,
+                            tau=child.b - child.a, pos=phi.pos)
+    where = child.pos if child.pos is not None else phi.pos
+    raise SpecError(
+        "unsupported nesting: only F[a,b] G[c,d] s and G[a,b] F[c,d] s (s without time operators) "
+        "can be nested, and F may only be pushed through '|', G only through '&'", where, text)
+
+
+def fragment_tasks(frag: Fragment) -> Iterator[TemporalTask]:
+    if isinstance(frag, TemporalTask):
+        yield frag
+    else:
+        for c in frag.children:
+            yield from fragment_tasks(c)
+
+
+def split_avoidance(frag: Fragment) -> tuple[Fragment | None, list[TemporalTask]]:
+    """Split top-level 'always avoid' conjuncts off a fragment: (the rest, the avoidance tasks).
+
+    Only a top-level conjunction is split: under a disjunction safety is not mandatory.
+    """
+    if is_avoidance(frag):
+        return None, [frag]
+    if isinstance(frag, Junction) and frag.op == "&":
+        safe = [c for c in frag.children if is_avoidance(c)]
+        rest = [c for c in frag.children if not is_avoidance(c)]
+        if not rest:
+            return None, safe
+        return (rest[0] if len(rest) == 1 else Junction("&", tuple(rest))), safe
+    return frag, []

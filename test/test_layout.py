@@ -1,0 +1,73 @@
+"""The ament_python layout: what `colcon build` installs is where `ros2 run` and the index look."""
+import ast
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def console_scripts() -> dict:
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "CONSOLE_SCRIPTS":
+            entries = ast.literal_eval(node.value)
+            return dict(e.replace(" ", "").split("=", 1) for e in entries)
+    raise AssertionError("setup.py has no CONSOLE_SCRIPTS")
+
+
+def test_package_xml_format_3_with_its_dependencies():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == "stl_planner"
+    deps = {e.text for e in root if e.tag.endswith("depend")}
+    for dep in ("rclpy", "geometry_msgs", "nav_msgs", "trajectory_msgs", "visualization_msgs",
+                "diagnostic_msgs", "rosgraph_msgs", "python3-numpy", "casadi"):
+        assert dep in deps, dep
+    assert root.find("export/build_type").text == "ament_python"
+
+
+def test_marker_and_script_dirs():
+    assert (ROOT / "resource" / "stl_planner").is_file()
+    cfg = (ROOT / "setup.cfg").read_text()
+    assert "script_dir=$base/lib/stl_planner" in cfg
+    assert "install_scripts=$base/lib/stl_planner" in cfg
+    for name, target in console_scripts().items():
+        module, func = target.split(":")
+        assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), target
+
+
+@pytest.mark.timeout(300)
+def test_colcon_build_installs_executables_where_ros2_run_looks(tmp_path):
+    colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or shutil.which("colcon")
+    if colcon is None:
+        pytest.skip("colcon is not installed (pip install '.[test]')")
+    src = tmp_path / "src" / "stl_planner"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", "build", "install", "log",
+                                                             "__pycache__", "*.egg-info", ".venv"))
+    env = dict(os.environ)   # keep LD_LIBRARY_PATH and friends from the ROS wheels
+    done = subprocess.run([colcon, "build", "--base-paths", "src"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=280)
+    assert done.returncode == 0, done.stdout + done.stderr
+    prefix = tmp_path / "install" / "stl_planner"
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "stl_planner").is_file()
+    assert (prefix / "share" / "stl_planner" / "package.xml").is_file()
+    missions = sorted(p.name for p in (prefix / "share" / "stl_planner" / "config" / "missions").glob("*.yaml"))
+    assert "timed_delivery.yaml" in missions
+    site = next(prefix.glob("lib/python3*/site-packages"))
+    for name in console_scripts():
+        exe = prefix / "lib" / "stl_planner" / name
+        assert exe.is_file() and os.access(exe, os.X_OK), exe
+        run = subprocess.run([str(exe), "--help"], env={**env, "PYTHONPATH": str(site)},
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+    # config is found in the installed share/, not through the ament index or the checkout
+    probe = subprocess.run([sys.executable, "-c", "from stl_planner.mission import missions_dir; print(missions_dir())"],
+                           env={**env, "PYTHONPATH": str(site)}, cwd=tmp_path, capture_output=True, text=True,
+                           timeout=60)
+    assert Path(probe.stdout.strip()) == prefix / "share" / "stl_planner" / "config" / "missions"

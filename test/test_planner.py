@@ -1,0 +1,122 @@
+"""One fast solve per scenario, judged by exact robustness of the dense spline (not the solver)."""
+import numpy as np
+import pytest
+
+from stl_planner import spec as stl
+from stl_planner.bench import THESIS
+from stl_planner.mission import load_mission, mission_from_dict, missions_dir
+from stl_planner.planner import PlannerOptions, SplinePlanner
+from stl_planner.robustness import robustness
+from stl_planner.splines import CatmullRomSpline, RestToRestSpline
+
+SCENARIOS = ["two_target_25", "two_target_50", "many_target_50", "timed_delivery",
+             "persistent_surveillance"]
+
+
+def mission(name):
+    return load_mission(missions_dir() / f"{name}.yaml")
+
+
+def check_plan(m, plan, spline_cls):
+    assert plan.ok, plan.status
+    assert plan.control_points.shape == (len(plan.times), m.dim)
+    assert np.allclose(plan.control_points[0], m.start)
+    # rebuild the spline from the two arrays alone and re-check it independently
+    spline = spline_cls(plan.control_points, plan.times)
+    rho = robustness(m.formula, spline, m.regions, dt=0.005)
+    assert rho > 0
+    assert rho == pytest.approx(plan.robustness, abs=0.01)
+    assert np.all(plan.control_points >= m.workspace.lo - 1e-9)
+    assert np.all(plan.control_points <= m.workspace.hi + 1e-9)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_catmull_rom_robust(name):
+    m = mission(name)
+    plan = SplinePlanner(m, PlannerOptions(N=THESIS[(name, "catmull_rom")].N)).solve()
+    check_plan(m, plan, CatmullRomSpline)
+    assert plan.smooth_robustness > 0
+
+
+@pytest.mark.parametrize("name", ["two_target_25", "many_target_50", "persistent_surveillance"])
+def test_rest_to_rest_robust_respects_dynamic_limits(name):
+    m = mission(name)
+    plan = SplinePlanner(m, PlannerOptions(spline="rest_to_rest",
+                                           N=THESIS[(name, "rest_to_rest")].N)).solve()
+    check_plan(m, plan, RestToRestSpline)
+    v, a = plan.make_spline().max_abs_derivatives(dt=0.002)
+    assert np.all(v <= m.limits.velocity * 1.001) and np.all(a <= m.limits.acceleration * 1.001)
+
+
+@pytest.mark.parametrize("spline", ["catmull_rom", "rest_to_rest"])
+def test_boolean_mode_reaches_epsilon(spline):
+    m = mission("timed_delivery")
+    planner = SplinePlanner(m, PlannerOptions(spline=spline, mode="boolean",
+                                              N=THESIS[("timed_delivery", spline)].N))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0
+    assert planner.epsilon > 0
+
+
+def test_safety_hulls_clear_the_obstacle():
+    m = mission("two_target_25")
+    plan = SplinePlanner(m, PlannerOptions(N=7)).solve()
+    t = np.linspace(0, 25, 5001)
+    pts = plan.make_spline()(t)
+    O = m.region("O")
+    inside = np.all((pts > O.lo) & (pts < O.hi), axis=1)
+    assert not inside.any()
+
+
+def test_warm_start_after_moving_the_start():
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, PlannerOptions(N=9))
+    first = planner.solve()
+    again = planner.solve(start=m.start + [0.05, 0.0], warm=first)
+    assert again.warm_started and again.ok and again.robustness > 0
+    assert np.allclose(again.control_points[0], m.start + [0.05, 0.0])
+    assert again.iterations <= first.iterations
+
+
+def test_replan_at_a_later_time_shifts_the_time_stamps():
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, PlannerOptions(N=9))
+    plan = planner.solve(t0=3.0)
+    assert plan.times[0] == pytest.approx(3.0)
+
+
+def test_3d_mission():
+    data = {"name": "cube", "horizon": 30, "start": [0.2, 0.2, 0.5],
+            "workspace": {"min": [0, 0, 0.3], "max": [2, 2, 1.2]},
+            "limits": {"velocity": 0.5, "acceleration": 0.25},
+            "regions": {"A": {"min": [1.4, 1.4, 0.8], "max": [1.8, 1.8, 1.1]},
+                        "B": {"min": [0.2, 1.4, 0.4], "max": [0.6, 1.8, 0.7]},
+                        "O": {"min": [0.8, 0.8, 0.3], "max": [1.2, 1.2, 1.2]}},
+            "spec": "F[0,30] A & F[0,30] B & G[0,30] !O"}
+    m = mission_from_dict(data)
+    plan = SplinePlanner(m, PlannerOptions(N=7)).solve()
+    check_plan(m, plan, CatmullRomSpline)
+
+
+def test_impossible_mission_reports_instead_of_raising():
+    # the goal is 2.8 m away but must be reached within 1 s
+    data = {"name": "rush", "horizon": 10, "start": [0.1, 0.1],
+            "workspace": {"min": [0, 0], "max": [3, 3]},
+            "limits": {"velocity": 0.5, "acceleration": 0.25},
+            "regions": {"G": {"min": [2.5, 2.5], "max": [2.9, 2.9]}},
+            "spec": "F[0,1] G"}
+    m = mission_from_dict(data)
+    for spline in ("catmull_rom", "rest_to_rest"):
+        for mode in ("robust", "boolean"):
+            plan = SplinePlanner(m, PlannerOptions(N=4, spline=spline, mode=mode)).solve()
+            assert not plan.ok and not plan.satisfied
+            assert plan.status in ("not_satisfying",) or plan.status == plan.solver_status
+
+
+def test_relaxed_robustness_drops_only_the_avoidance():
+    m = mission("timed_delivery")
+    planner = SplinePlanner(m, PlannerOptions(N=8))
+    assert [t.kind for t in planner.avoid] == ["G"]
+    assert "!O" not in str(planner.rest_formula)
+    plan = planner.solve()
+    assert plan.relaxed_robustness >= plan.robustness - 1e-12

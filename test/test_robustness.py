@@ -1,0 +1,77 @@
+"""Exact robustness against hand-computed values, including interval edges."""
+import numpy as np
+import pytest
+
+from stl_planner import spec as stl
+from stl_planner.mission import Box
+from stl_planner.robustness import SampledTrajectory, box_robustness, robustness, robustness_signal
+
+REGIONS = {"A": Box(np.array([1.0, 0.0]), np.array([2.0, 1.0])),
+           "O": Box(np.array([0.0, 2.0]), np.array([1.0, 3.0]))}
+
+
+def line(speed=0.1):
+    """x = speed * t, y = 0.5: enters A (x in [1, 2]) at t = 10 and leaves at t = 20."""
+    return lambda t: np.stack([speed * np.asarray(t), np.full(len(t), 0.5)], axis=1)
+
+
+def rho(text, traj, t0=0.0):
+    return robustness(stl.parse(text), traj, REGIONS, t0=t0)
+
+
+def test_box_robustness_is_depth():
+    pts = np.array([[1.5, 0.5], [1.0, 0.5], [0.0, 0.5], [1.9, 0.05]])
+    assert np.allclose(box_robustness(pts, REGIONS["A"].lo, REGIONS["A"].hi), [0.5, 0.0, -1.0, 0.05])
+
+
+def test_atom_negation_and_junctions_at_time_zero():
+    still = lambda t: np.tile([1.5, 0.2], (len(t), 1))
+    assert rho("A", still) == pytest.approx(0.2)
+    assert rho("!A", still) == pytest.approx(-0.2)
+    assert rho("A & !O", still) == pytest.approx(0.2)      # distance to O is 1.8
+    assert rho("!A | O", still) == pytest.approx(-0.2)
+
+
+def test_eventually_peaks_in_the_middle_of_the_visit():
+    # depth along the line is min(x-1, 2-x, y, 1-y) = min(0.1t - 1, 2 - 0.1t, 0.5): 0.5 at t = 15
+    assert rho("F[0,30] A", line()) == pytest.approx(0.5)
+    assert rho("F[0,12] A", line()) == pytest.approx(0.2)   # window edge: x = 1.2 at t = 12
+    assert rho("F[0,10] A", line()) == pytest.approx(0.0, abs=1e-12)   # touches at exactly t = 10
+    assert rho("F[0,9] A", line()) == pytest.approx(-0.1)
+
+
+def test_always_takes_the_worst_moment():
+    assert rho("G[12,18] A", line()) == pytest.approx(0.2)    # x in [1.2, 1.8]
+    assert rho("G[10,20] A", line()) == pytest.approx(0.0, abs=1e-12)
+    assert rho("G[0,20] A", line()) == pytest.approx(-1.0)    # at t = 0, x = 0
+
+
+def test_nested_operators():
+    # F[0,30] G[0,4] A: best 4 s window inside A is [13, 17]: min depth 0.3
+    assert rho("F[0,30] G[0,4] A", line()) == pytest.approx(0.3)
+    # G[0,10] F[0,10] A: for t in [0, 10], the best point in [t, t+10]; worst at t = 0: 0.0
+    assert rho("G[0,10] F[0,10] A", line()) == pytest.approx(0.0, abs=1e-12)
+    assert rho("G[5,10] F[0,10] A", line()) == pytest.approx(0.5)
+
+
+def test_start_time_shifts_windows():
+    assert rho("F[0,3] A", line(), t0=10.0) == pytest.approx(0.3)   # x reaches 1.3 at t = 13
+
+
+def test_trajectory_holds_after_its_end():
+    traj = SampledTrajectory([0.0, 10.0], [[0.0, 0.5], [1.5, 0.5]])
+    assert rho("G[10,50] A", traj) == pytest.approx(0.5)
+    assert rho("F[0,5] A", traj) == pytest.approx(-0.25)   # x = 0.75 at t = 5
+
+
+def test_window_not_on_the_grid_is_never_optimistic():
+    # with dt = 1, F[0,12.5] only sees up to t = 12 and G[12.5, 18] from t = 12
+    f = robustness(stl.parse("F[0,12.5] A"), line(), REGIONS, dt=1.0)
+    g = robustness(stl.parse("G[12.5,18] A"), line(), REGIONS, dt=1.0)
+    assert f == pytest.approx(0.2) and g == pytest.approx(0.2)
+
+
+def test_robustness_signal_over_a_flight():
+    times, values = robustness_signal(stl.parse("F[0,5] A"), line(), REGIONS, 0.0, 20.0)
+    assert times[0] == 0 and times[-1] == pytest.approx(20.0)
+    assert values[0] == pytest.approx(-0.5) and values[np.searchsorted(times, 8.0)] == pytest.approx(0.3)   # [8, 13]: x up to 1.3

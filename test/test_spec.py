@@ -1,0 +1,84 @@
+import pytest
+
+from stl_planner import spec as stl
+
+
+def test_precedence_and_atoms():
+    phi = stl.parse("F[0,20] D1 & F[0,20] D2 | G[0,40] !O")
+    assert isinstance(phi, stl.Or)
+    left, right = phi.children
+    assert isinstance(left, stl.And) and len(left.children) == 2
+    assert isinstance(right, stl.Always) and right.child == stl.Atom("O", True, right.child.pos)
+    assert [a.region for a in stl.atoms(phi)] == ["D1", "D2", "O"]
+
+
+def test_region_named_like_an_operator():
+    phi = stl.parse("F[0,25] G & G[0,5] F")
+    a, b = phi.children
+    assert isinstance(a, stl.Eventually) and a.child.region == "G"
+    assert isinstance(b, stl.Always) and b.child.region == "F"
+
+
+def test_numbers_and_time_bound():
+    phi = stl.parse("G[20,40] F[0,20] R1")
+    assert stl.time_bound(phi) == 60
+    assert stl.time_bound(stl.parse("F[0.5, 2.5e1] A")) == 25
+
+
+@pytest.mark.parametrize("text, pos, words", [
+    ("F[5,2] A", 1, "reversed interval"),
+    ("(F[0,1] A & B", 0, "never closed"),
+    ("F[0,1] A) & B", 8, "without a matching"),
+    ("F[0,1] !(A & B)", 8, "positive normal form"),
+    ("F[0,1] A &", 10, "ends where"),
+    ("F[0 1] A", 4, "expected ','"),
+    ("A $ B", 2, "unexpected character"),
+    ("", 0, "empty"),
+    ("F[a,1] A", 2, "expected a number"),
+])
+def test_parse_errors_name_the_position(text, pos, words):
+    with pytest.raises(stl.SpecError) as err:
+        stl.parse(text)
+    assert err.value.position == pos
+    assert words in str(err.value)
+    assert "^" in str(err.value)
+
+
+def test_normalize_fragment():
+    frag = stl.normalize(stl.parse("F[0,20] (G[0,5] T1 | G[0,5] T2) & G[0,25] !O & F[0,25] G"))
+    assert isinstance(frag, stl.Junction) and frag.op == "&"
+    kinds = [t.kind for t in stl.fragment_tasks(frag)]
+    assert kinds == ["FG", "FG", "G", "F"]
+    fg = next(stl.fragment_tasks(frag))
+    assert (fg.a, fg.b, fg.tau) == (0, 20, 5)
+
+
+def test_normalize_shifts_inner_interval():
+    task = stl.normalize(stl.parse("G[10,30] F[2,6] A"))
+    assert (task.kind, task.a, task.b, task.tau) == ("GF", 12, 32, 4)
+    same = stl.normalize(stl.parse("F[1,2] F[3,4] A"))
+    assert (same.kind, same.a, same.b) == ("F", 4, 6)
+
+
+def test_normalize_state_formula_and_bare_atom():
+    task = stl.normalize(stl.parse("F[0,5] (A & !O)"))
+    assert task.kind == "F" and isinstance(task.state, stl.And)
+    assert stl.normalize(stl.parse("A")).kind == "F"
+
+
+@pytest.mark.parametrize("text", ["F[0,5] G[0,2] F[0,1] A", "F[0,5] (G[0,2] A & G[0,1] B)",
+                                  "G[0,5] (F[0,1] A | F[0,1] B)"])
+def test_too_deep_nesting_is_an_error(text):
+    with pytest.raises(stl.SpecError) as err:
+        stl.normalize(stl.parse(text), text)
+    assert "unsupported nesting" in str(err.value) and err.value.position is not None
+
+
+def test_split_avoidance():
+    frag = stl.normalize(stl.parse("F[0,20] D1 & G[0,40] !O & G[0,40] !P"))
+    rest, avoid = stl.split_avoidance(frag)
+    assert isinstance(rest, stl.TemporalTask) and rest.kind == "F"
+    assert [t.state.region for t in avoid] == ["O", "P"]
+    # under a disjunction safety is not mandatory, so nothing is split off
+    rest, avoid = stl.split_avoidance(stl.normalize(stl.parse("F[0,1] A | G[0,40] !O")))
+    assert avoid == []
