@@ -2,8 +2,10 @@
 import ast
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -42,6 +44,29 @@ def test_marker_and_script_dirs():
         assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), target
 
 
+def assert_node_starts(exe: Path, env: dict, cwd: Path):
+    """The installed executable brings its node up (it logs once started) and stops on SIGINT."""
+    proc = subprocess.Popen([str(exe)], env=env, cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        lines = []
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if "[INFO]" in line:
+                break
+        assert any("[INFO]" in line for line in lines), "".join(lines)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) in (0, -signal.SIGINT), "".join(lines)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 @pytest.mark.timeout(300)
 def test_colcon_build_installs_executables_where_ros2_run_looks(tmp_path):
     colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or shutil.which("colcon")
@@ -63,9 +88,13 @@ def test_colcon_build_installs_executables_where_ros2_run_looks(tmp_path):
     for name in console_scripts():
         exe = prefix / "lib" / "stl_planner" / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
-        run = subprocess.run([str(exe), "--help"], env={**env, "PYTHONPATH": str(site)},
-                             capture_output=True, text=True, timeout=120)
-        assert run.returncode == 0, run.stderr
+        run_env = {**env, "PYTHONPATH": str(site), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                   "ROS_DOMAIN_ID": str(os.getpid() % 200 + 21)}
+        if name.endswith("_node"):
+            assert_node_starts(exe, run_env, tmp_path)
+        else:
+            run = subprocess.run([str(exe), "--help"], env=run_env, capture_output=True, text=True, timeout=120)
+            assert run.returncode == 0, run.stderr
     # config is found in the installed share/, not through the ament index or the checkout
     probe = subprocess.run([sys.executable, "-c", "from stl_planner.mission import missions_dir; print(missions_dir())"],
                            env={**env, "PYTHONPATH": str(site)}, cwd=tmp_path, capture_output=True, text=True,

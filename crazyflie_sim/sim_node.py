@@ -1,0 +1,186 @@
+"""sim_node: a simulated Crazyflie 2.1 on Crazyswarm2's topics.
+
+Subscribes  /<name>/cmd_vel_legacy  geometry_msgs/Twist   linear.y roll [deg], linear.x pitch [deg]
+                                                          (+ accelerates toward +x), angular.z yaw
+                                                          rate [deg/s], linear.z thrust [PWM 0..60000]
+Publishes   /<name>/pose            geometry_msgs/PoseStamped   frame `world`
+            /<name>/odom            nav_msgs/Odometry     pose in `world`; twist in the body frame
+                                                          (child_frame_id = <name>), as REP-105 says
+            /clock                  rosgraph_msgs/Clock   the simulator owns time
+            /diagnostics            diagnostic_msgs/DiagnosticArray  1 Hz
+
+Time modes (parameter `lockstep`):
+* real time: simulated time follows the wall clock times `real_time_factor`; pose and odometry
+  at `publish_rate_hz`, /clock with every publication.
+* lockstep: after each received command the simulator advances one `control_period_s` and
+  publishes /clock, pose and odometry once; with no command for `lockstep_timeout_s` of wall
+  time it advances anyway (the firmware watchdog then acts), so runs are deterministic and as
+  fast as the nodes compute.
+With `wait_for_first_command`, time stands still until the first setpoint, so a vehicle that
+starts hovering does not fall while the other nodes come up.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .dynamics import rotation_matrix
+from .params import VehicleParams
+from .simulator import SimConfig, Simulator
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("sim_node", **kwargs)
+        p = self.declare_parameters("", [
+            ("robot_name", "cf1"), ("world_frame", "world"),
+            ("initial_position", [0.0, 0.0, 0.0]), ("start_hovering", False),
+            ("physics_rate_hz", 1000.0), ("publish_rate_hz", 100.0),
+            ("real_time_factor", 1.0), ("lockstep", False), ("control_period_s", 0.02),
+            ("lockstep_timeout_s", 0.5), ("wait_for_first_command", True),
+            ("position_noise", 0.0), ("velocity_noise", 0.0), ("seed", 0),
+            ("motor_time_constant", 0.015), ("linear_drag", 0.0),
+        ])
+        val = {q.name: q.value for q in p}
+        self.name, self.frame = val["robot_name"], val["world_frame"]
+        self.lockstep, self.period = val["lockstep"], val["control_period_s"]
+        self.rtf, self.timeout = val["real_time_factor"], val["lockstep_timeout_s"]
+        self.wait_first = val["wait_for_first_command"]
+        self.sim = Simulator(SimConfig(
+            initial_position=tuple(val["initial_position"]), start_hovering=val["start_hovering"],
+            physics_rate_hz=val["physics_rate_hz"], position_noise=val["position_noise"],
+            velocity_noise=val["velocity_noise"], seed=val["seed"],
+            vehicle=VehicleParams(motor_time_constant=val["motor_time_constant"],
+                                  linear_drag=val["linear_drag"])))
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pose_pub = self.create_publisher(PoseStamped, f"/{self.name}/pose", qos)
+        self.odom_pub = self.create_publisher(Odometry, f"/{self.name}/odom", qos)
+        self.clock_pub = self.create_publisher(Clock, "/clock", qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Twist, f"/{self.name}/cmd_vel_legacy", self.on_command, qos)
+        self.commands = 0
+        self.rejected_logged_at = -math.inf
+        self.wall_start: float | None = None
+        self.sim_at_wall_start = 0.0
+        self.last_step_wall = time.monotonic()
+        if self.lockstep:
+            self.create_timer(min(self.timeout, 0.05), self.on_lockstep_timeout)
+        else:
+            self.create_timer(1.0 / val["publish_rate_hz"], self.on_realtime_tick)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.publish_state()
+        self.get_logger().info(
+            f"simulating /{self.name} ({'lockstep' if self.lockstep else f'real time x{self.rtf:g}'})")
+
+    # ------------------------------------------------------------------ inputs
+    def on_command(self, msg: Twist):
+        ok = self.sim.command(msg.linear.y, msg.linear.x, msg.angular.z, msg.linear.z)
+        if not ok:
+            now = time.monotonic()
+            if now - self.rejected_logged_at > 1.0:
+                self.rejected_logged_at = now
+                self.get_logger().warn(
+                    f"rejected {self.sim.controller.rejected} setpoint(s) so far: non-finite or out "
+                    f"of range (roll {msg.linear.y}, pitch {msg.linear.x}, yaw rate {msg.angular.z}, "
+                    f"thrust {msg.linear.z})")
+            if self.lockstep:
+                return
+        self.commands += ok
+        if self.lockstep:
+            self.step_lockstep()
+
+    # ------------------------------------------------------------------ time
+    def step_lockstep(self):
+        self.sim.advance(self.period)
+        self.last_step_wall = time.monotonic()
+        self.publish_state()
+
+    def on_lockstep_timeout(self):
+        if time.monotonic() - self.last_step_wall < self.timeout:
+            return
+        if self.commands == 0 and self.wait_first:
+            self.last_step_wall = time.monotonic()
+            self.publish_state()      # nobody is flying yet: say where we are, keep time still
+            return
+        self.step_lockstep()
+
+    def on_realtime_tick(self):
+        now = time.monotonic()
+        if self.wall_start is None:
+            if self.wait_first and self.commands == 0:
+                self.publish_state()
+                return
+            self.wall_start, self.sim_at_wall_start = now, self.sim.time
+        target = self.sim_at_wall_start + (now - self.wall_start) * self.rtf
+        if target > self.sim.time:
+            self.sim.advance(target - self.sim.time)
+        self.publish_state()
+
+    # ------------------------------------------------------------------ outputs
+    def publish_state(self):
+        m = self.sim.measure()
+        stamp = _stamp(m.time)
+        clock = Clock()
+        clock.clock = stamp
+        self.clock_pub.publish(clock)
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, self.frame
+        pp, po = pose.pose.position, pose.pose.orientation
+        pp.x, pp.y, pp.z = m.position
+        po.w, po.x, po.y, po.z = m.quaternion
+        self.pose_pub.publish(pose)
+        odom = Odometry()
+        odom.header = pose.header
+        odom.child_frame_id = self.name
+        odom.pose.pose = pose.pose
+        R = rotation_matrix(m.quaternion)
+        vb = [sum(R[i][j] * m.velocity[i] for i in range(3)) for j in range(3)]   # R^T v
+        tl, ta = odom.twist.twist.linear, odom.twist.twist.angular
+        tl.x, tl.y, tl.z = vb
+        ta.x, ta.y, ta.z = m.body_rates
+        self.odom_pub.publish(odom)
+
+    def publish_diagnostics(self):
+        ctrl = self.sim.controller
+        status = DiagnosticStatus(name=f"{self.name}/sim_node", hardware_id=self.name)
+        watchdog = ctrl.watchdog_state(self.sim.time)
+        status.level = DiagnosticStatus.OK if watchdog == "ok" else DiagnosticStatus.WARN
+        status.message = "flying" if watchdog == "ok" else f"watchdog: {watchdog}"
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ("sim_time_s", f"{self.sim.time:.3f}"), ("commands", self.commands),
+            ("rejected_commands", ctrl.rejected), ("thrust_locked", ctrl.thrust_locked),
+            ("watchdog", watchdog), ("mode", "lockstep" if self.lockstep else f"real time x{self.rtf:g}"))]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = _stamp(self.sim.time)
+        self.diag_pub.publish(msg)
+
+
+def _stamp(t: float) -> Time:
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = SimNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

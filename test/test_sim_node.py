@@ -1,0 +1,92 @@
+"""sim_node with real rclpy and Fast DDS: topics, units, lockstep and real-time clocks."""
+import threading
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from crazyflie_sim.params import hover_pwm
+from crazyflie_sim.sim_node import SimNode
+from rosutil import Spinner, wait_for
+
+
+class Probe(Node):
+    def __init__(self, context):
+        super().__init__("probe", context=context)
+        self.poses, self.odoms, self.clocks, self.diags = [], [], [], []
+        self.lock = threading.Lock()
+        self.create_subscription(PoseStamped, "/cf1/pose", lambda m: self._add(self.poses, m), 50)
+        self.create_subscription(Odometry, "/cf1/odom", lambda m: self._add(self.odoms, m), 50)
+        self.create_subscription(Clock, "/clock", lambda m: self._add(self.clocks, m), 50)
+        self.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._add(self.diags, m), 10)
+        self.cmd = self.create_publisher(Twist, "/cf1/cmd_vel_legacy", 10)
+
+    def _add(self, store, msg):
+        with self.lock:
+            store.append(msg)
+
+    def send(self, roll=0.0, pitch=0.0, yaw_rate=0.0, thrust=0.0):
+        msg = Twist()
+        msg.linear.y, msg.linear.x, msg.angular.z, msg.linear.z = roll, pitch, yaw_rate, thrust
+        self.cmd.publish(msg)
+
+
+def t(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.mark.timeout(60)
+def test_lockstep_advances_one_period_per_command():
+    with Spinner() as ros:
+        ros.add(SimNode(context=ros.context, parameter_overrides=[
+            Parameter("lockstep", value=True), Parameter("start_hovering", value=True),
+            Parameter("initial_position", value=[0.5, -0.5, 1.0]),
+            Parameter("lockstep_timeout_s", value=5.0)]))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.poses and probe.odoms and probe.clocks, 20, "the simulator's first state")
+        wait_for(lambda: probe.cmd.get_subscription_count() > 0, 20, "the simulator's subscription")
+        assert t(probe.odoms[-1]) == 0.0 and probe.poses[-1].header.frame_id == "world"
+        assert probe.odoms[-1].child_frame_id == "cf1"
+        probe.send(thrust=0.0)                     # release the thrust lock
+        for k in range(1, 51):
+            wait_for(lambda: t(probe.odoms[-1]) >= 0.02 * k - 1e-9, 10, f"odometry of period {k}")
+            probe.send(pitch=2.0, thrust=hover_pwm())
+        wait_for(lambda: t(probe.odoms[-1]) >= 1.02 - 1e-9, 10, "the last period")
+        stamps = [t(m) for m in probe.odoms]
+        steps = [round(b - a, 6) for a, b in zip(stamps, stamps[1:]) if b > a]
+        assert set(steps) == {0.02} and len(steps) == 51
+        pose = probe.poses[-1].pose.position
+        assert pose.x > 0.5 + 0.05                 # +pitch flies toward +x
+        # the unlock period (motors off for 20 ms) starts a slow sink that open-loop hover PWM keeps
+        assert pose.y == pytest.approx(-0.5, abs=0.02) and 0.6 < pose.z < 1.0
+        assert [round(c.clock.sec + c.clock.nanosec * 1e-9, 6) for c in probe.clocks][-1] == pytest.approx(1.02)
+        # twist is in the body frame: nearly all of it forward
+        assert probe.odoms[-1].twist.twist.linear.x > 0.05
+
+
+@pytest.mark.timeout(60)
+def test_realtime_clock_follows_the_wall_and_rejects_bad_input():
+    with Spinner() as ros:
+        ros.add(SimNode(context=ros.context, parameter_overrides=[
+            Parameter("real_time_factor", value=2.0), Parameter("start_hovering", value=True),
+            Parameter("initial_position", value=[0.0, 0.0, 1.0])]))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.cmd.get_subscription_count() > 0 and probe.clocks, 20, "discovery")
+        assert all(c.clock.sec == 0 and c.clock.nanosec == 0 for c in probe.clocks)  # waits for a setpoint
+        probe.send(thrust=0.0)
+        import time
+        start = time.monotonic()
+        while time.monotonic() - start < 1.0:
+            probe.send(thrust=hover_pwm())
+            probe.send(roll=float("nan"), thrust=hover_pwm())
+            time.sleep(0.02)
+        sim_t = t(probe.poses[-1])
+        assert 1.4 < sim_t < 2.3                   # factor 2 over ~1 s of wall time
+        assert probe.poses[-1].pose.position.z == pytest.approx(1.0, abs=0.05)
+        wait_for(lambda: probe.diags, 5, "diagnostics")
+        values = {kv.key: kv.value for kv in probe.diags[-1].status[0].values}
+        assert int(values["rejected_commands"]) > 10 and values["thrust_locked"] == "False"
