@@ -8,6 +8,7 @@ PACKAGE = "stl_planner"
 # console scripts: ament_python (setup.cfg) puts them in lib/stl_planner, where `ros2 run` looks
 CONSOLE_SCRIPTS = [
     "sim_node = crazyflie_sim.sim_node:main",
+    "mpc_node = mpc_tracker.mpc_node:main",
     "stl-bench = stl_planner.bench:main",
 ]
 

@@ -1,0 +1,175 @@
+"""Linear MPC on the unit-mass double integrator (2.30), solved as a QP through CasADi's conic
+interface (thesis section 5.2.1).
+
+Model: x = [p, v] in 3D, u = acceleration, discretised exactly with a zero-order hold at dt:
+p+ = p + dt v + dt^2/2 u, v+ = v + dt u. Horizon N steps (default 100 x 20 ms = 2 s).
+
+Sparse formulation: states and inputs are both variables, tied by the dynamics as equality
+rows, so the KKT matrix is banded and OSQP factors it in time linear in N. Cost
+    sum_k  q_p |p_k - p_ref,k|^2 + q_v |v_k - v_ref,k|^2 + r |u_k - a_ref,k|^2 + r_d |u_k - u_{k-1}|^2
+(input effort is measured against the plan's own acceleration, its feed-forward). Constraints
+(5.7)-(5.8) are hard variable bounds: |u| <= a_max, the workspace box and |v| <= v_max.
+
+Feasibility when the vehicle is already outside its state limits (or too fast to stop inside
+them): the state bounds of each step are widened just enough to contain the *braking
+trajectory* from the current state (full deceleration to rest, then hover). That trajectory
+satisfies every constraint of the widened problem, so the QP is always feasible, and the
+widening is zero whenever the vehicle can stay within its limits. This keeps the bounds on the
+variables themselves; softening them with slacks coupled to every step (measured: 1.5 ms
+median) or per step (3.8 ms) costs the QP its banded structure or doubles its size.
+
+The QP is built once; the initial state, the reference and the previous input are parameters,
+the limits are bounds, and each tick warm-starts from the previous solution shifted one step.
+"""
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    dt: float = 0.02
+    horizon: int = 100
+    q_position: float = 10.0
+    q_velocity: float = 1.0
+    r_input: float = 0.5
+    r_rate: float = 2.0
+    terminal_weight: float = 10.0     # times q_position/q_velocity on the last state
+    solver: str = "osqp"
+    solver_options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Limits:
+    workspace_min: tuple = (-1.5, -1.5, 0.0)
+    workspace_max: tuple = (1.5, 1.5, 2.0)
+    velocity: tuple = (0.5, 0.5, 0.5)
+    acceleration: tuple = (0.25, 0.25, 0.25)
+
+
+@dataclass
+class MPCSolution:
+    u: np.ndarray            # (N, 3) accelerations
+    x: np.ndarray            # (N+1, 6) predicted states, x[0] the initial state
+    status: str
+    success: bool
+    iterations: int
+    solve_time: float
+    widened: bool            # the state bounds had to be widened (vehicle outside its limits)
+
+
+# default options per conic solver: quiet, warm-startable, tolerances fit for 1 mm tracking
+_SOLVER_DEFAULTS = {
+    # CasADi hands OSQP the matrices anew on every call, so OSQP re-equilibrates and refactors
+    # each tick: equilibration ("scaling", 10 Ruiz passes by default) was a third of the time and
+    # buys nothing on this well-scaled problem (0.65 vs 1.05 ms median); eps 1e-4 is 0.1 mm.
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 4000,
+                      "polish": False, "check_termination": 5, "scaling": 0}, "warm_start_primal": True,
+             "warm_start_dual": True, "error_on_fail": False},
+    "qpoases": {"printLevel": "none", "sparse": True, "error_on_fail": False},
+    "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False},
+    "daqp": {"error_on_fail": False},
+    "proxqp": {"proxqp": {"eps_abs": 1e-5, "max_iter": 4000}, "warm_start_primal": True,
+               "warm_start_dual": True, "error_on_fail": False},
+    "highs": {"highs": {"output_flag": False}, "error_on_fail": False},
+}
+
+
+class DoubleIntegratorMPC:
+    def __init__(self, config: MPCConfig = MPCConfig()):
+        self.cfg = c = config
+        N, dt = c.horizon, c.dt
+        X = ca.SX.sym("x", 6, N + 1)
+        U = ca.SX.sym("u", 3, N)
+        x0 = ca.SX.sym("x0", 6)
+        p_ref = ca.SX.sym("p_ref", 3, N + 1)
+        v_ref = ca.SX.sym("v_ref", 3, N + 1)
+        a_ref = ca.SX.sym("a_ref", 3, N)
+        u_prev = ca.SX.sym("u_prev", 3)
+        A = np.block([[np.eye(3), dt * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+        B = np.vstack([0.5 * dt * dt * np.eye(3), dt * np.eye(3)])
+        g, lbg, ubg = [X[:, 0] - x0], [0.0] * 6, [0.0] * 6
+        cost = 0
+        for k in range(N):
+            g.append(X[:, k + 1] - (A @ X[:, k] + B @ U[:, k]))
+            lbg += [0.0] * 6
+            ubg += [0.0] * 6
+            w = c.terminal_weight if k == N - 1 else 1.0
+            cost += w * c.q_position * ca.sumsqr(X[:3, k + 1] - p_ref[:, k + 1])
+            cost += w * c.q_velocity * ca.sumsqr(X[3:, k + 1] - v_ref[:, k + 1])
+            cost += c.r_input * ca.sumsqr(U[:, k] - a_ref[:, k])
+            cost += c.r_rate * ca.sumsqr(U[:, k] - (u_prev if k == 0 else U[:, k - 1]))
+        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        p = ca.vertcat(x0, ca.vec(p_ref), ca.vec(v_ref), ca.vec(a_ref), u_prev)
+        qp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
+        opts = {**_SOLVER_DEFAULTS.get(c.solver, {}), **c.solver_options}
+        self.solver = ca.qpsol("mpc", c.solver, qp, opts)
+        self.N = N
+        self.n_w = w.numel()
+        self._lbg = np.array(lbg)
+        self._warm: dict | None = None
+
+    def _unpack(self, w: np.ndarray):
+        nx = 6 * (self.N + 1)
+        return w[:nx].reshape(self.N + 1, 6), w[nx:].reshape(self.N, 3)
+
+    def braking_trajectory(self, x0: np.ndarray, limits: Limits) -> np.ndarray:
+        """States (N+1, 6) under full deceleration to rest (the last step brakes partially)."""
+        N, dt = self.N, self.cfg.dt
+        p0, v0 = x0[:3], x0[3:]
+        a = np.asarray(limits.acceleration, float)
+        k = np.arange(N)[:, None]
+        speed = np.maximum(np.abs(v0) - a * dt * k, 0.0)                # |v_k| before step k
+        u = -np.sign(v0) * np.minimum(a, speed / dt)                    # (N, 3)
+        v = np.vstack([v0, v0 + dt * np.cumsum(u, axis=0)])
+        p = np.vstack([p0, p0 + np.cumsum(dt * v[:-1] + 0.5 * dt * dt * u, axis=0)])
+        return np.hstack([p, v])
+
+    def bounds(self, x0: np.ndarray, limits: Limits):
+        """Variable bounds for this tick: limits, widened to contain the braking trajectory."""
+        N = self.N
+        lo = np.concatenate([limits.workspace_min, -np.asarray(limits.velocity)])
+        hi = np.concatenate([limits.workspace_max, limits.velocity])
+        brake = self.braking_trajectory(x0, limits)
+        x_lo = np.minimum(lo, brake)
+        x_hi = np.maximum(hi, brake)
+        x_lo[0], x_hi[0] = np.minimum(lo, x0), np.maximum(hi, x0)   # x_0 is the measured state
+        acc = np.asarray(limits.acceleration, float)
+        lbx = np.concatenate([x_lo.ravel(), np.tile(-acc, N)])
+        ubx = np.concatenate([x_hi.ravel(), np.tile(acc, N)])
+        widened = bool(np.any(x_lo[1:] < lo) or np.any(x_hi[1:] > hi))
+        return lbx, ubx, widened
+
+    def solve(self, x0, p_ref, v_ref, a_ref, u_prev, limits: Limits) -> MPCSolution:
+        """x0 (6,), p_ref/v_ref (N+1, 3) at t + k dt, a_ref (N, 3), u_prev (3,)."""
+        x0 = np.asarray(x0, float)
+        p = np.concatenate([x0, np.asarray(p_ref, float).ravel(), np.asarray(v_ref, float).ravel(),
+                            np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float)])
+        lbx, ubx, widened = self.bounds(x0, limits)
+        args = dict(p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._lbg)
+        if self._warm is not None:
+            args.update(self._warm)
+        start = time.perf_counter()
+        sol = self.solver(**args)
+        elapsed = time.perf_counter() - start
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        X, U = self._unpack(w)
+        ok = bool(stats.get("success", False)) and np.all(np.isfinite(w))
+        if ok:
+            self._warm = {"x0": self._shift(w), "lam_x0": np.asarray(sol["lam_x"]).ravel(),
+                          "lam_g0": np.asarray(sol["lam_g"]).ravel()}
+        else:
+            self._warm = None
+        return MPCSolution(U.copy(), X.copy(), str(stats.get("return_status", "unknown")), ok,
+                           int(stats.get("iter_count", -1)), elapsed, widened)
+
+    def _shift(self, w: np.ndarray) -> np.ndarray:
+        """The previous solution moved one step forward in time, as the next warm start."""
+        X, U = self._unpack(w)
+        return np.concatenate([np.vstack([X[1:], X[-1:]]).ravel(), np.vstack([U[1:], U[-1:]]).ravel()])
+
+    def reset(self):
+        self._warm = None

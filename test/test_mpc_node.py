@@ -1,0 +1,115 @@
+"""mpc_node with real rclpy: it answers odometry and a reference with commands, and closes the
+loop with sim_node in lockstep."""
+import threading
+import time
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Transform, Twist
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from crazyflie_sim.params import hover_pwm
+from crazyflie_sim.sim_node import SimNode
+from mpc_tracker.mpc_node import MPCNode
+from rosutil import Spinner, wait_for
+
+
+def reference_msg(stamp_node: Node, start, end, duration=4.0, stamp=None):
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = stamp if stamp is not None else stamp_node.get_clock().now().to_msg()
+    msg.header.frame_id = "world"
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    for t in np.arange(0.0, duration + 1e-9, 0.02):
+        s = min(t / duration, 1.0)
+        pt = MultiDOFJointTrajectoryPoint()
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = map(float, start + s * (end - start))
+        tf.rotation.w = 1.0
+        vel = Twist()
+        vel.linear.x, vel.linear.y, vel.linear.z = map(float, (end - start) / duration)
+        pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [Twist()]
+        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
+        msg.points.append(pt)
+    return msg
+
+
+class Probe(Node):
+    def __init__(self, context):
+        super().__init__("mpc_probe", context=context)
+        self.cmds, self.paths, self.diags, self.poses = [], [], [], []
+        self.create_subscription(Twist, "/cf1/cmd_vel_legacy", self.cmds.append, 50)
+        self.create_subscription(Path, "/cf1/mpc/predicted_path", self.paths.append, 10)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
+        self.create_subscription(PoseStamped, "/cf1/pose", self.poses.append, 50)
+        self.odom = self.create_publisher(Odometry, "/cf1/odom", 10)
+        self.ref = self.create_publisher(MultiDOFJointTrajectory, "/cf1/reference_trajectory", 10)
+
+
+def mpc_diag(probe):
+    for msg in reversed(probe.diags):
+        for st in msg.status:
+            if st.name.endswith("mpc_node"):
+                return {kv.key: kv.value for kv in st.values}
+    return None
+
+
+@pytest.mark.timeout(60)
+def test_mpc_node_answers_a_reference_with_commands():
+    with Spinner() as ros:
+        ros.add(MPCNode(context=ros.context))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.odom.get_subscription_count() > 0 and probe.ref.get_subscription_count() > 0
+                 and probe.cmds, 20, "discovery and the first command")
+        assert probe.cmds[0].linear.z == 0.0                      # unlock first
+        stop = threading.Event()
+
+        def stream_odometry():
+            while not stop.is_set():
+                msg = Odometry()
+                msg.header.stamp = probe.get_clock().now().to_msg()
+                msg.header.frame_id, msg.child_frame_id = "world", "cf1"
+                msg.pose.pose.position.z = 0.5
+                msg.pose.pose.orientation.w = 1.0
+                probe.odom.publish(msg)
+                time.sleep(0.02)
+
+        feeder = threading.Thread(target=stream_odometry, daemon=True)
+        feeder.start()
+        try:
+            probe.ref.publish(reference_msg(probe, (0, 0, 0.5), (1.0, 0, 0.5)))
+            wait_for(lambda: (mpc_diag(probe) or {}).get("mode") == "tracking", 10, "tracking")
+            n = len(probe.cmds)
+            wait_for(lambda: len(probe.cmds) > n + 10, 10, "more commands")
+        finally:
+            stop.set()
+            feeder.join(2)
+        cmd = probe.cmds[-1]
+        assert cmd.linear.x > 0.5 and abs(cmd.linear.y) < 0.5     # pitch toward +x
+        assert 0.8 * hover_pwm() < cmd.linear.z < 60000
+        assert len(probe.paths[-1].poses) == 101 and probe.paths[-1].header.frame_id == "world"
+        diag = mpc_diag(probe)
+        assert float(diag["solve_time_ms"]) > 0 and diag["solver_status"] == "solved"
+
+
+@pytest.mark.timeout(90)
+def test_mpc_flies_the_simulator_in_lockstep():
+    with Spinner() as ros:
+        sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
+            Parameter("lockstep", value=True), Parameter("start_hovering", value=True),
+            Parameter("initial_position", value=[0.0, 0.0, 0.5])]))
+        ros.add(MPCNode(context=ros.context, parameter_overrides=[
+            Parameter("run_on_odometry", value=True), Parameter("use_sim_time", value=True)]))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.ref.get_subscription_count() > 0 and probe.poses, 20, "discovery")
+        from builtin_interfaces.msg import Time
+        probe.ref.publish(reference_msg(probe, (0, 0, 0.5), (0.6, 0.3, 0.8), duration=4.0,
+                                        stamp=Time(sec=0)))
+        wait_for(lambda: probe.poses and probe.poses[-1].header.stamp.sec >= 7, 60, "7 s of flight")
+        p = probe.poses[-1].pose.position
+        assert np.linalg.norm([p.x - 0.6, p.y - 0.3, p.z - 0.8]) < 0.05
+        assert sim.sim.controller.rejected == 0
