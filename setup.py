@@ -9,6 +9,8 @@ PACKAGE = "stl_planner"
 CONSOLE_SCRIPTS = [
     "sim_node = crazyflie_sim.sim_node:main",
     "mpc_node = mpc_tracker.mpc_node:main",
+    "planner_node = stl_planner.planner_node:main",
+    "stl-mission = stl_planner.mission_runner:main",
     "stl-bench = stl_planner.bench:main",
 ]
 

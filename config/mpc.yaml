@@ -27,4 +27,5 @@ mpc_node:
     odom_timeout_s: 0.25
     reference_timeout_s: 1.0        # hold position once the reference ended this long ago
     max_replay_ticks: 10            # solver failure: replay the previous solution this many ticks
+    path_every_ticks: 5             # publish the predicted path every 5th tick (10 Hz)
     mission: ""                     # a mission file (or shipped name): its workspace and limits win

@@ -49,7 +49,7 @@ class SimNode(Node):
             ("real_time_factor", 1.0), ("lockstep", False), ("control_period_s", 0.02),
             ("lockstep_timeout_s", 0.5), ("wait_for_first_command", True),
             ("position_noise", 0.0), ("velocity_noise", 0.0), ("seed", 0),
-            ("motor_time_constant", 0.015), ("linear_drag", 0.0),
+            ("motor_time_constant", 0.015), ("linear_drag", 0.0), ("autostart", True),
         ])
         val = {q.name: q.value for q in p}
         self.name, self.frame = val["robot_name"], val["world_frame"]
@@ -73,17 +73,31 @@ class SimNode(Node):
         self.wall_start: float | None = None
         self.sim_at_wall_start = 0.0
         self.last_step_wall = time.monotonic()
+        self.publish_period = 1.0 / val["publish_rate_hz"]
+        self.started = False
+        mode = "lockstep" if self.lockstep else f"real time x{self.rtf:g}"
+        self.get_logger().info(f"simulating /{self.name} ({mode})")
+        if val["autostart"]:
+            self.start()
+
+    def start(self):
+        """Begin publishing (a runner that records everything starts us once its recorder
+        has discovered every publisher)."""
+        if self.started:
+            return
+        self.started = True
         if self.lockstep:
             self.create_timer(min(self.timeout, 0.05), self.on_lockstep_timeout)
         else:
-            self.create_timer(1.0 / val["publish_rate_hz"], self.on_realtime_tick)
+            self.create_timer(self.publish_period, self.on_realtime_tick)
         self.create_timer(1.0, self.publish_diagnostics)
+        self.last_step_wall = time.monotonic()
         self.publish_state()
-        self.get_logger().info(
-            f"simulating /{self.name} ({'lockstep' if self.lockstep else f'real time x{self.rtf:g}'})")
 
     # ------------------------------------------------------------------ inputs
     def on_command(self, msg: Twist):
+        if not self.started:
+            return
         ok = self.sim.command(msg.linear.y, msg.linear.x, msg.angular.z, msg.linear.z)
         if not ok:
             now = time.monotonic()

@@ -79,7 +79,7 @@ class MPCNode(Node):
             ("mass", 0.034), ("max_angle_deg", 20.0), ("thrust_trim", 0.0),
             ("tilt_compensation", True), ("command_lookahead_s", 0.0), ("yaw_gain", 2.0),
             ("odom_timeout_s", 0.25), ("reference_timeout_s", 1.0), ("max_replay_ticks", 10),
-            ("mission", ""),
+            ("mission", ""), ("path_every_ticks", 5),
         ])
         v = {p.name: p.value for p in params}
         self.name, self.frame = v["robot_name"], v["world_frame"]
@@ -105,6 +105,7 @@ class MPCNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, f"/{self.name}/reference_trajectory",
                                  self.on_reference, 10)
         self.run_on_odometry = v["run_on_odometry"]
+        self.path_every = max(1, int(v["path_every_ticks"]))
         if not self.run_on_odometry:
             self.create_timer(1.0 / v["rate_hz"], self.control_tick)
         self.ticks = 0
@@ -124,7 +125,9 @@ class MPCNode(Node):
         pp = msg.pose.pose.position
         self.state = VehicleState(stamp_to_sec(msg.header.stamp), np.array([pp.x, pp.y, pp.z]),
                                   world_v, euler_from_quaternion(quat)[2])
-        if self.run_on_odometry:
+        if self.run_on_odometry or self.ticks == 0:
+            # the first tick (the unlock) answers the first odometry: a simulator that holds its
+            # clock until the first setpoint would otherwise never let a sim-time timer fire
             self.control_tick(now=self.state.time)
 
     def on_reference(self, msg: MultiDOFJointTrajectory):
@@ -141,8 +144,8 @@ class MPCNode(Node):
         cmd.linear.y, cmd.linear.x, cmd.angular.z, cmd.linear.z = c.roll_deg, c.pitch_deg, c.yaw_rate_deg, c.thrust
         self.cmd_pub.publish(cmd)
         self.ticks += 1
-        if result.predicted is not None:
-            self.publish_path(now, result.predicted)
+        if result.predicted is not None and self.ticks % self.path_every == 0:
+            self.publish_path(now, result.predicted)      # for RViz; 10 Hz is plenty
         self.publish_diagnostics(now, result)
 
     def publish_path(self, now: float, positions: np.ndarray):

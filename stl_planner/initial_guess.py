@@ -47,7 +47,11 @@ def _target_box(state: stl.Formula, regions: dict) -> Box | None:
 
 
 def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[list[list[Goal]]]:
-    """Groups of alternatives of goal lists: every group needs one of its alternatives."""
+    """Groups of alternatives of goal lists: every group needs one of its alternatives.
+
+    One group per top-level conjunct, in order (a conjunct with nothing to visit, such as an
+    avoidance, has an empty group), so group g is the planner's conjunct g.
+    """
     if frag is None:
         return []
     parts = frag.children if isinstance(frag, stl.Junction) and frag.op == "&" else (frag,)
@@ -72,8 +76,7 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
                     goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx, len(groups)))
             if goals:
                 options.append(goals)
-        if options:
-            groups.append(options)
+        groups.append(options)
     return groups
 
 
@@ -176,7 +179,7 @@ class GuessBuilder:
         return [c + side * e * (1 if i % 2 == 0 else -1) for i in range(legs + 1)]
 
     # --- tour
-    def build(self, start, t0, N, last_groups=()) -> tuple[np.ndarray, np.ndarray, dict]:
+    def build(self, start, t0, N, last_groups=(), skip=()) -> tuple[np.ndarray, np.ndarray, dict]:
         """(points (N, d), segment durations (N-1,), auxiliary values by task index).
 
         First the skeleton: every goal (with detours and dwells); then the spare points split
@@ -184,7 +187,8 @@ class GuessBuilder:
         """
         self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
         now = t0
-        pending = [g for g in range(len(self.groups)) if g not in last_groups] + list(last_groups)
+        wanted = [g for g in range(len(self.groups)) if self.groups[g] and g not in skip]
+        pending = [g for g in wanted if g not in last_groups] + [g for g in last_groups if g in wanted]
         cyclic = []
         while pending:
             free = [g for g in pending if g not in last_groups] or pending

@@ -37,6 +37,7 @@ from .robustness import DEFAULT_DT, robustness
 from .splines import CENTRIPETAL_BETA, DEFAULT_DELTA, make_spline
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
+DONE_BONUS = 10.0   # metres added to a switched-off conjunct's robustness (far above any depth)
 MODES = ("robust", "boolean")
 
 # Empirical constants of centripetal Catmull-Rom with gamma = 1 (90th percentile over random
@@ -69,6 +70,10 @@ class PlannerOptions:
     robustness_dt: float = DEFAULT_DT
     gf_divisions: int = 4      # G F relaxation: windows 1 - 1/D of tau wide (encoding.py)
     ipopt: dict = field(default_factory=dict)   # extra IPOPT options, e.g. {"mu_strategy": ...}
+    # Plan to meet every 'eventually' deadline this many seconds early (at most half its window):
+    # a flown trajectory lags its plan, and with temporal predicates weighted by M a plan that
+    # maximises spatial robustness otherwise arrives with only rho/M seconds to spare.
+    deadline_margin_s: float = 0.0
 
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
@@ -151,9 +156,15 @@ class SplinePlanner:
         aux_of = {task: A[i] for i, task in enumerate(aux_kinds)}
         lengths = [ca.sqrt(ca.sumsqr(q[i + 1] - q[i]) + opt.delta ** 2) for i in range(N - 1)]
         lbg, ubg, g = [], [], []
+        # Replanning online keeps the previous plan's arrival time at the next control point:
+        # re-timing the first (partly flown) segment by (4.2) from the current position would
+        # give gamma*sqrt(L - x) > the old plan's remaining time, and replanning every 0.2 s would
+        # then slow the whole flight down (about 2x in the limit). fix_first = 1 uses first_dt.
+        first_dt, fix_first = ca.SX.sym("first_dt"), ca.SX.sym("fix_first")
         if opt.spline == "catmull_rom":
             Tdur = ca.SX.sym("T", 0)
             durations = [self.gamma * L ** CENTRIPETAL_BETA for L in lengths]   # (4.2)
+            durations[0] = fix_first * first_dt + (1 - fix_first) * durations[0]
             h = [L / 4.0 for L in lengths]                                          # (2.48)
         else:
             Tdur = ca.SX.sym("T", N - 1)
@@ -172,22 +183,33 @@ class SplinePlanner:
         for dur in durations:
             t.append(t[-1] + dur)
 
+        def early(a, b):
+            return b - min(opt.deadline_margin_s, 0.5 * (b - a))
+
         def encode(frag) -> Smooth:
             if isinstance(frag, stl.Junction):
                 kids = [encode(c) for c in frag.children]
                 return enc.smin(kids) if frag.op == "&" else enc.smax(kids)
             s = frag.state
             if frag.kind == "F":
-                return enc.eventually(s, frag.a, frag.b, q, t)
+                return enc.eventually(s, frag.a, early(frag.a, frag.b), q, t)
             if frag.kind == "G":
                 return enc.always(s, frag.a, frag.b, q, t, h)
             if frag.kind == "FG":                  # (4.14): G[t', t'+tau] with a <= t' <= b
                 tp = aux_of[frag]
                 return enc.always(s, tp, tp + frag.tau, q, t, h)
             windows = always_eventually_windows(frag.a, frag.b, frag.tau, opt.gf_divisions)   # (4.16)
-            return enc.smin([enc.eventually(s, lo, hi, q, t) for lo, hi in windows])
+            return enc.smin([enc.eventually(s, lo, early(lo, hi), q, t) for lo, hi in windows])
 
-        rho = encode(self.rest)
+        # Top-level conjuncts can be switched off at run time (satisfied by the flown trajectory,
+        # or past hope) without rebuilding: a parameter adds DONE_BONUS to their robustness, so
+        # the smooth min ignores them and the NLP keeps its structure and warm start.
+        self.conjuncts = list(self.rest.children) if (isinstance(self.rest, stl.Junction)
+                                                       and self.rest.op == "&") else [self.rest]
+        done = ca.SX.sym("done", len(self.conjuncts))
+        parts = [encode(c) for c in self.conjuncts]
+        parts = [Smooth(part.expr + DONE_BONUS * done[i], part.lo, part.hi) for i, part in enumerate(parts)]
+        rho = enc.smin(parts)
         self.epsilon_hi, self.epsilon = rho.hi, max(abs(rho.lo), abs(rho.hi))
         # always-avoid conjuncts: one hard constraint per segment hull (and the final hover)
         for task in self.avoid:
@@ -209,7 +231,7 @@ class SplinePlanner:
             objective = -rho.expr
 
         x = ca.vertcat(ca.vec(Q), A, Tdur, slack)
-        p = ca.vertcat(q0, t0)
+        p = ca.vertcat(q0, t0, done, first_dt, fix_first)
         self.n_x, self.n_g = x.numel(), len(g)
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
         base = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -233,7 +255,7 @@ class SplinePlanner:
         self._aux_tasks = aux_kinds
         for task in aux_kinds:
             lbx.append([task.a])
-            ubx.append([task.b])
+            ubx.append([task.b - min(opt.deadline_margin_s, 0.5 * (task.b - task.a))])
         if opt.spline == "rest_to_rest":
             lbx.append(np.full(N - 1, 0.1))                 # (3.30d)
             ubx.append(np.full(N - 1, m.horizon))
@@ -257,19 +279,35 @@ class SplinePlanner:
             x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, self._p_guess)))
         return x
 
-    def initial_guess(self, start, t0: float = 0.0) -> np.ndarray:
+    def initial_guess(self, start, t0: float = 0.0, done=None) -> np.ndarray:
         """The best of a few tours (deadline order, and each dwell task moved last)."""
-        p = self._p_guess = np.concatenate([start, [t0]])
+        flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
+        p = self._p_guess = np.concatenate([start, [t0], flags, [0.0, 0.0]])
+        skip = {g for g in range(len(self.guess.groups)) if flags[g] > 0}
         orders = [()] + [(g,) for g, alts in enumerate(self.guess.groups)
-                         if any(goal.dwell > 0 for alt in alts for goal in alt)]
+                         if g not in skip and any(goal.dwell > 0 for alt in alts for goal in alt)]
         best, best_val = None, -np.inf
         for last in orders:
-            pts, durs, aux = self.guess.build(start, t0, self.N, last)
+            pts, durs, aux = self.guess.build(start, t0, self.N, last, skip)
             x = self._pack(pts, durs, aux)
             val = float(self._rho(x, p)) - 10.0 * self._violation(x, p)
             if val > best_val:
                 best, best_val = x, val
         return best
+
+    def shifted(self, plan: Plan, passed: int) -> np.ndarray:
+        """A primal start for the next solve after the vehicle passed `passed` control points:
+        drop them and repeat the last point (the shrinking horizon of thesis section 5.2.1)."""
+        x = plan._warm["x"].copy()
+        nq = (self.N - 1) * self.d
+        Q = x[:nq].reshape(self.N - 1, self.d)
+        passed = min(passed, self.N - 2)
+        x[:nq] = np.vstack([Q[passed:], np.repeat(Q[-1:], passed, axis=0)]).ravel()
+        if self.opt.spline == "rest_to_rest":
+            na = len(self._aux_tasks)
+            T = x[nq + na:nq + na + self.N - 1]
+            x[nq + na:nq + na + self.N - 1] = np.concatenate([T[passed:], np.full(passed, 0.1)])
+        return np.clip(x, self._lbx, self._ubx)
 
     def _violation(self, x, p) -> float:
         if not self.n_g:
@@ -285,21 +323,29 @@ class SplinePlanner:
 
     # ------------------------------------------------------------------ solving
     def solve(self, start=None, t0: float = 0.0, warm: Plan | None = None,
-              x0: np.ndarray | None = None) -> Plan:
+              x0: np.ndarray | None = None, done=None, verify: bool = True,
+              first_duration: float | None = None) -> Plan:
         """Plan from `start` at mission time `t0`.
 
         warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
         warm solve not give a satisfying plan, a cold solve from the planner's own guess follows
         (solve_time then counts both). x0: a primal start to use instead of the guess.
+        done: one flag per top-level conjunct (`self.conjuncts`); 1 switches it off.
+        verify: check the plan's exact robustness (over the formula from t0); an online caller
+        that checks flown history + plan itself passes False.
+        first_duration: Catmull-Rom only: seconds to the first free control point, instead of
+        (4.2) (an online replan keeps the previous plan's arrival time there).
         """
         start = np.asarray(self.mission.start if start is None else start, float)
         if start.shape != (self.d,) or not np.all(np.isfinite(start)):
             raise ValueError(f"start must be {self.d} finite numbers, got {start}")
-        p = np.concatenate([start, [t0]])
+        flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
+        fixed = first_duration is not None and self.opt.spline == "catmull_rom"
+        p = np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)]])
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         if warm is not None and warm._warm is not None:
             plan = self._run(self._warm, p, dict(args, x0=warm._warm["x"], lam_x0=warm._warm["lam_x"],
-                                                 lam_g0=warm._warm["lam_g"]))
+                                                 lam_g0=warm._warm["lam_g"]), verify)
             plan.warm_started = True
             if plan.ok:
                 return plan
@@ -307,35 +353,38 @@ class SplinePlanner:
         else:
             spent = 0.0
         t_guess = time.perf_counter()
-        x_start = self.initial_guess(start, t0) if x0 is None else np.asarray(x0, float)
+        x_start = self.initial_guess(start, t0, flags) if x0 is None else np.asarray(x0, float)
         guess_time = time.perf_counter() - t_guess
-        plan = self._run(self._cold, p, dict(args, x0=x_start))
+        plan = self._run(self._cold, p, dict(args, x0=x_start), verify)
         plan.guess_time, plan.solve_time = guess_time, plan.solve_time + spent
         return plan
 
-    def _run(self, solver, p, args) -> Plan:
+    def _run(self, solver, p, args, verify: bool = True) -> Plan:
         t_solve = time.perf_counter()
         try:
             sol = solver(**args)
         except RuntimeError as err:     # evaluation errors: report, never raise in normal use
-            return self._failed(p[:self.d], float(p[-1]), f"solver_error: {err}")
+            return self._failed(p[:self.d], float(p[self.d]), f"solver_error: {err}")
         solve_time = time.perf_counter() - t_solve
         stats = solver.stats()
         x = np.asarray(sol["x"]).ravel()
         plan = self._plan_from(x, p, stats.get("return_status", "unknown"),
-                               int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")))
+                               int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")),
+                               verify)
         plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
                       "lam_g": np.asarray(sol["lam_g"]).ravel()}
         return plan
 
-    def _plan_from(self, x, p, solver_status, iterations, solve_time, success) -> Plan:
+    def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True) -> Plan:
         nq = (self.N - 1) * self.d
         points = np.vstack([p[:self.d], x[:nq].reshape(self.N - 1, self.d)])
+        t0 = float(p[self.d])
         times = np.asarray(self._times(x, p)).ravel()
         aux = x[nq:nq + len(self._aux_tasks)]
         smooth = float(self._rho(x, p))
-        t0 = float(p[-1])
-        if np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
+        if not verify:
+            rho, relaxed = math.nan, None
+        elif np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
             spline = make_spline(self.opt.spline, points, times)
             regions = self.mission.regions
             rho = robustness(self.mission.formula, spline, regions, t0, self.opt.robustness_dt)
@@ -346,6 +395,8 @@ class SplinePlanner:
         feasible = success or self._violation(x, p) < 1e-6
         if not feasible:
             status = solver_status
+        elif not verify:
+            status = "ok"
         else:
             status = "ok" if rho > 0 else "not_satisfying"
         return Plan(self.opt.spline, points, times, smooth, rho, relaxed, status, solver_status,

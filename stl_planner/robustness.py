@@ -14,7 +14,7 @@ import math
 from typing import Callable
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from . import spec as stl
 
@@ -38,29 +38,43 @@ def _grid_index(x: float, dt: float, inward_up: bool) -> int:
     return math.ceil(r) if inward_up else math.floor(r)
 
 
-def _window(x: np.ndarray, lo: int, hi: int, reduce) -> np.ndarray:
-    """out[j] = reduce(x[j+lo .. j+hi]); past the end the signal holds its last value."""
+def _window(x: np.ndarray, lo: int, hi: int, running_filter) -> np.ndarray:
+    """out[j] = max or min of x[j+lo .. j+hi], in O(n) (van Herk / Gil-Werman running filters);
+    past the end the signal holds its last value."""
     n = len(x)
     hi = max(hi, lo)
+    width = hi - lo + 1
     padded = np.concatenate([x, np.full(hi + 1, x[-1])])
-    return reduce(sliding_window_view(padded[lo:lo + n + hi - lo], hi - lo + 1), axis=1)[:n]
+    # scipy centres the window; origin -(width // 2) makes it start at the output index
+    out = running_filter(padded, size=width, mode="nearest", origin=-(width // 2))
+    return out[lo:lo + n]
 
 
-def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict) -> np.ndarray:
-    """Robustness rho^phi(x, t_j) at every grid time t_j = t0 + j dt."""
+def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict,
+           unknown_from: int | None = None, unknown_value: float = -np.inf) -> np.ndarray:
+    """Robustness rho^phi(x, t_j) at every grid time t_j = t0 + j dt.
+
+    unknown_from: grid index from which the trajectory is not known yet; every atom is then taken
+    as `unknown_value` there: with -inf a positive result means "satisfied whatever happens
+    next", with +inf a negative one means "violated whatever happens next".
+    """
     if isinstance(phi, stl.Atom):
         box = regions[phi.region]
         rho = box_robustness(positions, box.lo, box.hi)
-        return -rho if phi.negated else rho
+        rho = -rho if phi.negated else rho
+        if unknown_from is not None:
+            rho[unknown_from:] = unknown_value
+        return rho
     if isinstance(phi, (stl.And, stl.Or)):
-        kids = np.stack([signal(c, positions, dt, regions) for c in phi.children])
+        kids = np.stack([signal(c, positions, dt, regions, unknown_from, unknown_value)
+                         for c in phi.children])
         return kids.min(axis=0) if isinstance(phi, stl.And) else kids.max(axis=0)
-    child = signal(phi.child, positions, dt, regions)
+    child = signal(phi.child, positions, dt, regions, unknown_from, unknown_value)
     if isinstance(phi, stl.Eventually):   # inward: [ceil(a), floor(b)]
         lo, hi = _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False)
-        return _window(child, lo, hi, np.max)
+        return _window(child, lo, hi, maximum_filter1d)
     lo, hi = _grid_index(phi.a, dt, False), _grid_index(phi.b, dt, True)   # outward
-    return _window(child, lo, hi, np.min)
+    return _window(child, lo, hi, minimum_filter1d)
 
 
 def grid(t0: float, bound: float, dt: float = DEFAULT_DT) -> np.ndarray:
@@ -73,6 +87,17 @@ def robustness(phi: stl.Formula, sample: Callable[[np.ndarray], np.ndarray], reg
     """rho^phi(x, t0) for a trajectory given as `sample(times) -> (len(times), d) positions`."""
     times = grid(t0, stl.time_bound(phi), dt)
     return float(signal(phi, sample(times), dt, regions)[0])
+
+
+def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0: float = 0.0,
+                      dt: float = DEFAULT_DT) -> tuple[float, float]:
+    """(worst, best) robustness of phi at t0 over every continuation of a trajectory known up
+    to t_now: worst > 0 means satisfied whatever happens next, best < 0 violated whatever."""
+    times = grid(t0, stl.time_bound(phi), dt)
+    unknown = int(np.searchsorted(times, t_now + 1e-9))
+    positions = sample(times)
+    return (float(signal(phi, positions, dt, regions, unknown, -np.inf)[0]),
+            float(signal(phi, positions, dt, regions, unknown, np.inf)[0]))
 
 
 def robustness_signal(phi: stl.Formula, sample, regions: dict, t0: float, t1: float,

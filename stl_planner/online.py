@@ -1,0 +1,154 @@
+"""Online receding-horizon replanning (thesis section 5.2.1), free of ROS.
+
+* Shrinking horizon: time windows stay in absolute mission time; each replan starts at the
+  current mission time t0 with the first control point tied to the current position.
+* Warm start from the previous solution; once the vehicle has passed control points their
+  slots are dropped and the last point repeated (the thesis's shrinking set of free points).
+  The new plan keeps the previous plan's arrival time at the next control point.
+* Top-level conjuncts that the flown trajectory has settled (satisfied whatever happens next
+  with at least `settle_depth` of robustness, e.g. a target pair visited) are switched off in
+  the NLP without rebuilding it; so are ones settled as violated (a missed deadline), which are
+  reported.
+* A new plan is accepted only if the solver converged within the deadline and the exact
+  robustness of the full mission formula over (flown history + new plan) is positive, or at
+  least better than the current plan's; otherwise it is dropped and the current plan stays.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import spec as stl
+from .mission import Mission
+from .planner import Plan, PlannerOptions, SplinePlanner
+from .robustness import SampledTrajectory, robustness, robustness_bounds
+
+
+@dataclass
+class ReplanResult:
+    accepted: bool
+    reason: str                       # "accepted", "first plan", or why it was dropped
+    plan: Plan | None
+    solve_time: float
+    predicted_robustness: float       # exact, mission formula over flown + this plan
+    remaining: str                    # the formula still to be satisfied
+    settled: dict = field(default_factory=dict)   # conjunct text -> "satisfied" | "violated"
+
+
+MIN_FIRST_DT = 0.3   # s: never ask to reach the next control point sooner than this
+
+
+class OnlineReplanner:
+    def __init__(self, mission: Mission, options: PlannerOptions, solve_deadline_s: float = 0.1,
+                 check_dt: float = 0.05, settle_depth: float = 0.1):
+        self.mission = mission
+        self.planner = SplinePlanner(mission, options)
+        self.deadline = solve_deadline_s
+        self.check_dt = check_dt
+        self.settle_depth = settle_depth
+        self.conjuncts = self.planner.conjuncts
+        self.done = np.zeros(len(self.conjuncts))
+        self.settled: dict[int, str] = {}
+        self.times: list[float] = []
+        self.positions: list[np.ndarray] = []
+        self.current: Plan | None = None
+        self.current_robustness = -math.inf
+
+    @property
+    def build_time(self) -> float:
+        return self.planner.build_time
+
+    def observe(self, t: float, position) -> None:
+        """A flown position (the mission's dimensions) at mission time t."""
+        if self.times and t <= self.times[-1]:
+            return
+        self.times.append(float(t))
+        self.positions.append(np.asarray(position, float)[:self.mission.dim])
+
+    def flown(self) -> SampledTrajectory | None:
+        if not self.times:
+            return None
+        return SampledTrajectory(self.times, np.array(self.positions))
+
+    def update_settled(self, now: float) -> None:
+        flown = self.flown()
+        if flown is None:
+            return
+        for i, conj in enumerate(self.conjuncts):
+            if i in self.settled:
+                continue
+            worst, best = robustness_bounds(conj.to_formula(), flown, self.mission.regions, now,
+                                            dt=self.check_dt)
+            # satisfied for good once deep enough (or as deep as it can still get): switching a
+            # conjunct off at its first, grazing entry would leave its robustness near zero
+            if worst > 0 and (worst >= self.settle_depth or worst >= best - 1e-9):
+                self.settled[i] = "satisfied"
+            elif best < 0:
+                self.settled[i] = "violated"
+            if i in self.settled:
+                self.done[i] = 1.0
+
+    def remaining(self) -> str:
+        parts = [str(c) for i, c in enumerate(self.conjuncts) if i not in self.settled]
+        parts += [str(t) for t in self.planner.avoid]
+        return " & ".join(parts) if parts else "(nothing: every conjunct is settled)"
+
+    def combined(self, plan: Plan, now: float):
+        """Flown history up to now, then the plan."""
+        flown, spline = self.flown(), plan.make_spline()
+
+        def sample(times):
+            times = np.asarray(times, float)
+            out = spline(times)
+            if flown is not None:
+                past = times <= now
+                out[past] = flown(times[past])
+            return out
+
+        return sample
+
+    def predicted_robustness(self, plan: Plan, now: float) -> float:
+        return robustness(self.mission.formula, self.combined(plan, now), self.mission.regions,
+                          0.0, self.check_dt)
+
+    def replan(self, now: float, position) -> ReplanResult:
+        position = np.asarray(position, float)[:self.mission.dim]
+        self.observe(now, position)
+        self.update_settled(now)
+        start = time.perf_counter()
+        warm, x0, first_dt = None, None, None
+        if self.current is not None and self.current._warm is not None:
+            times = self.current.times
+            # a point due within MIN_FIRST_DT counts as reached: otherwise a point kept at the
+            # vehicle's position would be re-timed into the future at every replan, forever
+            passed = int(np.searchsorted(times[1:], now + MIN_FIRST_DT, side="right"))
+            if passed == 0:
+                warm = self.current
+            else:
+                x0 = self.planner.shifted(self.current, passed)
+            if passed + 1 < len(times):       # keep the arrival time at the next point
+                first_dt = float(times[passed + 1]) - now
+        plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
+                                  verify=False, first_duration=first_dt)
+        solve_time = time.perf_counter() - start
+        verdicts = {str(self.conjuncts[i]): v for i, v in self.settled.items()}
+        if not plan.ok:
+            return ReplanResult(False, f"solver: {plan.status}", plan, solve_time, -math.inf,
+                                self.remaining(), verdicts)
+        if solve_time > self.deadline:
+            return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
+                                solve_time, -math.inf, self.remaining(), verdicts)
+        rho = self.predicted_robustness(plan, now)
+        if self.current is not None:
+            self.current_robustness = self.predicted_robustness(self.current, now)
+        if self.current is None or rho > 0 or rho >= self.current_robustness:
+            reason = "first plan" if self.current is None else "accepted"
+            self.current, self.current_robustness = plan, rho
+            plan.robustness = rho
+            return ReplanResult(True, reason, plan, solve_time, rho, self.remaining(), verdicts)
+        return ReplanResult(False, f"worse than the current plan ({rho:.3f} < "
+                                   f"{self.current_robustness:.3f})", plan, solve_time, rho,
+                            self.remaining(), verdicts)

@@ -1,0 +1,70 @@
+"""Record topics to a rosbag2 bag in MCAP storage (ros2msg schemas, CDR), with rosbags' writer.
+
+Messages are taken raw (already CDR-serialised by rclpy) and written as they are, stamped with
+the node's clock (simulated time under use_sim_time). `ros2 bag info/play` and Foxglove open it.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+# topic name (with {name} for the robot) -> message type
+RECORDED_TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/{name}/pose": "geometry_msgs/msg/PoseStamped",
+    "/{name}/odom": "nav_msgs/msg/Odometry",
+    "/{name}/cmd_vel_legacy": "geometry_msgs/msg/Twist",
+    "/{name}/reference_trajectory": "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    "/{name}/mpc/predicted_path": "nav_msgs/msg/Path",
+    "/{name}/stl_plan/path": "nav_msgs/msg/Path",
+    "/{name}/stl_plan/markers": "visualization_msgs/msg/MarkerArray",
+    "/{name}/stl_plan/mission": "std_msgs/msg/String",
+    "/{name}/stl_plan/mission_active": "std_msgs/msg/String",
+}
+LATCHED_TOPICS = {"/{name}/stl_plan/mission_active"}
+
+
+def message_class(msgtype: str):
+    pkg, _, name = msgtype.split("/")
+    module = __import__(f"{pkg}.msg", fromlist=[name])
+    return getattr(module, name)
+
+
+class Recorder(Node):
+    def __init__(self, bag: Path, robot_name: str = "cf1", **kwargs):
+        super().__init__("recorder", **kwargs)
+        self.bag = Path(bag)
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.counts: dict[str, int] = {}
+        self.closed = False
+        for pattern, msgtype in RECORDED_TOPICS.items():
+            topic = pattern.format(name=robot_name)
+            conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+            latched = pattern in LATCHED_TOPICS
+            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self.counts[topic] = 0
+            self.create_subscription(message_class(msgtype), topic,
+                                     lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True)
+
+    def _write(self, conn, topic: str, data: bytes):
+        if self.closed:
+            return
+        self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+        self.counts[topic] += 1
+
+    def close(self, custom: dict | None = None):
+        """Finish the bag (metadata.yaml and the MCAP summary); safe to call twice."""
+        if self.closed:
+            return
+        for key, value in (custom or {}).items():
+            self.writer.set_custom_data(key, str(value))
+        self.closed = True
+        self.writer.close()

@@ -1,0 +1,165 @@
+"""Plans and missions as ROS messages (message classes only; no rclpy node here)."""
+from __future__ import annotations
+
+import colorsys
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, PoseStamped, Transform, Twist
+from nav_msgs.msg import Path
+from std_msgs.msg import ColorRGBA
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from . import spec as stl
+from .splines import hull_halfwidths
+
+HOLD_AFTER_END_S = 1.0   # the reference repeats the final point this long after the plan ends
+
+
+def to_time(t: float) -> Time:
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def to_duration(t: float) -> Duration:
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Duration(sec=sec, nanosec=nsec)
+
+
+def lift(points: np.ndarray, altitude: float) -> np.ndarray:
+    """Mission coordinates (2D or 3D) to world 3D: a 2D mission flies at `altitude`."""
+    points = np.atleast_2d(points)
+    if points.shape[1] == 3:
+        return points
+    return np.hstack([points, np.full((len(points), 1), altitude)])
+
+
+def sample_plan(plan, t_from: float, period: float, altitude: float):
+    """Times (mission), positions, velocities, accelerations (world 3D) from t_from to the end."""
+    times = np.arange(t_from, max(plan.times[-1], t_from) + HOLD_AFTER_END_S + 1e-9, period)
+    p, v, a = plan.make_spline().evaluate(times)
+    if p.shape[1] == 2:
+        zeros = np.zeros((len(times), 1))
+        p, v, a = lift(p, altitude), np.hstack([v, zeros]), np.hstack([a, zeros])
+    return times, p, v, a
+
+
+def reference_msg(plan, t_from: float, stamp: Time, frame: str, altitude: float,
+                  period: float = 0.02) -> MultiDOFJointTrajectory:
+    times, p, v, a = sample_plan(plan, t_from, period, altitude)
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    msg.joint_names = ["base_link"]
+    for k in range(len(times)):
+        pt = MultiDOFJointTrajectoryPoint()
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = map(float, p[k])
+        tf.rotation.w = 1.0
+        vel, acc = Twist(), Twist()
+        vel.linear.x, vel.linear.y, vel.linear.z = map(float, v[k])
+        acc.linear.x, acc.linear.y, acc.linear.z = map(float, a[k])
+        pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [acc]
+        pt.time_from_start = to_duration(times[k] - t_from)
+        msg.points.append(pt)
+    return msg
+
+
+def path_msg(plan, t_from: float, mission_start: float, frame: str, altitude: float) -> Path:
+    times, p, _, _ = sample_plan(plan, t_from, 0.1, altitude)
+    msg = Path()
+    msg.header.stamp, msg.header.frame_id = to_time(mission_start + t_from), frame
+    for t, q in zip(times, p):
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = to_time(mission_start + t), frame
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, q)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def region_roles(mission) -> dict:
+    """region -> ('obstacle', None) | ('target', group index) | ('other', None)."""
+    roles = {name: ("other", None) for name in mission.regions}
+    rest, avoid = stl.split_avoidance(mission.fragment)
+    for task in avoid:
+        for at in stl.atoms(task.state):
+            roles[at.region] = ("obstacle", None)
+    if rest is not None:
+        parts = rest.children if isinstance(rest, stl.Junction) and rest.op == "&" else (rest,)
+        for g, part in enumerate(parts):
+            for at in stl.atoms(part.to_formula()):
+                if not at.negated and roles[at.region][0] == "other":
+                    roles[at.region] = ("target", g)
+    return roles
+
+
+def _colour(r, g, b, a) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _point(xyz) -> Point:
+    return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+
+
+def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
+    """Regions coloured by role (obstacles red, one colour per target group), control points,
+    and the hull bound (4.1)/(2.48) of each spline segment."""
+    out = MarkerArray()
+    roles = region_roles(mission)
+    groups = max([g for role, g in roles.values() if role == "target"] + [0]) + 1
+    for i, (name, box) in enumerate(mission.regions.items()):
+        role, g = roles[name]
+        m = Marker(ns="regions", id=i, type=Marker.CUBE, action=Marker.ADD)
+        m.header.frame_id = frame
+        lo, hi = lift(box.lo, altitude - 0.05)[0], lift(box.hi, altitude + 0.05)[0]
+        m.pose.position = _point(0.5 * (lo + hi))
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = map(float, hi - lo)
+        if role == "obstacle":
+            m.color = _colour(0.9, 0.1, 0.1, 0.6)
+        elif role == "target":
+            m.color = _colour(*colorsys.hsv_to_rgb((g / groups + 0.15) % 1.0, 0.7, 0.9), 0.4)
+        else:
+            m.color = _colour(0.6, 0.6, 0.6, 0.3)
+        m.text = name
+        out.markers.append(m)
+    pts = lift(plan.control_points, altitude)
+    cp = Marker(ns="control_points", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
+    cp.header.frame_id = frame
+    cp.pose.orientation.w = 1.0
+    cp.scale.x = cp.scale.y = cp.scale.z = 0.06
+    cp.color = _colour(1.0, 1.0, 1.0, 1.0)
+    cp.points = [_point(p) for p in pts]
+    out.markers.append(cp)
+    if plan.spline == "catmull_rom":
+        h = hull_halfwidths(plan.control_points)
+        for i in range(len(pts) - 1):
+            out.markers.append(_hull_marker(i, plan.control_points[i], plan.control_points[i + 1],
+                                            h[i], frame, altitude))
+    return out
+
+
+def _hull_marker(i, qa, qb, h, frame, altitude) -> Marker:
+    """The convex hull of the two hypercubes of half-side h on a segment's end points."""
+    from itertools import product
+
+    from scipy.spatial import ConvexHull
+
+    d = len(qa)
+    corners = np.array([q + np.array(s) * h for q in (qa, qb) for s in product((-1, 1), repeat=d)])
+    m = Marker(ns="segment_hulls", id=i, action=Marker.ADD)
+    m.header.frame_id = frame
+    m.pose.orientation.w = 1.0
+    m.color = _colour(0.5, 0.5, 0.9, 0.25)
+    hull = ConvexHull(corners)
+    if d == 2:
+        m.type = Marker.LINE_STRIP
+        m.scale.x = 0.01
+        ring = list(hull.vertices) + [hull.vertices[0]]
+        m.points = [_point(lift(corners[k], altitude)[0]) for k in ring]
+    else:
+        m.type = Marker.TRIANGLE_LIST
+        m.scale.x = m.scale.y = m.scale.z = 1.0
+        m.points = [_point(corners[k]) for simplex in hull.simplices for k in simplex]
+    return m

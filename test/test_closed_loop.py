@@ -1,0 +1,178 @@
+"""Closed-loop missions with real rclpy nodes: in one process (stl-mission), and as three
+separate processes talking over DDS; plus the planner's mission-update path."""
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from std_msgs.msg import String
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from rosutil import Spinner, domain_id, wait_for
+from stl_planner.analysis import read_bag
+from stl_planner.mission import load_mission
+from stl_planner.mission_runner import run_mission
+from stl_planner.planner_node import PlannerNode
+from stl_planner.robustness import SampledTrajectory, robustness
+
+ROOT = Path(__file__).resolve().parent.parent
+SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
+
+
+@pytest.mark.timeout(120)
+def test_short_mission_in_lockstep_satisfies_its_spec_and_records_everything(tmp_path):
+    bag = tmp_path / "bag"
+    report = tmp_path / "report.json"
+    r = run_mission(SHORT, bag=bag, lockstep=True, report=report, domain_id=domain_id(),
+                    wall_timeout=90, quiet=True)
+    assert r["satisfied"] and r["robustness"] > 0.05
+    assert r["min_obstacle_clearance"] > 0
+    assert r["replans"] >= 110 and r["planner_solve_time_max_s"] < 1.0
+    assert json.loads(report.read_text()) == r
+    assert (bag / "metadata.yaml").is_file() and list(bag.glob("*.mcap"))
+    data = read_bag(bag)
+    n = {topic: len(msgs) for topic, msgs in data.messages.items()}
+    steps = n["/cf1/pose"]
+    assert steps >= 24 / 0.02                              # 50 Hz of simulated time, 24 s
+    assert n["/cf1/odom"] == n["/clock"] == steps
+    assert abs(n["/cf1/cmd_vel_legacy"] - steps) <= 1      # one command per period
+    assert n["/cf1/reference_trajectory"] == n["/cf1/stl_plan/path"] == n["/cf1/stl_plan/markers"] == r["replans"]
+    assert n["/cf1/stl_plan/mission_active"] == 1
+    assert n["/cf1/mpc/predicted_path"] >= steps // 5 - 1
+    assert data.types["/cf1/reference_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"
+    # a flown trajectory re-evaluated here agrees with the report
+    m = load_mission(SHORT)
+    t0 = data.get("/cf1/reference_trajectory")[0][1].header.stamp
+    t0 = t0.sec + t0.nanosec * 1e-9
+    poses = data.get("/cf1/pose")
+    T = np.array([p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t0 for _, p in poses])
+    P = np.array([[p.pose.position.x, p.pose.position.y] for _, p in poses])
+    keep = T >= -1e-9
+    assert robustness(m.formula, SampledTrajectory(T[keep], P[keep]), m.regions) == pytest.approx(r["robustness"])
+
+
+class MissionProbe(Node):
+    def __init__(self, context):
+        super().__init__("mission_probe", context=context)
+        self.diags, self.refs, self.active = [], [], []
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
+        self.create_subscription(MultiDOFJointTrajectory, "/cf1/reference_trajectory", self.refs.append, 10)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, "/cf1/stl_plan/mission_active", self.active.append, latched)
+        self.mission = self.create_publisher(String, "/cf1/stl_plan/mission", 10)
+        self.odom = self.create_publisher(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry, "/cf1/odom", 10)
+
+    def planner_status(self):
+        for msg in reversed(self.diags):
+            for st in msg.status:
+                if st.name == "cf1/planner_node":
+                    return st.message, {kv.key: kv.value for kv in st.values}
+        return None, {}
+
+
+@pytest.mark.timeout(60)
+def test_a_new_mission_while_flying_and_a_bad_one_rejected():
+    with Spinner() as ros:
+        ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+            Parameter("mission", value=str(SHORT)), Parameter("replan_period_s", value=0.1)]))
+        probe = ros.add(MissionProbe(ros.context))
+        wait_for(lambda: probe.odom.get_subscription_count() > 0 and probe.mission.get_subscription_count() > 0
+                 and probe.active, 20, "discovery")
+        from nav_msgs.msg import Odometry
+
+        def send_odom(xy):
+            msg = Odometry()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.pose.pose.position.x, msg.pose.pose.position.y = xy
+            msg.pose.pose.position.z = 0.5
+            probe.odom.publish(msg)
+
+        for _ in range(5):
+            send_odom((-1.0, -1.0))
+            time.sleep(0.05)
+        wait_for(lambda: probe.refs, 10, "the first plan")
+        assert probe.planner_status()[1]["mission"] == "short_mission"
+        bad = SHORT.read_text().replace("F[0,10] A", "F[0,8] Q")
+        probe.mission.publish(String(data=bad))
+        wait_for(lambda: (probe.planner_status()[0] or "").startswith("mission rejected"), 10, "rejection")
+        assert "unknown region 'Q'" in probe.planner_status()[0]
+        n = len(probe.refs)
+        send_odom((-1.0, -1.0))
+        wait_for(lambda: len(probe.refs) > n, 10, "planning to go on")
+        assert probe.planner_status()[1]["mission"] == "short_mission"
+        good = SHORT.read_text().replace("name: short_mission", "name: second_mission").replace(
+            "F[0,24] B", "F[0,16] (B | A)")
+        probe.mission.publish(String(data=good))
+        wait_for(lambda: len(probe.active) >= 2, 10, "the new mission to be latched")
+        send_odom((-1.0, -1.0))
+        wait_for(lambda: probe.planner_status()[1].get("mission") == "second_mission", 10, "the new mission")
+
+
+@pytest.mark.timeout(150)
+def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + 7) % 200 + 20),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    cfg = ROOT / "config"
+    common = ["-p", "use_sim_time:=true"]
+    procs = [
+        [sys.executable, "-m", "crazyflie_sim.sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
+         "-p", "lockstep:=true", "-p", "initial_position:=[-1.0, -1.0, 0.5]"],
+        [sys.executable, "-m", "mpc_tracker.mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
+         *common, "-p", "run_on_odometry:=true", "-p", f"mission:={SHORT}"],
+        [sys.executable, "-m", "stl_planner.planner_node", "--ros-args", "--params-file",
+         str(cfg / "planner.yaml"), *common, "-p", f"mission:={SHORT}"],
+    ]
+    logs = [open(tmp_path / f"p{i}.log", "w") for i in range(3)]
+    running = [subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+               for cmd, log in zip(procs, logs)]
+    try:
+        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        node = Node("observer", context=ctx)
+        poses, refs = [], []
+        node.create_subscription(PoseStamped, "/cf1/pose", poses.append, 100)
+        node.create_subscription(MultiDOFJointTrajectory, "/cf1/reference_trajectory", refs.append, 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+            if refs and poses:
+                t0 = refs[0].header.stamp.sec + refs[0].header.stamp.nanosec * 1e-9
+                if poses[-1].header.stamp.sec + poses[-1].header.stamp.nanosec * 1e-9 > t0 + 24.5:
+                    break
+            assert all(p.poll() is None for p in running), "a node died"
+        assert refs, "no plan arrived"
+        m = load_mission(SHORT)
+        t0 = refs[0].header.stamp.sec + refs[0].header.stamp.nanosec * 1e-9
+        T = np.array([p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t0 for p in poses])
+        P = np.array([[p.pose.position.x, p.pose.position.y] for p in poses])
+        keep = T >= 0
+        assert T[-1] > 24.0, "the flight did not reach the horizon"
+        assert robustness(m.formula, SampledTrajectory(T[keep], P[keep]), m.regions) > 0
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    finally:
+        for p in running:
+            p.terminate()
+        for p in running:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for log in logs:
+            log.close()

@@ -1,0 +1,72 @@
+"""Online replanning without ROS: settling conjuncts, shifting, dropping bad replans."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stl_planner.mission import load_mission, missions_dir
+from stl_planner.online import OnlineReplanner
+from stl_planner.planner import PlannerOptions, options_for
+from stl_planner.robustness import SampledTrajectory, robustness_bounds
+from stl_planner import spec as stl
+
+SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
+
+
+def test_robustness_bounds_decide_only_what_the_past_decides():
+    m = load_mission(SHORT)
+    visit = SampledTrajectory([0, 2, 4], [[-1, -1], [0, -1], [0, -1]])      # in A at t = 2..4
+    A = stl.parse("F[0,10] A")
+    worst, best = robustness_bounds(A, visit, m.regions, t_now=4.0)
+    assert worst == pytest.approx(0.3) and best == np.inf                   # visited; could stay
+    worst, best = robustness_bounds(A, visit, m.regions, t_now=1.0)
+    assert worst < 0 and best == np.inf                                      # not decided yet
+    away = SampledTrajectory([0, 11], [[-1, -1], [-1, -1]])
+    assert robustness_bounds(A, away, m.regions, t_now=11.0)[1] < 0          # deadline passed
+    worst, best = robustness_bounds(stl.parse("G[0,24] !O"), visit, m.regions, t_now=4.0)
+    assert worst == -np.inf and best > 0                                     # open until 24 s
+
+
+def test_replanning_follows_a_vehicle_along_its_plan():
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.reason == "first plan" and first.predicted_robustness > 0
+    spline = first.plan.make_spline()
+    for t in np.arange(0.1, 6.0, 0.1):            # fly the plan perfectly
+        online.observe(t, spline(t)[0])
+    r = online.replan(6.0, spline(6.0)[0])
+    assert r.accepted and r.predicted_robustness > 0
+    assert r.plan.times[0] == pytest.approx(6.0) and np.allclose(r.plan.control_points[0], spline(6.0)[0])
+    assert "F[0,10] A" in r.settled and r.settled["F[0,10] A"] == "satisfied"
+    assert "F[0,10] A" not in r.remaining and "F[0,24] B" in r.remaining
+    assert online.done.tolist() == [1.0, 0.0]
+
+
+def test_a_replan_that_fails_or_is_late_keeps_the_old_plan(monkeypatch):
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0)
+    current = online.replan(0.0, m.start).plan
+    real = online.planner.solve
+
+    def failing(*args, **kwargs):
+        plan = real(*args, **kwargs)
+        plan.status = "Infeasible_Problem_Detected"
+        return plan
+
+    monkeypatch.setattr(online.planner, "solve", failing)
+    r = online.replan(0.2, m.start)
+    assert not r.accepted and "Infeasible" in r.reason and online.current is current
+    monkeypatch.setattr(online.planner, "solve", real)
+    online.deadline = 0.0
+    r = online.replan(0.4, m.start)
+    assert not r.accepted and "deadline" in r.reason and online.current is current
+
+
+def test_passed_control_points_are_dropped_from_the_warm_start():
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0)
+    plan = online.replan(0.0, m.start).plan
+    x = online.planner.shifted(plan, 2)
+    Q = x[:(online.planner.N - 1) * 2].reshape(-1, 2)
+    assert np.allclose(Q[:-2], plan.control_points[3:]) and np.allclose(Q[-2:], plan.control_points[-1])
