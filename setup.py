@@ -1,4 +1,5 @@
 """ament_python package stl_planner; also installs with pip into a plain venv (see README)."""
+import os
 from glob import glob
 
 from setuptools import setup
@@ -11,6 +12,8 @@ CONSOLE_SCRIPTS = [
     "mpc_node = mpc_tracker.mpc_node:main",
     "planner_node = stl_planner.planner_node:main",
     "stl-mission = stl_planner.mission_runner:main",
+    "stl-analyze = stl_planner.analyze:main",
+    "stl-replay = stl_planner.replay:main",
     "stl-bench = stl_planner.bench:main",
 ]
 
@@ -21,7 +24,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", [f for f in glob("config/*") if os.path.isfile(f)]),
         (f"share/{PACKAGE}/config/missions", glob("config/missions/*.yaml")),
     ],
     python_requires=">=3.10",
@@ -33,6 +36,7 @@ setup(
         "casadi>=3.6.5,<3.9",
         "mcap>=1.1",
         "rosbags>=0.10",
+        "matplotlib>=3.7",
         # ROS 2 Jazzy from PyPI wheels; the [fastrtps] extra brings the Fast DDS middleware
         "ros-jazzy-rclpy[fastrtps]>=7.1",
         "ros-jazzy-common-interfaces>=5.3",

@@ -52,8 +52,11 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0):
 
 def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: float = 1.0,
                 report=None, spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
-                domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False) -> dict:
-    """Fly `mission_file` and return the report (also written to `report` if given)."""
+                domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
+                planner_params: dict | None = None) -> dict:
+    """Fly `mission_file` and return the report (also written to `report` if given).
+
+    planner_params: planner_node parameters to override (e.g. {"safety_margin": 0.1})."""
     path = resolve_mission(mission_file)
     mission = load_mission(path)
     start = list(mission.start) + ([altitude_2d] if mission.dim == 2 else [])
@@ -61,6 +64,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     bag_dir = Path(bag) if keep_bag else Path(tempfile.mkdtemp(prefix="stl_mission_")) / "bag"
     if bag_dir.exists():
         raise FileExistsError(f"{bag_dir} exists; rosbag2 will not overwrite a bag")
+    bag_dir.parent.mkdir(parents=True, exist_ok=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None
                else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
@@ -81,7 +85,8 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
             Parameter("run_on_odometry", value=lockstep), Parameter("mission", value=str(path))])
         planner = PlannerNode(context=ctx, parameter_overrides=sim_time + [
             Parameter("mission", value=str(path)), Parameter("spline", value=spline),
-            Parameter("N", value=int(N)), Parameter("altitude_2d", value=float(altitude_2d))])
+            Parameter("N", value=int(N)), Parameter("altitude_2d", value=float(altitude_2d))]
+            + [Parameter(k, value=v) for k, v in (planner_params or {}).items()])
         nodes = [recorder, sim, mpc, planner]
         executor = SingleThreadedExecutor(context=ctx)
         for node in nodes:
@@ -116,6 +121,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     result["bag"] = str(bag_dir) if keep_bag else None
     result["interrupted"] = stop["flag"]
     if report:
+        Path(report).parent.mkdir(parents=True, exist_ok=True)
         Path(report).write_text(json.dumps(result, indent=1))
     if not keep_bag:
         shutil.rmtree(bag_dir.parent, ignore_errors=True)
@@ -158,11 +164,20 @@ def main(argv=None) -> int:
     ap.add_argument("--spline", choices=("catmull_rom", "rest_to_rest"), default="catmull_rom")
     ap.add_argument("--N", type=int, default=0, help="control points (default: mission hint or 8)")
     ap.add_argument("--altitude", type=float, default=0.5, help="flight altitude of 2D missions [m]")
+    ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a planner_node parameter (repeatable), e.g. safety_margin=0.1")
     args = ap.parse_args(argv)
+    overrides = {}
+    for item in args.planner_param:
+        key, _, value = item.partition("=")
+        try:
+            overrides[key] = float(value) if key not in ("spline", "mode", "mission") else value
+        except ValueError:
+            ap.error(f"--planner-param {item}: expected NAME=NUMBER")
     try:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
-                             N=args.N, altitude_2d=args.altitude)
+                             N=args.N, altitude_2d=args.altitude, planner_params=overrides)
     except (MissionError, FileExistsError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return 2

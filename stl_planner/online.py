@@ -36,6 +36,7 @@ class ReplanResult:
     predicted_robustness: float       # exact, mission formula over flown + this plan
     remaining: str                    # the formula still to be satisfied
     settled: dict = field(default_factory=dict)   # conjunct text -> "satisfied" | "violated"
+    complete: bool = False            # every conjunct settled: nothing left to plan for
 
 
 MIN_FIRST_DT = 0.3   # s: never ask to reach the next control point sooner than this
@@ -118,6 +119,11 @@ class OnlineReplanner:
         position = np.asarray(position, float)[:self.mission.dim]
         self.observe(now, position)
         self.update_settled(now)
+        if self.current is not None and len(self.settled) == len(self.conjuncts):
+            # nothing left to gain: replanning would only wander; hover at the last plan's end
+            return ReplanResult(False, "mission settled: holding the last plan", self.current, 0.0,
+                                self.current_robustness, self.remaining(),
+                                {str(self.conjuncts[i]): v for i, v in self.settled.items()}, True)
         start = time.perf_counter()
         warm, x0, first_dt = None, None, None
         if self.current is not None and self.current._warm is not None:

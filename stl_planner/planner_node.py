@@ -121,6 +121,9 @@ class PlannerNode(Node):
         if t > self.mission.horizon:
             return
         result = self.online.replan(t, self.position)
+        if result.complete:
+            self.publish_diagnostics(result, result.reason)
+            return
         if result.accepted:
             self.replans += 1
             stamp = Time(seconds=self.mission_start + t).to_msg()
@@ -137,11 +140,14 @@ class PlannerNode(Node):
 
     def publish_diagnostics(self, result, message: str):
         status = DiagnosticStatus(name=f"{self.name}/planner_node", hardware_id=self.name)
-        status.level = DiagnosticStatus.OK if result is not None and result.accepted else DiagnosticStatus.WARN
+        ok = result is not None and (result.accepted or result.complete)
+        status.level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
         status.message = message
         values = [("mission", self.mission.name if hasattr(self, "mission") else ""),
                   ("replans", self.replans), ("dropped", self.dropped)]
-        if result is not None:
+        if result is not None and result.complete:
+            values.append(("complete", True))
+        elif result is not None:
             plan = result.plan
             values += [("accepted", result.accepted), ("solve_time_ms", f"{result.solve_time * 1e3:.3f}"),
                        ("iterations", plan.iterations if plan else -1),

@@ -29,6 +29,10 @@ RECORDED_TOPICS = {
 LATCHED_TOPICS = {"/{name}/stl_plan/mission_active"}
 
 
+def is_latched(topic: str) -> bool:
+    return any(topic.endswith(pattern.split("}", 1)[1]) for pattern in LATCHED_TOPICS)
+
+
 def message_class(msgtype: str):
     pkg, _, name = msgtype.split("/")
     module = __import__(f"{pkg}.msg", fromlist=[name])

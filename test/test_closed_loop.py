@@ -20,7 +20,6 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from rosutil import Spinner, domain_id, wait_for
 from stl_planner.analysis import read_bag
 from stl_planner.mission import load_mission
-from stl_planner.mission_runner import run_mission
 from stl_planner.planner_node import PlannerNode
 from stl_planner.robustness import SampledTrajectory, robustness
 
@@ -29,14 +28,11 @@ SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
 
 
 @pytest.mark.timeout(120)
-def test_short_mission_in_lockstep_satisfies_its_spec_and_records_everything(tmp_path):
-    bag = tmp_path / "bag"
-    report = tmp_path / "report.json"
-    r = run_mission(SHORT, bag=bag, lockstep=True, report=report, domain_id=domain_id(),
-                    wall_timeout=90, quiet=True)
+def test_short_mission_in_lockstep_satisfies_its_spec_and_records_everything(short_flight):
+    bag, report, r = short_flight
     assert r["satisfied"] and r["robustness"] > 0.05
     assert r["min_obstacle_clearance"] > 0
-    assert r["replans"] >= 110 and r["planner_solve_time_max_s"] < 1.0
+    assert r["replans"] >= 10 and r["planner_solve_time_max_s"] < 1.0
     assert json.loads(report.read_text()) == r
     assert (bag / "metadata.yaml").is_file() and list(bag.glob("*.mcap"))
     data = read_bag(bag)
@@ -46,6 +42,7 @@ def test_short_mission_in_lockstep_satisfies_its_spec_and_records_everything(tmp
     assert n["/cf1/odom"] == n["/clock"] == steps
     assert abs(n["/cf1/cmd_vel_legacy"] - steps) <= 1      # one command per period
     assert n["/cf1/reference_trajectory"] == n["/cf1/stl_plan/path"] == n["/cf1/stl_plan/markers"] == r["replans"]
+    assert n["/cf1/stl_plan/run_info"] == 1
     assert n["/cf1/stl_plan/mission_active"] == 1
     assert n["/cf1/mpc/predicted_path"] >= steps // 5 - 1
     assert data.types["/cf1/reference_trajectory"] == "trajectory_msgs/msg/MultiDOFJointTrajectory"

@@ -100,3 +100,23 @@ def test_colcon_build_installs_executables_where_ros2_run_looks(tmp_path):
                            env={**env, "PYTHONPATH": str(site)}, cwd=tmp_path, capture_output=True, text=True,
                            timeout=60)
     assert Path(probe.stdout.strip()) == prefix / "share" / "stl_planner" / "config" / "missions"
+
+
+def test_visualisation_configs_show_recorded_topics():
+    import json
+
+    import yaml
+
+    from stl_planner.recorder import RECORDED_TOPICS
+
+    recorded = {t.format(name="cf1") for t in RECORDED_TOPICS}
+    layout = json.loads((ROOT / "config" / "foxglove_layout.json").read_text())
+    shown = set(layout["configById"]["3D!stl"]["topics"])
+    assert shown and shown <= recorded
+    rviz = yaml.safe_load((ROOT / "config" / "stl_planner.rviz").read_text())
+    topics = {d["Topic"]["Value"] for d in rviz["Visualization Manager"]["Displays"] if "Topic" in d}
+    assert topics and topics <= recorded
+    for name in ("sim.yaml", "mpc.yaml", "planner.yaml"):
+        params = yaml.safe_load((ROOT / "config" / name).read_text())
+        (node,) = params
+        assert "ros__parameters" in params[node]

@@ -1,0 +1,306 @@
+"""stl-analyze: figures and metrics of a recorded flight, from the bag alone (no ROS running).
+
+    stl-analyze runs/mt2d                       # figures + metrics.json into runs/mt2d/analysis
+    stl-analyze runs/mt2d --mission config/missions/many_target_2d.yaml --out figs
+    stl-analyze --compare runs/a runs/b runs/c  # one metrics table across runs
+
+Figures (PNG, matplotlib headless), after thesis Figures 5.6-5.9:
+  path.png         the flown path over the mission regions (obstacles red, one colour per
+                   target group), with the first plan, its control points and segment hulls;
+                   3D missions get a 3D view beside the top-down one
+  tracking.png     reference vs flown position per axis over time
+  solve_times.png  planner solve time per replan, MPC solve time per tick
+  robustness.png   robustness of the mission formula given the flight so far (the worst and
+                   best over every continuation) and each plan's predicted robustness
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
+                       mission_from_bag, mission_start, read_bag, stamp_s)
+from .mission import MissionError, load_mission
+from .robustness import SampledTrajectory, robustness_bounds
+from .ros_messages import region_roles
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _region_colour(role, group, groups):
+    import colorsys
+
+    if role == "obstacle":
+        return (0.85, 0.1, 0.1)
+    if role == "target":
+        return colorsys.hsv_to_rgb((group / max(groups, 1) + 0.15) % 1.0, 0.7, 0.9)
+    return (0.6, 0.6, 0.6)
+
+
+def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
+    """The reference the MPC was tracking at each moment: each plan until the next one."""
+    refs = data.require(f"/{name}/reference_trajectory")
+    times, pos = [], []
+    for i, (_, msg) in enumerate(refs):
+        start = stamp_s(msg)
+        end = stamp_s(refs[i + 1][1]) if i + 1 < len(refs) else np.inf
+        for pt in msg.points:
+            t = start + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+            if t >= end:
+                break
+            tr = pt.transforms[0].translation
+            times.append(t)
+            pos.append((tr.x, tr.y, tr.z))
+    return np.array(times), np.array(pos)
+
+
+def first_plan_markers(data: BagData, name: str = "cf1"):
+    msgs = data.get(f"/{name}/stl_plan/markers")
+    if not msgs:
+        return np.zeros((0, 3)), []
+    points, hulls = np.zeros((0, 3)), []
+    for m in msgs[0][1].markers:
+        pts = np.array([(p.x, p.y, p.z) for p in m.points])
+        if m.ns == "control_points":
+            points = pts
+        elif m.ns == "segment_hulls" and len(pts):
+            hulls.append(pts)
+    return points, hulls
+
+
+def figure_path(data, mission, out: Path, name="cf1") -> Path:
+    plt = _plt()
+    roles = region_roles(mission)
+    groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
+    times, flown = flown_trajectory(data, mission, name)
+    ref_t, ref = active_reference(data, name)
+    first = data.get(f"/{name}/reference_trajectory")[0][1]
+    first_xyz = np.array([(p.transforms[0].translation.x, p.transforms[0].translation.y,
+                           p.transforms[0].translation.z) for p in first.points])
+    cps, hulls = first_plan_markers(data, name)
+    three_d = mission.dim == 3
+    fig = plt.figure(figsize=(13 if three_d else 7, 6.5))
+    ax = fig.add_subplot(1, 2 if three_d else 1, 1)
+    for rname, box in mission.regions.items():
+        role, g = roles[rname]
+        c = _region_colour(role, g, groups)
+        ax.add_patch(plt.Rectangle(box.lo[:2], *(box.hi[:2] - box.lo[:2]), color=c, alpha=0.35))
+        ax.text(*box.center[:2], rname, ha="center", va="center", fontsize=8)
+    for h in hulls:
+        from scipy.spatial import ConvexHull
+
+        xy = h[:, :2]
+        ring = ConvexHull(xy).vertices
+        ax.fill(xy[ring, 0], xy[ring, 1], color=(0.4, 0.4, 0.9), alpha=0.12, lw=0)
+    ax.plot(first_xyz[:, 0], first_xyz[:, 1], "--", color="green", lw=1.2, label="first plan")
+    if len(cps):
+        ax.plot(cps[:, 0], cps[:, 1], "o", color="green", ms=4, label="its control points")
+    ax.plot(flown[:, 0], flown[:, 1], color="tab:blue", lw=1.5, label="flown")
+    ax.plot(*flown[0, :2], "k^", label="start")
+    ws = mission.workspace
+    ax.set_xlim(ws.lo[0] - 0.1, ws.hi[0] + 0.1)
+    ax.set_ylim(ws.lo[1] - 0.1, ws.hi[1] + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{mission.name}: top-down")
+    ax.legend(loc="upper left", fontsize=7)
+    if three_d:
+        ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+        for rname, box in mission.regions.items():
+            role, g = roles[rname]
+            _box3d(ax3, box, _region_colour(role, g, groups))
+        ax3.plot(first_xyz[:, 0], first_xyz[:, 1], first_xyz[:, 2], "--", color="green", lw=1)
+        ax3.plot(flown[:, 0], flown[:, 1], flown[:, 2], color="tab:blue", lw=1.5)
+        ax3.set_xlabel("x")
+        ax3.set_ylabel("y")
+        ax3.set_zlabel("z")
+        ax3.set_title("3D view")
+    path = out / "path.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _box3d(ax, box, colour):
+    from itertools import product
+
+    lo, hi = box.lo, box.hi
+    corners = np.array(list(product(*zip(lo, hi))))
+    for i, j in [(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6), (5, 7), (6, 7)]:
+        ax.plot(*zip(corners[i], corners[j]), color=colour, lw=0.8)
+
+
+def figure_tracking(data, mission, out: Path, name="cf1") -> Path:
+    plt = _plt()
+    t0 = mission_start(data, name)
+    poses = data.require(f"/{name}/pose")
+    pt = np.array([stamp_s(m) - t0 for _, m in poses])
+    pp = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for _, m in poses])
+    rt, rp = active_reference(data, name)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for k, label in enumerate("xyz"):
+        axes[k].plot(rt - t0, rp[:, k], "--", color="green", label="reference")
+        axes[k].plot(pt, pp[:, k], color="tab:blue", label="flown")
+        axes[k].set_ylabel(f"{label} [m]")
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("mission time [s]")
+    axes[0].set_title("reference vs flown position")
+    path = out / "tracking.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure_solve_times(data, out: Path, name="cf1") -> Path:
+    plt = _plt()
+    t0 = mission_start(data, name)
+    planner = [(t - t0, float(d["solve_time_ms"]), d.get("accepted") == "True")
+               for t, d in diagnostics(data, "planner_node", name) if "solve_time_ms" in d]
+    mpc = [(t - t0, float(d["solve_time_ms"])) for t, d in diagnostics(data, "mpc_node", name)
+           if d.get("solver_status")]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    if planner:
+        p = np.array(planner)
+        a1.plot(p[:, 0], p[:, 1], ".", ms=3, label="replans")
+        dropped = p[p[:, 2] == 0]
+        if len(dropped):
+            a1.plot(dropped[:, 0], dropped[:, 1], "rx", ms=5, label="dropped")
+        a1.legend(fontsize=8)
+    a1.set_ylabel("planner solve [ms]")
+    a1.set_title("solve times")
+    if mpc:
+        m = np.array(mpc)
+        a2.plot(m[:, 0], m[:, 1], ".", ms=2, color="tab:orange")
+    a2.set_ylabel("MPC solve [ms]")
+    a2.set_xlabel("mission time [s]")
+    path = out / "solve_times.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def robustness_over_time(data, mission, name="cf1", step: float = 0.5):
+    times, pos = flown_trajectory(data, mission, name)
+    flown = SampledTrajectory(times, pos)
+    grid = np.arange(0.0, min(times[-1], mission.horizon) + 1e-9, step)
+    bounds = np.array([robustness_bounds(mission.formula, flown, mission.regions, t, dt=0.05) for t in grid])
+    return grid, bounds
+
+
+def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
+    plt = _plt()
+    grid, bounds = robustness_over_time(data, mission, name)
+    t0 = mission_start(data, name)
+    pred = [(t - t0, float(d["robustness"])) for t, d in diagnostics(data, "planner_node", name)
+            if d.get("robustness") not in (None, "nan")]
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    worst = np.where(np.isfinite(bounds[:, 0]), bounds[:, 0], np.nan)
+    best = np.where(np.isfinite(bounds[:, 1]), bounds[:, 1], np.nan)
+    ax.plot(grid, worst, color="tab:red", label="worst over continuations (satisfied once > 0)")
+    ax.plot(grid, best, color="tab:green", label="best over continuations")
+    if pred:
+        p = np.array(pred)
+        ax.plot(p[:, 0], p[:, 1], ".", ms=3, color="tab:blue", label="each plan's predicted robustness")
+    ax.axhline(0, color="k", lw=0.6)
+    finite = np.concatenate([worst[np.isfinite(worst)], best[np.isfinite(best)], [0.0]])
+    ax.set_ylim(max(finite.min() - 0.1, -1.5), finite.max() + 0.1)
+    ax.set_xlabel("mission time [s]")
+    ax.set_ylabel("robustness [m]")
+    ax.set_title(f"{mission.name}: robustness of the mission formula along the flight")
+    ax.legend(fontsize=8)
+    path = out / "robustness.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def analyze(bag, mission_file=None, out=None, name: str = "cf1") -> dict:
+    """Figures and metrics.json for one bag; returns the metrics."""
+    data = read_bag(bag)
+    mission = load_mission(mission_file) if mission_file else mission_from_bag(data, name)
+    recorded = data.get(f"/{name}/stl_plan/mission_active")
+    if mission_file and recorded:
+        flown_regions = set(mission_from_bag(data, name).regions)
+        if set(mission.regions) != flown_regions:
+            raise BagError(f"{mission_file} does not match the mission recorded in {bag} "
+                           f"(regions {sorted(mission.regions)} vs {sorted(flown_regions)})")
+    metrics = flight_metrics(data, mission, name)
+    out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
+    out.mkdir(parents=True, exist_ok=True)
+    figure_path(data, mission, out, name)
+    figure_tracking(data, mission, out, name)
+    figure_solve_times(data, out, name)
+    figure_robustness(data, mission, out, name)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    return metrics
+
+
+COMPARE_FIELDS = [("satisfied", "{}"), ("robustness", "{:.3f}"), ("min_obstacle_clearance", "{:.3f}"),
+                  ("replans", "{}"), ("planner_solve_time_p95_s", "{:.4f}"), ("planner_solve_time_max_s", "{:.4f}"),
+                  ("mpc_solve_time_median_s", "{:.5f}"), ("rms_tracking_error_m", "{:.4f}"),
+                  ("real_time_factor", "{:.2f}")]
+
+
+def compare(bags, name: str = "cf1") -> list[dict]:
+    from .analysis import metric_topics
+
+    rows = []
+    topics, first = metric_topics(name)
+    for bag in bags:
+        data = read_bag(bag, topics, first)
+        rows.append({"bag": str(bag), **flight_metrics(data, mission_from_bag(data, name), name)})
+    return rows
+
+
+def print_compare(rows, out=None):
+    out = out or sys.stdout
+    head = ["bag", "mission"] + [f for f, _ in COMPARE_FIELDS]
+    table = [head] + [[r["bag"], r["mission"]] + ["-" if r[f] is None else fmt.format(r[f]) for f, fmt in COMPARE_FIELDS]
+                      for r in rows]
+    widths = [max(len(str(row[i])) for row in table) for i in range(len(head))]
+    for row in table:
+        print("  ".join(str(c).ljust(w) for c, w in zip(row, widths)), file=out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="stl-analyze", description=__doc__.split("\n\n")[0])
+    ap.add_argument("bags", nargs="+", help="bag directory (or .mcap file); several with --compare")
+    ap.add_argument("--mission", help="mission file (default: the one recorded in the bag)")
+    ap.add_argument("--out", help="output directory (default: <bag>/analysis)")
+    ap.add_argument("--compare", action="store_true", help="one metrics table across the bags")
+    args = ap.parse_args(argv)
+    try:
+        if args.compare:
+            print_compare(compare(args.bags))
+            return 0
+        if len(args.bags) != 1:
+            ap.error("give one bag, or --compare with several")
+        metrics = analyze(args.bags[0], args.mission, args.out)
+    except (BagError, MissionError) as err:
+        print(f"stl-analyze: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else None
+    where = out or ((Path(args.bags[0]) if Path(args.bags[0]).is_dir() else Path(args.bags[0]).parent) / "analysis")
+    print(f"{metrics['mission']}: {'satisfied' if metrics['satisfied'] else 'NOT satisfied'}, robustness "
+          f"{metrics['robustness']:.3f} m; figures and metrics.json in {where}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

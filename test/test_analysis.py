@@ -1,0 +1,98 @@
+"""stl-analyze and stl-replay on a recorded flight."""
+import json
+import shutil
+import threading
+from pathlib import Path
+
+import pytest
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from rosutil import Spinner, wait_for
+from stl_planner import analyze as cli
+from stl_planner.analysis import flight_metrics, metric_topics, mission_from_bag, read_bag
+from stl_planner.recorder import is_latched, message_class
+from stl_planner.replay import raw_messages, replay
+
+SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
+
+
+def test_analysis_reproduces_the_mission_report_exactly(short_flight, tmp_path, capsys):
+    bag, report, result = short_flight
+    out = tmp_path / "figs"
+    assert cli.main([str(bag), "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    expected = {k: v for k, v in json.loads(report.read_text()).items() if k not in ("bag", "interrupted")}
+    assert metrics == expected
+    for name in ("path.png", "tracking.png", "solve_times.png", "robustness.png"):
+        png = out / name
+        assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "satisfied" in capsys.readouterr().out
+
+
+def test_a_bare_mcap_file_reads_the_same(short_flight, tmp_path):
+    bag, _, _ = short_flight
+    (mcap,) = bag.glob("*.mcap")
+    loose = tmp_path / "flight.mcap"
+    shutil.copy(mcap, loose)                       # no metadata.yaml beside it
+    topics, first = metric_topics()
+    a, b = read_bag(bag, topics, first), read_bag(loose, topics, first)
+    assert flight_metrics(a, mission_from_bag(a)) == flight_metrics(b, mission_from_bag(b))
+
+
+def test_compare_prints_one_row_per_bag(short_flight, capsys):
+    bag, _, _ = short_flight
+    assert cli.main(["--compare", str(bag), str(bag)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 3 and "robustness" in lines[0] and "short_mission" in lines[1]
+
+
+def test_bad_input_is_one_line_and_nonzero(short_flight, tmp_path, capsys):
+    bag, _, _ = short_flight
+    assert cli.main([str(tmp_path / "missing")]) == 2
+    truncated = tmp_path / "truncated.mcap"
+    (mcap,) = bag.glob("*.mcap")
+    truncated.write_bytes(mcap.read_bytes()[:5000])
+    assert cli.main([str(truncated)]) == 2
+    other = tmp_path / "other.yaml"
+    other.write_text(SHORT.read_text().replace("A: {min", "C: {min").replace("F[0,10] A", "F[0,10] C"))
+    assert cli.main([str(bag), "--mission", str(other), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("stl-analyze: ") for line in err)
+    assert "does not match" in err[2]
+
+
+def test_a_bag_without_the_needed_topics(tmp_path, capsys):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(tmp_path / "empty", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        w.write(conn, 1, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    assert cli.main([str(tmp_path / "empty")]) == 2
+    assert "no mission" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_replay_publishes_the_recorded_messages_in_order(short_flight):
+    bag, _, _ = short_flight
+    topics = ["/cf1/pose", "/cf1/stl_plan/mission_active", "/cf1/reference_trajectory"]
+    recorded = [(t, topic) for t, topic, _, _ in raw_messages(bag, set(topics))]
+    with Spinner() as ros:
+        got, lock = [], threading.Lock()
+        sink = Node("sink", context=ros.context)
+        for topic, msgtype in (("/cf1/pose", "geometry_msgs/msg/PoseStamped"),
+                               ("/cf1/stl_plan/mission_active", "std_msgs/msg/String"),
+                               ("/cf1/reference_trajectory", "trajectory_msgs/msg/MultiDOFJointTrajectory")):
+            qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if is_latched(topic) else DurabilityPolicy.VOLATILE)
+            sink.create_subscription(message_class(msgtype), topic,
+                                     lambda m, t=topic: (lock.acquire(), got.append(t), lock.release()), qos, raw=True)
+        sink.create_subscription(message_class("rosgraph_msgs/msg/Clock"), "/clock", lambda m: None, 10)
+        ros.add(sink)
+        counts = replay(bag, rate=20.0, topics=topics, context=ros.context, wait_for_subscribers=10.0)
+        expected = {t: sum(1 for _, x in recorded if x == t) for t in topics}
+        assert counts == expected
+        wait_for(lambda: len(got) >= len(recorded), 20, "every replayed message")
+    assert got == [topic for _, topic in recorded]
