@@ -18,11 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -33,6 +31,7 @@ from .conversion import ConversionParams
 from .mpc import Limits, MPCConfig
 from .reference import Reference
 from .tracker import Tracker, TrackerConfig, VehicleState
+from stl_planner.ros_main import run_node
 
 
 def stamp_to_sec(stamp) -> float:
@@ -178,15 +177,7 @@ class MPCNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = MPCNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MPCNode, args)
 
 
 if __name__ == "__main__":

@@ -38,6 +38,13 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def _region_colour(role, group, groups):
     import colorsys
 
@@ -127,11 +134,7 @@ def figure_path(data, mission, out: Path, name="cf1") -> Path:
         ax3.set_ylabel("y")
         ax3.set_zlabel("z")
         ax3.set_title("3D view")
-    path = out / "path.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "path.png")
 
 
 def _box3d(ax, box, colour):
@@ -158,11 +161,7 @@ def figure_tracking(data, mission, out: Path, name="cf1") -> Path:
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("mission time [s]")
     axes[0].set_title("reference vs flown position")
-    path = out / "tracking.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "tracking.png")
 
 
 def figure_solve_times(data, out: Path, name="cf1") -> Path:
@@ -187,11 +186,7 @@ def figure_solve_times(data, out: Path, name="cf1") -> Path:
         a2.plot(m[:, 0], m[:, 1], ".", ms=2, color="tab:orange")
     a2.set_ylabel("MPC solve [ms]")
     a2.set_xlabel("mission time [s]")
-    path = out / "solve_times.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "solve_times.png")
 
 
 def robustness_over_time(data, mission, name="cf1", step: float = 0.5):
@@ -223,11 +218,7 @@ def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
     ax.set_ylabel("robustness [m]")
     ax.set_title(f"{mission.name}: robustness of the mission formula along the flight")
     ax.legend(fontsize=8)
-    path = out / "robustness.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "robustness.png")
 
 
 def analyze(bag, mission_file=None, out=None, name: str = "cf1") -> dict:

@@ -15,14 +15,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .mission import MissionError, load_mission, missions_dir
-from .planner import MODES, SPLINE_KINDS, PlannerOptions, SplinePlanner, options_for
+from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import spec as stl
 from .mission import Mission
 from .planner import Plan, PlannerOptions, SplinePlanner
 from .robustness import SampledTrajectory, robustness, robustness_bounds

@@ -18,13 +18,10 @@ solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin.
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -32,10 +29,11 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from .mission import MissionError, load_mission, mission_from_yaml, resolve_mission
+from .mission import MissionError, mission_from_yaml, resolve_mission
 from .online import OnlineReplanner
 from .planner import PlannerOptions, options_for
 from .ros_messages import markers_msg, path_msg, reference_msg
+from .ros_main import run_node
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -164,20 +162,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = PlannerNode()
-    except MissionError as err:
-        print(f"planner_node: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlannerNode, args)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,14 @@
 """The QP MPC on its own model, the (2.29) conversion, and every tracker fallback (no ROS)."""
-import math
-
 import numpy as np
 import pytest
 
 from crazyflie_sim.dynamics import euler_from_quaternion
 from crazyflie_sim.params import GRAVITY, hover_pwm
 from crazyflie_sim.simulator import SimConfig, Simulator
-from mpc_tracker.conversion import (ConversionParams, LegacyCommand, acceleration_to_command,
-                                    command_to_acceleration)
-from mpc_tracker.mpc import DoubleIntegratorMPC, Limits, MPCConfig
+from mpc_tracker.conversion import ConversionParams, acceleration_to_command, command_to_acceleration
+from mpc_tracker.mpc import DoubleIntegratorMPC, Limits
 from mpc_tracker.reference import Reference
-from mpc_tracker.tracker import Tracker, TrackerConfig, VehicleState
+from mpc_tracker.tracker import Tracker, VehicleState
 
 DT, N = 0.02, 100
 LIMITS = Limits()

@@ -4,9 +4,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stl_planner.mission import load_mission, missions_dir
+from stl_planner.mission import load_mission
 from stl_planner.online import OnlineReplanner
-from stl_planner.planner import PlannerOptions, options_for
+from stl_planner.planner import options_for
 from stl_planner.robustness import SampledTrajectory, robustness_bounds
 from stl_planner import spec as stl
 

@@ -2,7 +2,6 @@
 import numpy as np
 import pytest
 
-from stl_planner import spec as stl
 from stl_planner.bench import THESIS
 from stl_planner.mission import load_mission, mission_from_dict, missions_dir
 from stl_planner.planner import PlannerOptions, SplinePlanner
