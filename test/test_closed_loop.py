@@ -117,52 +117,65 @@ def test_a_new_mission_while_flying_and_a_bad_one_rejected():
 
 @pytest.mark.timeout(150)
 def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + 7) % 200 + 20),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    domain = (domain_id() + 7) % 200 + 20
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     cfg = ROOT / "config"
     common = ["-p", "use_sim_time:=true"]
-    procs = [
-        [sys.executable, "-m", "crazyflie_sim.sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
-         "-p", "lockstep:=true", "-p", "initial_position:=[-1.0, -1.0, 0.5]"],
-        [sys.executable, "-m", "mpc_tracker.mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
-         *common, "-p", "run_on_odometry:=true", "-p", f"mission:={SHORT}"],
-        [sys.executable, "-m", "stl_planner.planner_node", "--ros-args", "--params-file",
-         str(cfg / "planner.yaml"), *common, "-p", f"mission:={SHORT}"],
-    ]
-    logs = [open(tmp_path / f"p{i}.log", "w") for i in range(3)]
-    running = [subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
-               for cmd, log in zip(procs, logs)]
-    try:
-        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-        node = Node("observer", context=ctx)
-        poses, refs = [], []
-        node.create_subscription(PoseStamped, "/cf1/pose", poses.append, 100)
-        node.create_subscription(MultiDOFJointTrajectory, "/cf1/reference_trajectory", refs.append, 10)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        deadline = time.monotonic() + 120
+    mpc = [sys.executable, "-m", "mpc_tracker.mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
+           *common, "-p", "run_on_odometry:=true", "-p", f"mission:={SHORT}"]
+    planner = [sys.executable, "-m", "stl_planner.planner_node", "--ros-args", "--params-file",
+               str(cfg / "planner.yaml"), *common, "-p", f"mission:={SHORT}"]
+    sim = [sys.executable, "-m", "crazyflie_sim.sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
+           "-p", "lockstep:=true", "-p", "initial_position:=[-1.0, -1.0, 0.5]"]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = Node("observer", context=ctx)
+    poses, refs = [], []
+    node.create_subscription(PoseStamped, "/cf1/pose", poses.append, 100)
+    node.create_subscription(MultiDOFJointTrajectory, "/cf1/reference_trajectory", refs.append, 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    running, logs = [], []
+
+    def launch(cmd, name):
+        logs.append(open(tmp_path / f"{name}.log", "w"))
+        running.append(subprocess.Popen(cmd, env=env, stdout=logs[-1], stderr=subprocess.STDOUT, cwd=ROOT))
+
+    def spin_until(predicate, timeout, what):
+        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.1)
-            if refs and poses:
-                t0 = refs[0].header.stamp.sec + refs[0].header.stamp.nanosec * 1e-9
-                if poses[-1].header.stamp.sec + poses[-1].header.stamp.nanosec * 1e-9 > t0 + 24.5:
-                    break
-            assert all(p.poll() is None for p in running), "a node died"
-        assert refs, "no plan arrived"
+            ex.spin_once(timeout_sec=0.05)
+            if predicate():
+                return
+            assert all(p.poll() is None for p in running), f"a node died while waiting for {what}"
+        raise AssertionError(f"timed out waiting for {what}")
+
+    try:
+        # the simulator holds its clock until the first setpoint, and only the MPC sends one:
+        # so start it and the planner first, and the MPC once the observer hears them both
+        launch(sim, "sim")
+        spin_until(lambda: len(poses) > 0, 60, "the simulator")
+        launch(planner, "planner")
+        spin_until(lambda: matched(node, "/cf1/reference_trajectory")
+                   and node.count_subscribers("/cf1/odom") >= 1, 60, "the planner")
+        launch(mpc, "mpc")
+
+        def done():
+            if not (refs and poses):
+                return False
+            t0 = refs[0].header.stamp.sec + refs[0].header.stamp.nanosec * 1e-9
+            return poses[-1].header.stamp.sec + poses[-1].header.stamp.nanosec * 1e-9 > t0 + 24.5
+
+        spin_until(done, 90, "the end of the mission")
         m = load_mission(SHORT)
         t0 = refs[0].header.stamp.sec + refs[0].header.stamp.nanosec * 1e-9
         T = np.array([p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t0 for p in poses])
         P = np.array([[p.pose.position.x, p.pose.position.y] for p in poses])
         keep = T >= 0
-        assert T[-1] > 24.0, "the flight did not reach the horizon"
         assert robustness(m.formula, SampledTrajectory(T[keep], P[keep]), m.regions) > 0
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
     finally:
         for p in running:
             p.terminate()
@@ -173,3 +186,10 @@ def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
                 p.kill()
         for log in logs:
             log.close()
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def matched(node, topic) -> bool:
+    return all(sub.get_publisher_count() >= 1 for sub in node.subscriptions if sub.topic_name == topic)
