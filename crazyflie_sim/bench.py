@@ -20,7 +20,6 @@ from .simulator import SimConfig, Simulator
 
 def core_rtf(seconds: float, physics_hz: float) -> float:
     sim = Simulator(SimConfig(initial_position=(0, 0, 1), start_hovering=True, physics_rate_hz=physics_hz))
-    sim.controller.thrust_locked = False
     thrust = hover_pwm()
     start = time.perf_counter()
     for k in range(int(seconds / 0.02)):

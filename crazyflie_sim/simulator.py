@@ -13,7 +13,8 @@ from .firmware import LegacySetpoint, OnboardController
 @dataclass(frozen=True)
 class SimConfig:
     initial_position: tuple = (0.0, 0.0, 0.0)
-    start_hovering: bool = False       # True: in the air at the hover rpm, else resting on the ground
+    start_hovering: bool = False       # True: in the air at hover (unlocked, hover setpoint just
+                                       # received); False: resting on the ground, thrust locked
     physics_rate_hz: float = 1000.0
     controller_rate_hz: float = P.ATTITUDE_RATE_HZ
     position_noise: float = 0.0        # m, std of the measured position (0: exact)
@@ -48,7 +49,12 @@ class Simulator:
         self.substeps = int(round(config.physics_rate_hz / config.controller_rate_hz))
         self.state = RigidBodyState(p=list(map(float, config.initial_position)))
         if config.start_hovering:
-            self.state.rpm = [P.pwm_to_rpm(P.hover_pwm(config.vehicle.mass))] * 4
+            # in flight already: unlocked, holding the hover setpoint it was last sent
+            hover = P.hover_pwm(config.vehicle.mass)
+            self.state.rpm = [P.pwm_to_rpm(hover)] * 4
+            self.controller.thrust_locked = False
+            self.controller.setpoint = LegacySetpoint(0.0, 0.0, 0.0, hover)
+            self.controller.last_setpoint_time = 0.0
         self.steps = 0
         self.time = 0.0
         self._rng = random.Random(config.seed)

@@ -163,7 +163,7 @@ class MPCNode(Node):
 
     def publish_diagnostics(self, now: float, r):
         status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name)
-        fallback = r.mode not in ("tracking", "reference_ended", "unlock")
+        fallback = r.mode not in ("tracking", "reference_ended", "unlock", "no_odometry")
         status.level = DiagnosticStatus.WARN if fallback else DiagnosticStatus.OK
         status.message = r.mode
         status.values = [KeyValue(key=k, value=str(val)) for k, val in (

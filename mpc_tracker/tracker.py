@@ -1,7 +1,10 @@
 """One MPC tick with every fallback the node needs, free of ROS.
 
 Modes, in order of precedence:
-  unlock            the first tick: one zero-thrust setpoint releases the firmware's thrust lock
+  no_odometry       no state yet: zero thrust (motors stay off; it also releases the lock)
+  unlock            first state, on the ground: one zero-thrust setpoint releases the firmware's
+                    thrust lock (a vehicle already in the air was unlocked before it took off,
+                    and a zero-thrust setpoint would cut its motors)
   stale_odometry    no (finite) state newer than `odom_timeout_s`: level attitude, hover thrust
   no_reference      nothing to track yet: hold the position where the vehicle is
   stale_reference   the reference ended more than `reference_timeout_s` ago: hold position
@@ -33,6 +36,7 @@ class TrackerConfig:
     command_lookahead_s: float = 0.0   # send the input planned this far ahead (actuation delay)
     yaw_gain: float = 2.0              # yaw-rate command [deg/s] per deg of yaw error (yaw ref 0)
     max_replay_ticks: int = 10
+    ground_height: float = 0.05        # below this the vehicle is on the ground (unlock first)
 
 
 @dataclass(frozen=True)
@@ -75,9 +79,12 @@ class Tracker:
         self.limits = limits
 
     def tick(self, now: float, state: VehicleState | None) -> TickResult:
+        if state is None and not self.unlocked:
+            return TickResult(LegacyCommand(0.0, 0.0, 0.0, 0.0), "no_odometry")
         if not self.unlocked:
             self.unlocked = True
-            return TickResult(LegacyCommand(0.0, 0.0, 0.0, 0.0), "unlock")
+            if state.position[2] < self.cfg.ground_height:
+                return TickResult(LegacyCommand(0.0, 0.0, 0.0, 0.0), "unlock")
         if (state is None or now - state.time > self.cfg.odom_timeout_s
                 or not (np.all(np.isfinite(state.position)) and np.all(np.isfinite(state.velocity))
                         and math.isfinite(state.yaw))):

@@ -39,6 +39,7 @@ class ReplanResult:
 
 
 MIN_FIRST_DT = 0.3   # s: never ask to reach the next control point sooner than this
+PEAK_TO_MEAN_SPEED = 1.5
 
 
 class OnlineReplanner:
@@ -134,8 +135,12 @@ class OnlineReplanner:
                 warm = self.current
             else:
                 x0 = self.planner.shifted(self.current, passed)
-            if passed + 1 < len(times):       # keep the arrival time at the next point
-                first_dt = float(times[passed + 1]) - now
+            if passed + 1 < len(times):       # keep the arrival time at the next point ...
+                remaining = float(np.linalg.norm(self.current.control_points[passed + 1] - position))
+                # ... unless the vehicle lags so far behind that catching up would need more than
+                # the speed limit (a Catmull-Rom segment peaks at ~1.5x its mean speed)
+                first_dt = max(float(times[passed + 1]) - now,
+                               PEAK_TO_MEAN_SPEED * remaining / self.mission.limits.velocity)
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
                                   verify=False, first_duration=first_dt)
         solve_time = time.perf_counter() - start

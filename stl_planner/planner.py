@@ -37,7 +37,7 @@ from .robustness import DEFAULT_DT, robustness
 from .splines import CENTRIPETAL_BETA, DEFAULT_DELTA, make_spline
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
-DONE_BONUS = 10.0   # metres added to a switched-off conjunct's robustness (far above any depth)
+DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
 MODES = ("robust", "boolean")
 
 # Empirical constants of centripetal Catmull-Rom with gamma = 1 (90th percentile over random
@@ -202,13 +202,15 @@ class SplinePlanner:
             return enc.smin([enc.eventually(s, lo, early(lo, hi), q, t) for lo, hi in windows])
 
         # Top-level conjuncts can be switched off at run time (satisfied by the flown trajectory,
-        # or past hope) without rebuilding: a parameter adds DONE_BONUS to their robustness, so
-        # the smooth min ignores them and the NLP keeps its structure and warm start.
+        # or past hope) without rebuilding: a parameter replaces their robustness by the constant
+        # DONE_VALUE, which the smooth min ignores, and the NLP keeps its structure and warm start.
+        # (Adding a bonus instead is not enough: a settled deadline's M*(b - t_i) keeps falling.)
         self.conjuncts = list(self.rest.children) if (isinstance(self.rest, stl.Junction)
                                                        and self.rest.op == "&") else [self.rest]
         done = ca.SX.sym("done", len(self.conjuncts))
         parts = [encode(c) for c in self.conjuncts]
-        parts = [Smooth(part.expr + DONE_BONUS * done[i], part.lo, part.hi) for i, part in enumerate(parts)]
+        parts = [Smooth((1 - done[i]) * part.expr + done[i] * DONE_VALUE, part.lo, part.hi)
+                 for i, part in enumerate(parts)]
         rho = enc.smin(parts)
         self.epsilon_hi, self.epsilon = rho.hi, max(abs(rho.lo), abs(rho.hi))
         # always-avoid conjuncts: one hard constraint per segment hull (and the final hover)

@@ -103,7 +103,6 @@ def test_conversion_signs_limits_and_hover():
 def test_conversion_gives_the_simulators_acceleration():
     """A commanded tilt held by the onboard PID accelerates the rigid body as (2.28) says."""
     sim = Simulator(SimConfig(initial_position=(0, 0, 1), start_hovering=True))
-    sim.controller.thrust_locked = False
     want = (0.2, -0.15, 0.0)
     cmd = acceleration_to_command(want, 0.0, 0.0, ConversionParams())
     for _ in range(50):                        # 1 s to settle the attitude
@@ -130,7 +129,9 @@ def line_reference(stamp, duration=2.0):
 
 def test_tracker_modes_and_fallbacks():
     tr = Tracker()
-    assert tr.tick(0.0, state(0.0)).command.thrust == 0.0                # unlock first
+    assert tr.tick(0.0, None).mode == "no_odometry"
+    r = tr.tick(0.0, state(0.0, p=(0.3, 0.2, 0.0)))                      # on the ground
+    assert r.mode == "unlock" and r.command.thrust == 0.0
     r = tr.tick(0.02, state(0.02, p=(0.3, 0.2, 0.6)))
     assert r.mode == "no_reference"
     assert np.allclose(r.predicted[-1], (0.3, 0.2, 0.6), atol=0.01)     # holds where it is
@@ -144,6 +145,12 @@ def test_tracker_modes_and_fallbacks():
     assert r.mode == "stale_reference" and np.allclose(r.predicted[-1], (0.25, 0, 0.5), atol=0.01)
     r = tr.tick(5.0, state(4.0))                                           # odometry 1 s old
     assert r.mode == "stale_odometry" and r.command.roll_deg == 0 and r.command.thrust > 0
+
+
+def test_airborne_start_needs_no_unlock():
+    tr = Tracker()
+    r = tr.tick(0.0, state(0.0, p=(0, 0, 0.8)))
+    assert r.mode == "no_reference" and r.command.thrust > 0
 
 
 def test_solver_failure_replays_then_holds(monkeypatch):

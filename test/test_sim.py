@@ -13,7 +13,7 @@ HOVER = P.hover_pwm()
 def flying(**kw) -> Simulator:
     """Hovering at 1 m with the thrust lock already released."""
     sim = Simulator(SimConfig(initial_position=(0.0, 0.0, 1.0), start_hovering=True, **kw))
-    sim.controller.thrust_locked = False
+    assert not sim.controller.thrust_locked        # a vehicle in the air was unlocked before
     return sim
 
 
