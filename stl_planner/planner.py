@@ -249,6 +249,7 @@ class SplinePlanner:
             "ipopt.warm_start_slack_bound_push": 1e-6})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
+        self._g = ca.Function("g", [x, p], [nlp["g"]])
         self._times = ca.Function("times", [x, p], [ca.vertcat(*t)])
         # bounds: control points in the workspace, aux windows, durations
         ws = m.workspace
@@ -314,14 +315,9 @@ class SplinePlanner:
     def _violation(self, x, p) -> float:
         if not self.n_g:
             return 0.0
-        gv = np.asarray(self._g_fun(x, p)).ravel()
+        gv = np.asarray(self._g(x, p)).ravel()
         return float(np.sum(np.maximum(self._lbg - gv, 0)) + np.sum(np.maximum(gv - self._ubg, 0)))
 
-    @property
-    def _g_fun(self):
-        if not hasattr(self, "_g_cache"):
-            self._g_cache = self._cold.get_function("nlp_g")
-        return self._g_cache
 
     # ------------------------------------------------------------------ solving
     def solve(self, start=None, t0: float = 0.0, warm: Plan | None = None,
