@@ -62,8 +62,10 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     start = list(mission.start) + ([altitude_2d] if mission.dim == 2 else [])
     keep_bag = bag is not None
     bag_dir = Path(bag) if keep_bag else Path(tempfile.mkdtemp(prefix="stl_mission_")) / "bag"
-    if bag_dir.exists():
-        raise FileExistsError(f"{bag_dir} exists; rosbag2 will not overwrite a bag")
+    if bag_dir.exists():   # never overwrite a recording: take a fresh name beside it
+        bag_dir = bag_dir.with_name(f"{bag_dir.name}_{time.strftime('%Y%m%d-%H%M%S')}")
+        if not quiet:
+            print(f"stl-mission: {bag} exists, recording to {bag_dir}")
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None
@@ -178,7 +180,7 @@ def main(argv=None) -> int:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
                              N=args.N, altitude_2d=args.altitude, planner_params=overrides)
-    except (MissionError, FileExistsError, TimeoutError, RuntimeError) as err:
+    except (MissionError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return 2
     return 0 if result["satisfied"] else 1
