@@ -193,3 +193,31 @@ def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
 
 def matched(node, topic) -> bool:
     return all(sub.get_publisher_count() >= 1 for sub in node.subscriptions if sub.topic_name == topic)
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_leaves_a_complete_readable_bag(tmp_path):
+    import signal
+
+    bag, report = tmp_path / "bag", tmp_path / "report.json"
+    env = dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + 13) % 200 + 20),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.mission_runner", str(SHORT), "--realtime", "1.0",
+                             "--bag", str(bag), "--report", str(report)], env=env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not list(bag.glob("*.mcap")):
+            time.sleep(0.2)
+        time.sleep(4.0)                                   # a few seconds into the flight
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode in (0, 1), out
+    r = json.loads(report.read_text())
+    assert r["interrupted"] and 0 < r["flight_time_s"] < 24
+    data = read_bag(bag)                                  # metadata.yaml and MCAP summary intact
+    assert (bag / "metadata.yaml").is_file()
+    assert len(data.get("/cf1/pose")) > 50 and data.get("/cf1/stl_plan/run_info")
