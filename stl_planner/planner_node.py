@@ -22,6 +22,7 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -70,6 +71,7 @@ class PlannerNode(Node):
             raise MissionError(str(path), "(file)", f"cannot read: {err.strerror or err}") from None
         if not self.load(text, str(path)):
             raise MissionError(str(path), "(mission)", self.last_reject)
+        self.add_on_set_parameters_callback(self.on_parameters)
         self.create_timer(self.p["replan_period_s"], self.replan)
 
     # ------------------------------------------------------------------ missions
@@ -97,6 +99,22 @@ class PlannerNode(Node):
 
     def on_mission(self, msg: String):
         self.load(msg.data, "/stl_plan/mission")
+
+    def on_parameters(self, params) -> SetParametersResult:
+        """`ros2 param set /planner_node mission <file or name>` switches missions too."""
+        for param in params:
+            if param.name == "mission":
+                path = resolve_mission(param.value)
+                try:
+                    text = path.read_text()
+                except OSError as err:
+                    return SetParametersResult(successful=False, reason=f"{path}: cannot read: {err.strerror}")
+                if not self.load(text, str(path)):
+                    return SetParametersResult(successful=False, reason=self.last_reject)
+            elif param.name in self.p and param.name != "mission":
+                return SetParametersResult(successful=False,
+                                           reason=f"{param.name} is read at start-up only")
+        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ replanning
     def now(self) -> float:

@@ -78,7 +78,7 @@ class MissionProbe(Node):
 
 
 @pytest.mark.timeout(60)
-def test_a_new_mission_while_flying_and_a_bad_one_rejected():
+def test_a_new_mission_while_flying_and_a_bad_one_rejected(tmp_path):
     with Spinner() as ros:
         ros.add(PlannerNode(context=ros.context, parameter_overrides=[
             Parameter("mission", value=str(SHORT)), Parameter("replan_period_s", value=0.1)]))
@@ -113,6 +113,15 @@ def test_a_new_mission_while_flying_and_a_bad_one_rejected():
         wait_for(lambda: len(probe.active) >= 2, 10, "the new mission to be latched")
         send_odom((-1.0, -1.0))
         wait_for(lambda: probe.planner_status()[1].get("mission") == "second_mission", 10, "the new mission")
+        # and through a parameter update: a bad file is refused, a good one switches
+        planner = next(n for n in ros.executor.get_nodes() if n.get_name() == "planner_node")
+        bad_file = Path(tmp_path) / "bad.yaml"
+        bad_file.write_text(bad)
+        result = planner.set_parameters([Parameter("mission", value=str(bad_file))])[0]
+        assert not result.successful and "unknown region 'Q'" in result.reason
+        assert planner.mission.name == "second_mission"
+        assert planner.set_parameters([Parameter("mission", value=str(SHORT))])[0].successful
+        assert planner.mission.name == "short_mission"
 
 
 @pytest.mark.timeout(150)
