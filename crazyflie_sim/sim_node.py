@@ -172,6 +172,7 @@ class SimNode(Node):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("sim_time_s", f"{self.sim.time:.3f}"), ("commands", self.commands),
             ("rejected_commands", ctrl.rejected), ("thrust_locked", ctrl.thrust_locked),
+            ("nonfinite_state_resets", self.sim.nonfinite_resets),
             ("watchdog", watchdog), ("mode", "lockstep" if self.lockstep else f"real time x{self.rtf:g}"))]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = _stamp(self.sim.time)

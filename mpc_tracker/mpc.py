@@ -107,7 +107,6 @@ class DoubleIntegratorMPC:
         opts = {**_SOLVER_DEFAULTS.get(c.solver, {}), **c.solver_options}
         self.solver = ca.qpsol("mpc", c.solver, qp, opts)
         self.N = N
-        self.n_w = w.numel()
         self._lbg = np.array(lbg)
         self._warm: dict | None = None
 

@@ -91,7 +91,6 @@ def figure_path(data, mission, out: Path, name="cf1") -> Path:
     roles = region_roles(mission)
     groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
     times, flown = flown_trajectory(data, mission, name)
-    ref_t, ref = active_reference(data, name)
     first = data.get(f"/{name}/reference_trajectory")[0][1]
     first_xyz = np.array([(p.transforms[0].translation.x, p.transforms[0].translation.y,
                            p.transforms[0].translation.z) for p in first.points])

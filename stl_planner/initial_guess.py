@@ -28,7 +28,6 @@ class Goal:
     b: float
     dwell: float      # seconds to stay inside
     task: int         # index of the TemporalTask (for auxiliary variables)
-    group: int        # requirement this goal belongs to (one alternative per group is needed)
 
 
 def _target_box(state: stl.Formula, regions: dict) -> Box | None:
@@ -67,13 +66,13 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
                     continue
                 idx = tasks.index(task)
                 if task.kind == "F":
-                    goals.append(Goal(box, task.a, task.b, 0.0, idx, len(groups)))
+                    goals.append(Goal(box, task.a, task.b, 0.0, idx))
                 elif task.kind == "G":
-                    goals.append(Goal(box, task.a, task.a, task.b - task.a, idx, len(groups)))
+                    goals.append(Goal(box, task.a, task.a, task.b - task.a, idx))
                 elif task.kind == "FG":
-                    goals.append(Goal(box, task.a, task.b, task.tau, idx, len(groups)))
+                    goals.append(Goal(box, task.a, task.b, task.tau, idx))
                 else:  # GF: repeated visits, scheduled by cycling (see _cycle)
-                    goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx, len(groups)))
+                    goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx))
             if goals:
                 options.append(goals)
         groups.append(options)

@@ -71,12 +71,6 @@ class Mission:
     def region(self, name: str) -> Box:
         return self.regions[name]
 
-    def with_spec(self, text: str) -> "Mission":
-        """The same world with another formula (used for the relaxed robustness rho*)."""
-        data = self.to_dict()
-        data["spec"] = text
-        return mission_from_dict(data, self.source)
-
     def to_dict(self) -> dict:
         return {
             "name": self.name, "horizon": self.horizon, "start": self.start.tolist(),

@@ -212,7 +212,7 @@ class SplinePlanner:
         parts = [Smooth((1 - done[i]) * part.expr + done[i] * DONE_VALUE, part.lo, part.hi)
                  for i, part in enumerate(parts)]
         rho = enc.smin(parts)
-        self.epsilon_hi, self.epsilon = rho.hi, max(abs(rho.lo), abs(rho.hi))
+        self.epsilon = max(abs(rho.lo), abs(rho.hi))
         # always-avoid conjuncts: one hard constraint per segment hull (and the final hover)
         for task in self.avoid:
             terms = enc.always_terms(task.state, task.a, task.b, q, t, h, every_segment=task.a <= 0.0)
@@ -234,7 +234,7 @@ class SplinePlanner:
 
         x = ca.vertcat(ca.vec(Q), A, Tdur, slack)
         p = ca.vertcat(q0, t0, done, first_dt, fix_first)
-        self.n_x, self.n_g = x.numel(), len(g)
+        self.n_g = len(g)
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
         base = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": opt.max_iter, "ipopt.tol": opt.tol,

@@ -100,15 +100,6 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
             float(signal(phi, positions, dt, regions, unknown, np.inf)[0]))
 
 
-def robustness_signal(phi: stl.Formula, sample, regions: dict, t0: float, t1: float,
-                      dt: float = DEFAULT_DT) -> tuple[np.ndarray, np.ndarray]:
-    """rho^phi(x, t) for t on the grid [t0, t1] (e.g. the remaining formula along a flight)."""
-    times = grid(t0, (t1 - t0) + stl.time_bound(phi), dt)
-    rho = signal(phi, sample(times), dt, regions)
-    keep = times <= t1 + 1e-9
-    return times[keep], rho[keep]
-
-
 class SampledTrajectory:
     """A recorded trajectory (e.g. flown poses): linear interpolation, held at both ends."""
 

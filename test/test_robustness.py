@@ -4,7 +4,7 @@ import pytest
 
 from stl_planner import spec as stl
 from stl_planner.mission import Box
-from stl_planner.robustness import SampledTrajectory, box_robustness, robustness, robustness_signal
+from stl_planner.robustness import SampledTrajectory, box_robustness, robustness
 
 REGIONS = {"A": Box(np.array([1.0, 0.0]), np.array([2.0, 1.0])),
            "O": Box(np.array([0.0, 2.0]), np.array([1.0, 3.0]))}
@@ -69,9 +69,3 @@ def test_window_not_on_the_grid_is_never_optimistic():
     f = robustness(stl.parse("F[0,12.5] A"), line(), REGIONS, dt=1.0)
     g = robustness(stl.parse("G[12.5,18] A"), line(), REGIONS, dt=1.0)
     assert f == pytest.approx(0.2) and g == pytest.approx(0.2)
-
-
-def test_robustness_signal_over_a_flight():
-    times, values = robustness_signal(stl.parse("F[0,5] A"), line(), REGIONS, 0.0, 20.0)
-    assert times[0] == 0 and times[-1] == pytest.approx(20.0)
-    assert values[0] == pytest.approx(-0.5) and values[np.searchsorted(times, 8.0)] == pytest.approx(0.3)   # [8, 13]: x up to 1.3
