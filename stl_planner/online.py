@@ -152,7 +152,7 @@ class OnlineReplanner:
             return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
-        if self.current is not None:
+        if self.current is not None and rho <= 0:   # only then does the current plan matter
             self.current_robustness = self.predicted_robustness(self.current, now)
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
