@@ -40,6 +40,11 @@ SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
 DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
 MODES = ("robust", "boolean")
 
+
+def tightened_deadline(a: float, b: float, margin: float) -> float:
+    """Window [a, b] planned `margin` seconds early, never losing more than half of it."""
+    return b - min(margin, 0.5 * (b - a))
+
 # Empirical constants of centripetal Catmull-Rom with gamma = 1 (90th percentile over random
 # 8-point polygons with 0.2-1.2 m segments and turns up to 90 deg): peak per-axis speed 1.25 m/s,
 # peak per-axis acceleration 3.6 m/s^2; speed scales with 1/gamma, acceleration with 1/gamma^2 (4.3).
@@ -184,7 +189,7 @@ class SplinePlanner:
             t.append(t[-1] + dur)
 
         def early(a, b):
-            return b - min(opt.deadline_margin_s, 0.5 * (b - a))
+            return tightened_deadline(a, b, opt.deadline_margin_s)
 
         def encode(frag) -> Smooth:
             if isinstance(frag, stl.Junction):
@@ -258,7 +263,7 @@ class SplinePlanner:
         self._aux_tasks = aux_kinds
         for task in aux_kinds:
             lbx.append([task.a])
-            ubx.append([task.b - min(opt.deadline_margin_s, 0.5 * (task.b - task.a))])
+            ubx.append([tightened_deadline(task.a, task.b, opt.deadline_margin_s)])
         if opt.spline == "rest_to_rest":
             lbx.append(np.full(N - 1, 0.1))                 # (3.30d)
             ubx.append(np.full(N - 1, m.horizon))
@@ -268,7 +273,13 @@ class SplinePlanner:
         self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
 
     # ------------------------------------------------------------------ guesses
-    def _pack(self, points, durations, aux) -> np.ndarray:
+    def _params(self, start, t0: float, done=None, first_duration: float | None = None) -> np.ndarray:
+        """The NLP's parameter vector: start, mission time, conjunct switches, first duration."""
+        flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
+        fixed = first_duration is not None and self.opt.spline == "catmull_rom"
+        return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)]])
+
+    def _pack(self, points, durations, aux, p) -> np.ndarray:
         avals = [aux.get(self.tasks.index(task), 0.5 * (lo + hi))
                  for task, lo, hi in zip(self._aux_tasks, self._lbx[(self.N - 1) * self.d:],
                                          self._ubx[(self.N - 1) * self.d:])]
@@ -279,20 +290,23 @@ class SplinePlanner:
             parts.append([0.0])
         x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
         if self.opt.mode == "boolean":     # start with the slack that makes the guess feasible
-            x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, self._p_guess)))
+            x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, p)))
         return x
 
     def initial_guess(self, start, t0: float = 0.0, done=None) -> np.ndarray:
         """The best of a few tours (deadline order, and each dwell task moved last)."""
-        flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
-        p = self._p_guess = np.concatenate([start, [t0], flags, [0.0, 0.0]])
+        return self._best_guess(self._params(np.asarray(start, float), t0, done))
+
+    def _best_guess(self, p) -> np.ndarray:
+        start, t0 = p[:self.d], float(p[self.d])
+        flags = p[self.d + 1:self.d + 1 + len(self.conjuncts)]
         skip = {g for g in range(len(self.guess.groups)) if flags[g] > 0}
         orders = [()] + [(g,) for g, alts in enumerate(self.guess.groups)
                          if g not in skip and any(goal.dwell > 0 for alt in alts for goal in alt)]
         best, best_val = None, -np.inf
         for last in orders:
             pts, durs, aux = self.guess.build(start, t0, self.N, last, skip)
-            x = self._pack(pts, durs, aux)
+            x = self._pack(pts, durs, aux, p)
             val = float(self._rho(x, p)) - 10.0 * self._violation(x, p)
             if val > best_val:
                 best, best_val = x, val
@@ -337,9 +351,7 @@ class SplinePlanner:
         start = np.asarray(self.mission.start if start is None else start, float)
         if start.shape != (self.d,) or not np.all(np.isfinite(start)):
             raise ValueError(f"start must be {self.d} finite numbers, got {start}")
-        flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
-        fixed = first_duration is not None and self.opt.spline == "catmull_rom"
-        p = np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)]])
+        p = self._params(start, t0, done, first_duration)
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         if warm is not None and warm._warm is not None:
             plan = self._run(self._warm, p, dict(args, x0=warm._warm["x"], lam_x0=warm._warm["lam_x"],
@@ -351,7 +363,7 @@ class SplinePlanner:
         else:
             spent = 0.0
         t_guess = time.perf_counter()
-        x_start = self.initial_guess(start, t0, flags) if x0 is None else np.asarray(x0, float)
+        x_start = self._best_guess(p) if x0 is None else np.asarray(x0, float)
         guess_time = time.perf_counter() - t_guess
         plan = self._run(self._cold, p, dict(args, x0=x_start), verify)
         plan.guess_time, plan.solve_time = guess_time, plan.solve_time + spent
