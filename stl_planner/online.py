@@ -51,12 +51,20 @@ class OnlineReplanner:
         self.check_dt = check_dt
         self.settle_depth = settle_depth
         self.conjuncts = self.planner.conjuncts
-        self.done = np.zeros(len(self.conjuncts))
+        self._conjunct_formulas = [c.to_formula() for c in self.conjuncts]
         self.settled: dict[int, str] = {}
         self.times: list[float] = []
         self.positions: list[np.ndarray] = []
         self.current: Plan | None = None
         self.current_robustness = -math.inf
+
+    @property
+    def done(self) -> np.ndarray:
+        """The planner's switches: 1 for every settled conjunct."""
+        return np.array([float(i in self.settled) for i in range(len(self.conjuncts))])
+
+    def verdicts(self) -> dict:
+        return {str(self.conjuncts[i]): v for i, v in self.settled.items()}
 
     @property
     def build_time(self) -> float:
@@ -78,19 +86,16 @@ class OnlineReplanner:
         flown = self.flown()
         if flown is None:
             return
-        for i, conj in enumerate(self.conjuncts):
+        for i, formula in enumerate(self._conjunct_formulas):
             if i in self.settled:
                 continue
-            worst, best = robustness_bounds(conj.to_formula(), flown, self.mission.regions, now,
-                                            dt=self.check_dt)
+            worst, best = robustness_bounds(formula, flown, self.mission.regions, now, dt=self.check_dt)
             # satisfied for good once deep enough (or as deep as it can still get): switching a
             # conjunct off at its first, grazing entry would leave its robustness near zero
             if worst > 0 and (worst >= self.settle_depth or worst >= best - 1e-9):
                 self.settled[i] = "satisfied"
             elif best < 0:
                 self.settled[i] = "violated"
-            if i in self.settled:
-                self.done[i] = 1.0
 
     def remaining(self) -> str:
         parts = [str(c) for i, c in enumerate(self.conjuncts) if i not in self.settled]
@@ -122,8 +127,7 @@ class OnlineReplanner:
         if self.current is not None and len(self.settled) == len(self.conjuncts):
             # nothing left to gain: replanning would only wander; hover at the last plan's end
             return ReplanResult(False, "mission settled: holding the last plan", self.current, 0.0,
-                                self.current_robustness, self.remaining(),
-                                {str(self.conjuncts[i]): v for i, v in self.settled.items()}, True)
+                                self.current_robustness, self.remaining(), self.verdicts(), True)
         start = time.perf_counter()
         warm, x0, first_dt = None, None, None
         if self.current is not None and self.current._warm is not None:
@@ -144,7 +148,7 @@ class OnlineReplanner:
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
                                   verify=False, first_duration=first_dt)
         solve_time = time.perf_counter() - start
-        verdicts = {str(self.conjuncts[i]): v for i, v in self.settled.items()}
+        verdicts = self.verdicts()
         if not plan.ok:
             return ReplanResult(False, f"solver: {plan.status}", plan, solve_time, -math.inf,
                                 self.remaining(), verdicts)
