@@ -193,13 +193,12 @@ class GuessBuilder:
             free = [g for g in pending if g not in last_groups] or pending
             here = self.pts[-1]
 
-            def nearest(g):
-                return min(self.groups[g], key=lambda alt: self.seg_time(here, alt[0].box.center))
-
-            # earliest deadline first, ties by travel time
-            g = min(free, key=lambda g: (round(nearest(g)[0].b), self.seg_time(here, nearest(g)[0].box.center)))
+            # each group's nearest alternative; then earliest deadline first, ties by travel time
+            nearest = {g: min(self.groups[g], key=lambda alt: self.seg_time(here, alt[0].box.center))
+                       for g in free}
+            g = min(free, key=lambda g: (round(nearest[g][0].b), self.seg_time(here, nearest[g][0].box.center)))
             pending.remove(g)
-            alt = nearest(g)
+            alt = nearest[g]
             for goal in alt:
                 if goal.dwell < 0:
                     cyclic.append(goal)
@@ -224,26 +223,24 @@ class GuessBuilder:
         return points, durs, self.aux
 
     def _go(self, target, now) -> float:
-        for w in self.path(self.pts[-1], target):
-            now += self.seg_time(self.pts[-1], w)
-            self.pts.append(w)
-            self.stay.append(0.0)
-        return now
+        waypoints, seconds = self.route(self.pts[-1], target)
+        self.pts.extend(waypoints)
+        self.stay.extend([0.0] * len(waypoints))
+        return now + seconds
 
     def aim(self, box: Box, now: float, deadline: float) -> np.ndarray:
         """Where to enter a region: its centre (most robust), unless that would miss the
         deadline; then the nearest point of its inner half (centre +- half the half-width)."""
         c, half = box.center, 0.5 * (box.hi - box.lo)
-        if now + self.travel_time(self.pts[-1], c) <= deadline - 0.5:
+        if now + self.route(self.pts[-1], c)[1] <= deadline - 0.5:
             return c
         return np.clip(self.pts[-1], c - 0.5 * half, c + 0.5 * half)
 
-    def travel_time(self, p, q) -> float:
-        total, prev = 0.0, p
-        for w in self.path(p, q):
-            total += self.seg_time(prev, w)
-            prev = w
-        return total
+    def route(self, p, q) -> tuple[list, float]:
+        """Waypoints from p to q around the obstacles, and the time they take."""
+        waypoints = self.path(p, q)
+        legs = zip([p] + waypoints[:-1], waypoints)
+        return waypoints, sum(self.seg_time(a, b) for a, b in legs)
 
     def _visit(self, goal: Goal, now, final: bool) -> float:
         c = self.aim(goal.box, now, goal.b)
