@@ -36,6 +36,8 @@ def node_rtf(seconds: float) -> float:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
+    from stl_planner.ros_messages import to_seconds
+
     from .sim_node import SimNode
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -49,7 +51,7 @@ def node_rtf(seconds: float) -> float:
     state = {"t": 0.0, "n": 0}
 
     def answer(msg: Odometry):
-        state["t"] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        state["t"] = to_seconds(msg.header.stamp)
         cmd = Twist()
         cmd.linear.z = 0.0 if state["n"] == 0 else hover_pwm()
         state["n"] += 1

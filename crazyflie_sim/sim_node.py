@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import time
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
@@ -36,6 +35,7 @@ from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
 from stl_planner.ros_main import run_node
+from stl_planner.ros_messages import to_time
 
 
 class SimNode(Node):
@@ -142,7 +142,7 @@ class SimNode(Node):
     # ------------------------------------------------------------------ outputs
     def publish_state(self):
         m = self.sim.measure()
-        stamp = _stamp(m.time)
+        stamp = to_time(m.time)
         clock = Clock()
         clock.clock = stamp
         self.clock_pub.publish(clock)
@@ -175,13 +175,8 @@ class SimNode(Node):
             ("nonfinite_state_resets", self.sim.nonfinite_resets),
             ("watchdog", watchdog), ("mode", "lockstep" if self.lockstep else f"real time x{self.rtf:g}"))]
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = _stamp(self.sim.time)
+        msg.header.stamp = to_time(self.sim.time)
         self.diag_pub.publish(msg)
-
-
-def _stamp(t: float) -> Time:
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args=None):

@@ -22,7 +22,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
-from rclpy.time import Time
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from crazyflie_sim.dynamics import euler_from_quaternion, rotation_matrix
@@ -32,15 +31,12 @@ from .mpc import Limits, MPCConfig
 from .reference import Reference
 from .tracker import Tracker, TrackerConfig, VehicleState
 from stl_planner.ros_main import run_node
-
-
-def stamp_to_sec(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+from stl_planner.ros_messages import to_seconds, to_time
 
 
 def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
     pts = msg.points
-    offsets = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts])
+    offsets = np.array([to_seconds(p.time_from_start) for p in pts])
 
     def vec(items, attr):
         out = []
@@ -50,7 +46,7 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
             out.append([v.x, v.y, v.z] if v is not None else [0.0, 0.0, 0.0])
         return np.array(out, float).reshape(len(pts), 3)
 
-    return Reference(stamp_to_sec(msg.header.stamp), offsets, vec("transforms", "translation"),
+    return Reference(to_seconds(msg.header.stamp), offsets, vec("transforms", "translation"),
                      vec("velocities", "linear"), vec("accelerations", "linear"))
 
 
@@ -122,7 +118,7 @@ class MPCNode(Node):
         body = (tl.x, tl.y, tl.z)
         world_v = np.array([sum(R[i][j] * body[j] for j in range(3)) for i in range(3)])  # twist is in the body frame
         pp = msg.pose.pose.position
-        self.state = VehicleState(stamp_to_sec(msg.header.stamp), np.array([pp.x, pp.y, pp.z]),
+        self.state = VehicleState(to_seconds(msg.header.stamp), np.array([pp.x, pp.y, pp.z]),
                                   world_v, euler_from_quaternion(quat)[2])
         if self.run_on_odometry or self.ticks == 0:
             # the first tick (the unlock) answers the first odometry: a simulator that holds its
@@ -149,13 +145,13 @@ class MPCNode(Node):
 
     def publish_path(self, now: float, positions: np.ndarray):
         path = Path()
-        path.header.stamp = Time(seconds=now).to_msg()
+        path.header.stamp = to_time(now)
         path.header.frame_id = self.frame
         dt = self.tracker.cfg.mpc.dt
         for k, p in enumerate(positions):
             pose = PoseStamped()
             pose.header.frame_id = self.frame
-            pose.header.stamp = Time(seconds=now + k * dt).to_msg()
+            pose.header.stamp = to_time(now + k * dt)
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, p)
             pose.pose.orientation.w = 1.0
             path.poses.append(pose)
@@ -172,7 +168,7 @@ class MPCNode(Node):
             ("tracking_error_m", "nan" if math.isnan(r.tracking_error) else f"{r.tracking_error:.4f}"),
             ("state_bounds_widened", r.widened), ("ticks", self.ticks))]
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = Time(seconds=now).to_msg()
+        msg.header.stamp = to_time(now)
         self.diag_pub.publish(msg)
 
 

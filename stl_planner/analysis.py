@@ -18,6 +18,7 @@ import numpy as np
 from . import spec as stl
 from .mission import Mission, mission_from_yaml
 from .robustness import SampledTrajectory, box_robustness, robustness
+from .ros_messages import to_seconds
 
 RUN_INFO_TOPIC = "/{name}/stl_plan/run_info"   # std_msgs/String JSON written by stl-mission
 
@@ -92,7 +93,7 @@ def metric_topics(name: str = "cf1") -> tuple[set, set]:
 
 
 def stamp_s(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return to_seconds(msg.header.stamp)
 
 
 def mission_from_bag(data: BagData, name: str = "cf1") -> Mission:

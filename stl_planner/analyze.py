@@ -26,7 +26,7 @@ from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_tra
                        mission_from_bag, mission_start, read_bag, stamp_s)
 from .mission import MissionError, load_mission
 from .robustness import SampledTrajectory, robustness_bounds
-from .ros_messages import region_roles
+from .ros_messages import region_roles, to_seconds
 
 
 def _plt():
@@ -63,7 +63,7 @@ def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.n
         start = stamp_s(msg)
         end = stamp_s(refs[i + 1][1]) if i + 1 < len(refs) else np.inf
         for pt in msg.points:
-            t = start + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+            t = start + to_seconds(pt.time_from_start)
             if t >= end:
                 break
             tr = pt.transforms[0].translation

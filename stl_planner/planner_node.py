@@ -25,7 +25,6 @@ from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -33,7 +32,7 @@ from visualization_msgs.msg import MarkerArray
 from .mission import MissionError, mission_from_yaml, resolve_mission
 from .online import OnlineReplanner
 from .planner import PlannerOptions, options_for
-from .ros_messages import markers_msg, path_msg, reference_msg
+from .ros_messages import markers_msg, path_msg, reference_msg, to_seconds, to_time
 from .ros_main import run_node
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -124,7 +123,7 @@ class PlannerNode(Node):
         p = msg.pose.pose.position
         self.position = np.array([p.x, p.y, p.z])
         if self.mission_start is not None:
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - self.mission_start
+            t = to_seconds(msg.header.stamp) - self.mission_start
             self.online.observe(t, self.position)
 
     def replan(self):
@@ -142,7 +141,7 @@ class PlannerNode(Node):
             return
         if result.accepted:
             self.replans += 1
-            stamp = Time(seconds=self.mission_start + t).to_msg()
+            stamp = to_time(self.mission_start + t)
             altitude = self.p["altitude_2d"]
             plan = result.plan
             self.ref_pub.publish(reference_msg(plan, t, stamp, self.frame, altitude, self.p["sample_period_s"]))

@@ -22,6 +22,11 @@ def to_time(t: float) -> Time:
     return Time(sec=sec, nanosec=nsec)
 
 
+def to_seconds(stamp) -> float:
+    """builtin_interfaces Time or Duration (or anything with sec and nanosec) in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 def to_duration(t: float) -> Duration:
     sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
     return Duration(sec=sec, nanosec=nsec)
