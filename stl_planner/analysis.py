@@ -119,14 +119,15 @@ def mission_start(data: BagData, name: str = "cf1") -> float:
     return stamp_s(data.require(f"/{name}/reference_trajectory")[0][1])
 
 
-def flown_trajectory(data: BagData, mission: Mission, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
-    """Mission times and positions (mission dimensions) from /<name>/pose."""
+def flown_trajectory(data: BagData, mission: Mission, name: str = "cf1",
+                     dims: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mission times and positions (the mission's dimensions, or `dims`) from /<name>/pose."""
     t0 = mission_start(data, name)
     poses = data.require(f"/{name}/pose")
     times = np.array([stamp_s(m) - t0 for _, m in poses])
     pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
     keep = times >= -1e-9
-    return times[keep], pos[keep, :mission.dim]
+    return times[keep], pos[keep, :dims or mission.dim]
 
 
 def _stats(values) -> tuple:

@@ -148,9 +148,7 @@ def _box3d(ax, box, colour):
 def figure_tracking(data, mission, out: Path, name="cf1") -> Path:
     plt = _plt()
     t0 = mission_start(data, name)
-    poses = data.require(f"/{name}/pose")
-    pt = np.array([stamp_s(m) - t0 for _, m in poses])
-    pp = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for _, m in poses])
+    pt, pp = flown_trajectory(data, mission, name, dims=3)
     rt, rp = active_reference(data, name)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for k, label in enumerate("xyz"):
