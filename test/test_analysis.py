@@ -76,23 +76,31 @@ def test_a_bag_without_the_needed_topics(tmp_path, capsys):
 
 @pytest.mark.timeout(120)
 def test_replay_publishes_the_recorded_messages_in_order(short_flight):
+    """Every recorded message comes back byte for byte, each topic in its recorded order.
+    (Across topics DDS gives no ordering guarantee, so only the publishing side is in global
+    bag order: the replayer walks the bag by timestamp.)"""
     bag, _, _ = short_flight
     topics = ["/cf1/pose", "/cf1/stl_plan/mission_active", "/cf1/reference_trajectory"]
-    recorded = [(t, topic) for t, topic, _, _ in raw_messages(bag, set(topics))]
+    recorded = list(raw_messages(bag, set(topics)))
+    stamps = [t for t, _, _, _ in recorded]
+    assert stamps == sorted(stamps)
     with Spinner() as ros:
-        got, lock = [], threading.Lock()
+        got, lock = {t: [] for t in topics}, threading.Lock()
         sink = Node("sink", context=ros.context)
+
+        def keep(topic, data):
+            with lock:
+                got[topic].append(bytes(data))
+
         for topic, msgtype in (("/cf1/pose", "geometry_msgs/msg/PoseStamped"),
                                ("/cf1/stl_plan/mission_active", "std_msgs/msg/String"),
                                ("/cf1/reference_trajectory", "trajectory_msgs/msg/MultiDOFJointTrajectory")):
             qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if is_latched(topic) else DurabilityPolicy.VOLATILE)
-            sink.create_subscription(message_class(msgtype), topic,
-                                     lambda m, t=topic: (lock.acquire(), got.append(t), lock.release()), qos, raw=True)
-        sink.create_subscription(message_class("rosgraph_msgs/msg/Clock"), "/clock", lambda m: None, 10)
+            sink.create_subscription(message_class(msgtype), topic, lambda m, t=topic: keep(t, m), qos, raw=True)
         ros.add(sink)
         counts = replay(bag, rate=20.0, topics=topics, context=ros.context, wait_for_subscribers=10.0)
-        expected = {t: sum(1 for _, x in recorded if x == t) for t in topics}
-        assert counts == expected
-        wait_for(lambda: len(got) >= len(recorded), 20, "every replayed message")
-    assert got == [topic for _, topic in recorded]
+        expected = {t: [raw for _, topic, _, raw in recorded if topic == t] for t in topics}
+        assert counts == {t: len(v) for t, v in expected.items()}
+        wait_for(lambda: sum(map(len, got.values())) >= len(recorded), 20, "every replayed message")
+    assert got == expected
