@@ -43,6 +43,7 @@ setup(
     ],
     extras_require={
         "test": ["pytest>=7", "pytest-timeout>=2.1", "colcon-common-extensions>=0.3"],
+        "peers": ["stlpy>=0.3", "drake>=1.30"],
     },
     zip_safe=False,
     maintainer="stl_planner developers",

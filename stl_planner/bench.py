@@ -3,7 +3,13 @@
     stl-bench                                   # every scenario, both splines, both modes
     stl-bench --scenario timed_delivery --spline catmull_rom --mode robust
     stl-bench --mission my_mission.yaml --N 9   # any mission file, the same way
+    stl-bench --suite stlpy                     # the public stlpy benchmark scenarios
+    stl-bench --random 200 --seed 0 --family multitarget   # seeded random missions
+    stl-bench --suite stlpy --peer stlpy        # side by side with stlpy's smooth solver
     stl-bench --json results.json
+
+Every row's "ok" is the exact monitor's verdict on the planned spline (robustness > 0), never
+the solver's status, which is reported beside it.
 
 Solve times are cold starts from the planner's own initial guess (guess construction + IPOPT,
 not the exact-robustness check), median and p95 over --repeats solves; building the NLP is
@@ -14,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +29,7 @@ import numpy as np
 
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
+from .timing import TIMINGS
 
 
 @dataclass(frozen=True)
@@ -51,23 +59,28 @@ THESIS = {
     ("persistent_surveillance", "catmull_rom"): ThesisRow(10, 0.190, 0.235, None, None, 8.44),
 }
 SCENARIOS = list(dict.fromkeys(s for s, _ in THESIS))
+STLPY_SCENARIOS = ["stlpy_reach_avoid", "stlpy_either_or", "stlpy_either_or_25", "stlpy_narrow_passage",
+                   "stlpy_door_puzzle", "stlpy_random_multitarget", "stlpy_stepping_stones"]
+SUITES = {"thesis": SCENARIOS, "stlpy": STLPY_SCENARIOS}
 
 
 def _stats(times: list[float]) -> tuple[float, float]:
     return float(np.median(times)), float(np.percentile(times, 95))
 
 
-def bench_row(mission, scenario: str, spline: str, mode: str, N: int, repeats: int) -> dict:
-    """Build once, solve `repeats` times cold; the record of the last solve."""
-    planner = SplinePlanner(mission, options_for(mission, spline=spline, mode=mode, N=N))
+def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, repeats: int,
+              timing: str = "free") -> dict:
+    """Build once, solve `repeats` times cold; the record of the last solve. N None: automatic."""
+    planner = SplinePlanner(mission, options_for(mission, spline=spline, mode=mode, N=N, timing=timing))
     times, plan = [], None
     for _ in range(repeats):
         plan = planner.solve()
         times.append(plan.guess_time + plan.solve_time)
     med, p95 = _stats(times)
     return {
-        "scenario": scenario, "T": mission.horizon, "N": N, "spline": spline, "mode": mode,
-        "status": plan.status, "iterations": plan.iterations,
+        "scenario": scenario, "T": mission.horizon, "N": planner.N, "spline": spline, "mode": mode,
+        "timing": plan.timing if spline == "catmull_rom" else "rest_to_rest",
+        "status": plan.status, "solver_status": plan.solver_status, "iterations": plan.iterations,
         "smooth_robustness": plan.smooth_robustness, "robustness": plan.robustness,
         "relaxed_robustness": plan.relaxed_robustness,
         "solve_time_median_s": med, "solve_time_p95_s": p95, "build_time_s": planner.build_time,
@@ -90,7 +103,7 @@ def print_table(rows: list[dict], out=None):
     for r in rows:
         th = THESIS.get((r["scenario"], r["spline"]))
         th_sol = None if th is None else (th.solve_robust_s if r["mode"] == "robust" else th.solve_boolean_s)
-        print(f"{r['scenario']:24s} {r['T']:4g} {r['spline']:12s} {r['mode']:7s} {r['N']:3d} "
+        print(f"{r['scenario'][:24]:24s} {r['T']:4g} {r['spline']:12s} {r['mode']:7s} {r['N']:3d} "
               f"{r['status'][:14]:14s} {r['iterations']:4d} {_fmt(r['smooth_robustness']):>6s} "
               f"{_fmt(r['robustness']):>6s} {_fmt(r['relaxed_robustness']):>6s} "
               f"{r['solve_time_median_s'] * 1e3:8.2f} {r['solve_time_p95_s'] * 1e3:8.2f} "
@@ -139,45 +152,156 @@ def horizon_study(spline: str, repeats: int, out=None):
               f"status {row['status']}", file=out)
 
 
+def _verdict(row: dict) -> bool:
+    return row["robustness"] is not None and row["robustness"] > 0
+
+
+def random_study(count: int, seed: int, families, spline: str, mode: str, timing: str, N,
+                 out=None) -> list[dict]:
+    """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
+    median and p95 solve time (guess included), and every failure's status."""
+    from .random_missions import FAMILIES, generate_batch
+
+    out = out or sys.stdout
+    missions = generate_batch(count, seed, tuple(families or FAMILIES))
+    rows = []
+    for rm in missions:
+        row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing)
+        row.update(seed=rm.seed, family=rm.family)
+        rows.append(row)
+    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing}, "
+          f"cold, one solve each):", file=out)
+    print(f"  {'family':16s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
+          f"{'max ms':>8s}", file=out)
+    for family in dict.fromkeys(r["family"] for r in rows):
+        mine = [r for r in rows if r["family"] == family]
+        times = [r["solve_time_median_s"] * 1e3 for r in mine]
+        ok = sum(_verdict(r) for r in mine)
+        print(f"  {family:16s} {len(mine):8d} {ok:5d} ({100 * ok / len(mine):3.0f}%) {np.median(times):10.1f} "
+              f"{np.percentile(times, 95):8.1f} {max(times):8.1f}", file=out)
+    failures = [r for r in rows if not _verdict(r)]
+    for r in failures:
+        print(f"  failed {r['scenario']:24s} N={r['N']:2d} status {r['status'][:60]} "
+              f"(IPOPT {r['solver_status']}), rho {r['robustness']:.3f}", file=out)
+    return rows
+
+
+def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None) -> list[dict]:
+    """Ours and a peer on the same missions in one run: satisfied, exact robustness (both judged
+    by our monitor), solve time and the ratio."""
+    from .peers import peer_available, solve_with_stlpy
+
+    out = out or sys.stdout
+    missing = peer_available(peer)
+    if missing:
+        print(f"stl-bench: peer {peer} unavailable: {missing}", file=sys.stderr)
+        return []
+    print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing}, cold; both "
+          f"trajectories judged by our exact monitor; peer also by its own):", file=out)
+    print(f"  {'mission':26s} {'ours ok':>7s} {'rho':>7s} {'ms':>8s} | {peer + ' ok':>8s} {'rho':>7s} "
+          f"{'own rho':>7s} {'ms':>8s} | {'time ratio':>10s}", file=out)
+    rows = []
+    for name, mission in missions:
+        ours = bench_row(mission, name, spline, "robust", N, 1, timing)
+        theirs = solve_with_stlpy(mission)
+        t_ours, t_peer = ours["solve_time_median_s"], theirs.solve_time_s
+        row = {"scenario": name, "ours_satisfied": _verdict(ours), "ours_robustness": ours["robustness"],
+               "ours_solve_time_s": t_ours, "ours_status": ours["status"],
+               "peer": peer, "peer_satisfied": bool(theirs.robustness_ours > 0),
+               "peer_robustness": theirs.robustness_ours, "peer_own_robustness": theirs.robustness_own,
+               "peer_solve_time_s": t_peer, "peer_status": theirs.status,
+               "time_ratio": t_peer / t_ours if t_ours > 0 else math.inf}
+        rows.append(row)
+        print(f"  {name[:26]:26s} {str(row['ours_satisfied']):>7s} {ours['robustness']:7.3f} {t_ours * 1e3:8.1f} | "
+              f"{str(row['peer_satisfied']):>8s} {theirs.robustness_ours:7.3f} {theirs.robustness_own:7.3f} "
+              f"{t_peer * 1e3:8.1f} | {row['time_ratio']:10.1f}", file=out)
+    both = [r for r in rows if r["ours_satisfied"] and r["peer_satisfied"]]
+    if both:
+        ratio = sum(r["peer_solve_time_s"] for r in both) / sum(r["ours_solve_time_s"] for r in both)
+        at_least = sum(r["ours_robustness"] >= r["peer_robustness"] for r in both)
+        print(f"  over the {len(both)} missions both satisfy: {peer} takes {ratio:.1f}x our total solve "
+              f"time; our robustness >= {peer}'s on {at_least}/{len(both)}", file=out)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="stl-bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", nargs="+", choices=SCENARIOS, help="thesis scenarios (default: all)")
+    ap.add_argument("--scenario", nargs="+", choices=SCENARIOS + STLPY_SCENARIOS,
+                    help="shipped scenarios (default: the suite's)")
+    ap.add_argument("--suite", choices=sorted(SUITES), default="thesis",
+                    help="thesis (Tables 5.1/5.2, default) or stlpy (public benchmark scenarios)")
     ap.add_argument("--spline", nargs="+", choices=SPLINE_KINDS, default=list(SPLINE_KINDS))
     ap.add_argument("--mode", nargs="+", choices=MODES, default=list(MODES))
+    ap.add_argument("--timing", choices=TIMINGS, default="free",
+                    help="Catmull-Rom time stamps: free (default; durations are variables and the "
+                         "limits constraints) or centripetal (the thesis's (4.2), fixed gamma)")
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
-    ap.add_argument("--N", type=int, help="control points (default: the thesis's, or the "
-                                          "mission's planner.N, or 8)")
+    ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
+    ap.add_argument("--family", nargs="+", help="families of --random (default: all)")
+    ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "
+                                                      "too (pip install '.[peers]')")
+    ap.add_argument("--N", type=int, help="control points (default: the thesis's for its scenarios, "
+                                          "else the mission's planner.N, else automatic)")
     ap.add_argument("--repeats", type=int, default=5, help="solves per row (>= 5 for the tables)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list")
     ap.add_argument("--no-studies", action="store_true", help="skip the warm-start and horizon studies")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
+    if args.random is not None and args.random < 1:
+        ap.error("--random takes a count >= 1")
+    if args.family:
+        from .random_missions import FAMILIES
+        unknown = [f for f in args.family if f not in FAMILIES]
+        if unknown:
+            ap.error(f"unknown family {unknown[0]!r}; choose from {', '.join(FAMILIES)}")
     rows = []
     try:
-        if args.mission:
+        if args.random is not None:
+            from .random_missions import FAMILIES, generate_batch
+
+            spline = args.spline[0]
+            if args.peer:
+                missions = [(f"{rm.family}:{rm.seed}", rm.mission)
+                            for rm in generate_batch(args.random, args.seed, tuple(args.family or FAMILIES))]
+                rows = peer_study(missions, spline, args.timing, args.N, args.peer)
+            else:
+                rows = random_study(args.random, args.seed, args.family, spline, args.mode[0], args.timing, args.N)
+        elif args.peer:
+            names = args.scenario or SUITES[args.suite]
+            missions = ([(load_mission(args.mission).name, load_mission(args.mission))] if args.mission else
+                        [(n, load_mission(missions_dir() / f"{n}.yaml")) for n in names])
+            rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer)
+        elif args.mission:
             mission = load_mission(args.mission)
             for spline in args.spline:
                 for mode in args.mode:
-                    N = args.N or int(mission.planner.get("N", 8))
-                    rows.append(bench_row(mission, mission.name, spline, mode, N, args.repeats))
+                    N = args.N or mission.planner.get("N")
+                    rows.append(bench_row(mission, mission.name, spline, mode, N, args.repeats, args.timing))
         else:
             for spline in args.spline:
-                for scenario in args.scenario or SCENARIOS:
+                for scenario in args.scenario or SUITES[args.suite]:
                     mission = load_mission(missions_dir() / f"{scenario}.yaml")
                     for mode in args.mode:
-                        N = args.N or THESIS[(scenario, spline)].N
-                        rows.append(bench_row(mission, scenario, spline, mode, N, args.repeats))
+                        thesis = THESIS.get((scenario, spline))
+                        N = args.N or (thesis.N if thesis else mission.planner.get("N"))
+                        rows.append(bench_row(mission, scenario, spline, mode, N, args.repeats, args.timing))
     except MissionError as err:
         print(f"stl-bench: {err}", file=sys.stderr)
         return 2
+    if args.random is not None or args.peer:
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
+            print(f"\nwrote {len(rows)} rows to {args.json}")
+        return 0
     print(f"stl-bench: solve times are cold starts from the planner's own guess, {args.repeats} "
           f"solves per row; thesis figures from Tables 5.1/5.2 (i7-10750H laptop)\n")
     print_table(rows)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
         print(f"\nwrote {len(rows)} rows to {args.json}")
-    if not args.mission and not args.no_studies and "catmull_rom" in args.spline:
+    if not args.mission and args.suite == "thesis" and not args.no_studies and "catmull_rom" in args.spline:
         warm_study([s for s in ("many_target_50", "timed_delivery", "two_target_25")
                     if args.scenario is None or s in args.scenario], "catmull_rom", args.repeats)
         if args.scenario is None or any(s.startswith("many_target") for s in args.scenario):

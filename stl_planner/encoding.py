@@ -7,8 +7,9 @@ states the min bound with the wrong sign. The bounds compose through nested oper
 `hi` of the whole formula is the epsilon of (4.17f): smooth robustness >= hi implies the exact
 encoding is >= 0.
 
-Encodings, for control points q_i at times t_i and segment hull half-widths h_i
-(h_i = ||q_{i+1}-q_i||/4 for Catmull-Rom (2.48), 0 for rest-to-rest straight segments):
+Encodings, for control points q_i at times t_i and a sound hull of every segment (timing.py:
+L/4 hypercubes (2.48) for centripetal Catmull-Rom, the Bezier control polygon for free timing,
+the chord for rest-to-rest):
 
 * F[a,b] s  (3.20)/(4.10): max_i min(mu_s(q_i), M(t_i - a), M(b - t_i)); the last point may also
   count from the moment it is reached, as the plan hovers there afterwards.
@@ -27,9 +28,12 @@ Encodings, for control points q_i at times t_i and segment hull half-widths h_i
   a fixed grid of half-windows. On persistent surveillance, Catmull-Rom's fixed time scale makes
   one R1-R2-R1 round trip take ~12 s, and D = 2 then cannot certify the 20 s revisits at all.
 
+* phi U[a,b] psi (phi, psi state formulas): max_i min(psi(q_i), M(t_i - a), M(b - t_i),
+  hull_phi(segments before i)): see `Encoder.until`.
+
 A point's robustness for a box is its depth min_j min(x_j - lo_j, hi_j - x_j); for a hull it is
-min over both hypercubes' vertices (4.1), (4.13), which for an affine predicate with unit normal
-is exactly the centre's value minus h, so the 2^n vertices never need to be enumerated.
+min over its points (4.1), (4.13), where an L/4 hypercube's vertices give exactly the centre's
+value minus h for an affine predicate with unit normal, so the 2^n vertices are never enumerated.
 """
 from __future__ import annotations
 
@@ -89,19 +93,21 @@ class Encoder:
         kids = [self.point(c, q) for c in s.children]
         return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
 
-    def hull(self, s: stl.Formula, qa, qb, h) -> Smooth:
-        """Robustness that the whole hull of segment (qa, qb, h) lies in s (Proposition 4.0.2).
+    def hull(self, s: stl.Formula, hull) -> Smooth:
+        """Robustness that a whole segment, inside `hull` (timing.SegmentHull: the convex hull of
+        its points grown by `inflate`), lies in s (Proposition 4.0.2).
 
-        A box needs both hypercubes inside; a negated box (a union of half-spaces) needs both
-        inside one common half-space (3.26). '&' is exact, '|' conservative (one disjunct for
-        the whole segment).
+        A box needs every hull point inside; a negated box (a union of half-spaces) needs every
+        point inside one common half-space (3.26). '&' is exact, '|' conservative (one disjunct
+        for the whole segment).
         """
         if isinstance(s, stl.Atom):
-            fa, fb = self._faces(s, qa), self._faces(s, qb)
+            faces = [self._faces(s, p) for p in hull.points]
+            grown = [[f - hull.inflate for f in fs] for fs in faces]
             if s.negated:
-                return self.smax([self.smin([Smooth(x - h), Smooth(y - h)]) for x, y in zip(fa, fb)])
-            return self.smin([Smooth(x - h) for x in fa + fb])
-        kids = [self.hull(c, qa, qb, h) for c in s.children]
+                return self.smax([self.smin([Smooth(fs[j]) for fs in grown]) for j in range(len(grown[0]))])
+            return self.smin([Smooth(f) for fs in grown for f in fs])
+        kids = [self.hull(c, hull) for c in s.children]
         return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
 
     # ---------------------------------------------------------------- temporal operators
@@ -112,7 +118,7 @@ class Encoder:
         terms.append(self.smin([self.point(s, q[-1]), self.time(b - t[-1])]))   # hover counts
         return self.smax(terms)
 
-    def always_terms(self, s, a, b, q, t, h, every_segment: bool = False) -> list:
+    def always_terms(self, s, a, b, q, t, hulls, every_segment: bool = False) -> list:
         """One term per segment (and the final hover); G holds iff all are >= 0.
 
         every_segment drops the time excuses and asks every segment to satisfy s. That is the
@@ -124,13 +130,26 @@ class Encoder:
                 return term
             return self.smax([term, self.time(a - end), self.time(start - b)])
 
-        terms = [excused(self.hull(s, q[i], q[i + 1], h[i]), t[i], t[i + 1]) for i in range(len(q) - 1)]
+        terms = [excused(self.hull(s, hulls[i]), t[i], t[i + 1]) for i in range(len(q) - 1)]
         last = self.point(s, q[-1])
         terms.append(last if every_segment else self.smax([last, self.time(t[-1] - b)]))
         return terms
 
-    def always(self, s, a, b, q, t, h) -> Smooth:
-        return self.smin(self.always_terms(s, a, b, q, t, h))
+    def always(self, s, a, b, q, t, hulls) -> Smooth:
+        return self.smin(self.always_terms(s, a, b, q, t, hulls))
+
+    def until(self, hold, goal, a, b, q, t, hulls) -> Smooth:
+        """hold U[a,b] goal: some control point q_i, due in [a, b], is in `goal`, and every
+        segment before it lies in `hold` (q_0 itself for i = 0). Sound: >= 0 with exact min/max
+        means hold on [t_0, t_i] (the segments' hulls include both ends) and goal at t_i. The
+        last point may also count from when it is reached, as the plan hovers there."""
+        n = len(q)
+        terms = []
+        for i in range(n):
+            before = [self.hull(hold, hulls[k]) for k in range(i)] if i else [self.point(hold, q[0])]
+            window = [self.time(b - t[i])] + ([self.time(t[i] - a)] if i < n - 1 else [])
+            terms.append(self.smin([self.point(goal, q[i])] + window + before))
+        return self.smax(terms)
 
 
 def always_eventually_windows(a: float, b: float, tau: float, divisions: int) -> list:

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import spec as stl
 from .mission import Box
+from .roadmap import Roadmaps
 from .splines import CENTRIPETAL_BETA
 
 
@@ -28,6 +29,7 @@ class Goal:
     b: float
     dwell: float      # seconds to stay inside
     task: int         # index of the TemporalTask (for auxiliary variables)
+    guards: tuple = ()   # boxes to keep out of until this goal is reached (phi U psi, phi = !R)
 
 
 def _target_box(state: stl.Formula, regions: dict) -> Box | None:
@@ -71,12 +73,19 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
                     goals.append(Goal(box, task.a, task.a, task.b - task.a, idx))
                 elif task.kind == "FG":
                     goals.append(Goal(box, task.a, task.b, task.tau, idx))
+                elif task.kind == "U":
+                    guards = tuple(regions[at.region] for at in stl.atoms(task.hold) if at.negated)
+                    goals.append(Goal(box, task.a, task.b, 0.0, idx, guards))
                 else:  # GF: repeated visits, scheduled by cycling (see _cycle)
                     goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx))
             if goals:
                 options.append(goals)
         groups.append(options)
     return groups
+
+
+def _inside(p, box: Box) -> bool:
+    return bool(np.all(p > box.lo) and np.all(p < box.hi))
 
 
 def _segment_hits_box(p, q, box: Box, pad: float) -> bool:
@@ -97,17 +106,29 @@ def _segment_hits_box(p, q, box: Box, pad: float) -> bool:
 
 
 class GuessBuilder:
+    """Builds candidate tours (the planner's first stage) and turns each into control points."""
+
+    # free timing: cruise at this fraction of the per-axis speed limit (the guess is then
+    # stretched or squeezed onto the limits by the timing object)
+    FREE_CRUISE = 0.8
+
     def __init__(self, mission, frag, tasks, obstacles: list[Box], spline: str, gamma: float,
-                 delta: float, clearance: float):
+                 delta: float, clearance: float, free_timing: bool = False):
         self.m, self.tasks, self.obstacles = mission, tasks, obstacles
         self.spline, self.gamma, self.delta, self.clearance = spline, gamma, delta, clearance
+        self.free_timing = free_timing
         self.groups = requirements(frag, tasks, mission.regions)
         ws = mission.workspace
         self.ws_lo, self.ws_hi = ws.lo + 1e-3, ws.hi - 1e-3
+        self._roadmaps: dict = {}
+        self.guards: tuple = ()     # until-guards in force while a tour is being built
+        self.needed = 0             # control points the last tour wanted (before padding to N)
 
     # --- timing
     def seg_time(self, p, q) -> float:
         L = float(np.sqrt(np.sum((q - p) ** 2) + self.delta ** 2))
+        if self.free_timing:
+            return float(np.max(np.abs(q - p))) / (self.FREE_CRUISE * self.m.limits.velocity) + 0.2
         if self.spline == "catmull_rom":
             return self.gamma * L ** CENTRIPETAL_BETA
         lim = self.m.limits
@@ -117,7 +138,15 @@ class GuessBuilder:
 
     # --- geometry
     def path(self, p, q) -> list[np.ndarray]:
-        """Waypoints after p up to q that go around the obstacle boxes (corner detours)."""
+        """Waypoints after p up to q: the shortest path around the obstacle boxes (and the
+        until-guards still in force) on the visibility graph; corner detours if none exists."""
+        boxes = tuple(self.obstacles) + tuple(g for g in self.guards if not _inside(p, g))
+        key = tuple(id(b) for b in boxes)
+        if key not in self._roadmaps:
+            self._roadmaps[key] = Roadmaps(list(boxes), self.m.workspace)
+        found = self._roadmaps[key].path(p, q)
+        if found is not None:
+            return [np.asarray(w, float) for w in found[0]]
         return self._detour(p, q, depth=0)
 
     def _detour(self, p, q, depth) -> list:
@@ -178,34 +207,111 @@ class GuessBuilder:
         return [c + side * e * (1 if i % 2 == 0 else -1) for i in range(legs + 1)]
 
     # --- tour
-    def build(self, start, t0, N, last_groups=(), skip=()) -> tuple[np.ndarray, np.ndarray, dict]:
+    def wanted(self, skip=()) -> list:
+        return [g for g in range(len(self.groups)) if self.groups[g] and g not in skip]
+
+    def greedy_order(self, start, last_groups=(), skip=()) -> list:
+        """Earliest deadline first, each group's nearest alternative, ties by travel time (the
+        planner's guess before it had a first stage; still one of its candidates)."""
+        wanted = self.wanted(skip)
+        pending = [g for g in wanted if g not in last_groups] + [g for g in last_groups if g in wanted]
+        order, here = [], np.asarray(start, float)
+        while pending:
+            free = [g for g in pending if g not in last_groups] or pending
+            nearest = {g: min(range(len(self.groups[g])),
+                              key=lambda a: self.seg_time(here, self.groups[g][a][0].box.center)) for g in free}
+            g = min(free, key=lambda g: (round(self.groups[g][nearest[g]][0].b),
+                                         self.seg_time(here, self.groups[g][nearest[g]][0].box.center)))
+            pending.remove(g)
+            order.append((g, nearest[g]))
+            here = self.groups[g][nearest[g]][-1].box.center
+        return order
+
+    def tours(self, start, t0, skip=(), count: int = 4, budget: int = 2000,
+              beam: int = 16) -> list:
+        """The first stage: up to `count` tours (lists of (group, alternative)), best first.
+
+        A beam search over which alternative of every group to take and in which order, on the
+        visibility graph's shortest paths timed by `seg_time`: a tour is ranked by its worst
+        time slack over the goals' windows (capped at 2 s: beyond that, shorter is better),
+        then by its duration. The budget counts partial tours, not seconds, so the same mission
+        always gives the same tours: past `budget` extensions the search stops and completes its
+        best partial tours greedily.
+        """
+        extensions = 0
+        wanted = [g for g in self.wanted(skip) if any(goal.dwell >= 0 for alt in self.groups[g] for goal in alt)]
+        start = np.asarray(start, float)
+        # partial tour: (order, position, time, worst slack, guards still active)
+        all_guards = tuple(gd for g in wanted for alt in self.groups[g] for goal in alt for gd in goal.guards)
+        frontier = [((), start, float(t0), np.inf, all_guards)]
+        for _ in range(len(wanted)):
+            grown = []
+            for order, here, now, worst, guards in frontier:
+                done = {g for g, _ in order}
+                for g in wanted:
+                    if g in done:
+                        continue
+                    for a, alt in enumerate(self.groups[g]):
+                        grown.append(self._extend(order + ((g, a),), here, now, worst, guards, alt))
+            grown = [t for t in grown if t is not None]
+            extensions += len(grown)
+            grown.sort(key=lambda t: (-min(t[3], 2.0), t[2], t[0]))
+            frontier = grown[:beam] if grown else frontier
+            if extensions > budget:
+                break
+        out = []
+        for order, *_ in frontier:
+            order = list(order)
+            rest = [step for step in self.greedy_order(start, skip=skip) if step[0] not in {g for g, _ in order}]
+            out.append(order + rest)
+        greedy = self.greedy_order(start, skip=skip)
+        if greedy not in out:
+            out.append(greedy)
+        unique = []
+        for order in out:
+            if order not in unique:
+                unique.append(order)
+        return unique[:count]
+
+    def _extend(self, order, here, now, worst, guards, alt):
+        self.guards = guards
+        for goal in alt:
+            if goal.dwell < 0:
+                continue
+            waypoints = self.path(here, goal.box.center)
+            legs = zip([here] + waypoints[:-1], waypoints)
+            now += sum(self.seg_time(a, b) for a, b in legs)
+            now = max(now, goal.a + 0.5) + max(goal.dwell, 0.0)
+            worst = min(worst, goal.b - (now - max(goal.dwell, 0.0)))
+            here = goal.box.center
+            guards = tuple(g for g in guards if all(g is not x for x in goal.guards))
+        self.guards = ()
+        return order, here, now, worst, guards
+
+    def build(self, start, t0, N, last_groups=(), skip=(), order=None) -> tuple[np.ndarray, np.ndarray, dict]:
         """(points (N, d), segment durations (N-1,), auxiliary values by task index).
 
-        First the skeleton: every goal (with detours and dwells); then the spare points split
-        the segments whose hulls reach into obstacles, worst first; the rest hover at the end.
+        First the skeleton: every goal of the tour `order` (default: the greedy order), with
+        detours and dwells; then the spare points split the segments whose hulls reach into
+        obstacles, worst first; the rest hover at the end.
         """
         self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
         now = t0
-        wanted = [g for g in range(len(self.groups)) if self.groups[g] and g not in skip]
-        pending = [g for g in wanted if g not in last_groups] + [g for g in last_groups if g in wanted]
+        order = self.greedy_order(start, last_groups, skip) if order is None else order
+        self.guards = tuple(gd for g, a in order for goal in self.groups[g][a] for gd in goal.guards)
         cyclic = []
-        while pending:
-            free = [g for g in pending if g not in last_groups] or pending
-            here = self.pts[-1]
-
-            # each group's nearest alternative; then earliest deadline first, ties by travel time
-            nearest = {g: min(self.groups[g], key=lambda alt: self.seg_time(here, alt[0].box.center))
-                       for g in free}
-            g = min(free, key=lambda g: (round(nearest[g][0].b), self.seg_time(here, nearest[g][0].box.center)))
-            pending.remove(g)
-            alt = nearest[g]
+        for k, (g, a) in enumerate(order):
+            alt = self.groups[g][a]
             for goal in alt:
                 if goal.dwell < 0:
                     cyclic.append(goal)
                 else:
-                    now = self._visit(goal, now, final=(not pending and goal is alt[-1]))
+                    now = self._visit(goal, now, final=(k == len(order) - 1 and goal is alt[-1]))
+                    self.guards = tuple(x for x in self.guards if all(x is not y for y in goal.guards))
         if cyclic:
             self._cycle(cyclic, now, N)
+        self.guards = ()
+        self.needed = len(self.pts)
         pts, stay = self.pts[:N], self.stay[:N]
         while len(pts) < N:
             bad = [self.intrusion(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
@@ -255,7 +361,7 @@ class GuessBuilder:
         need = wait + dwell
         if need <= 0:
             return now
-        if self.spline == "rest_to_rest":
+        if self.spline == "rest_to_rest" or self.free_timing:
             self.pts.append(self.pts[-1] + 1e-3)   # stay: a second point in the region, its duration is free
             self.stay.append(need)
             return now + need

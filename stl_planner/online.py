@@ -145,8 +145,12 @@ class OnlineReplanner:
                 # the speed limit (a Catmull-Rom segment peaks at ~1.5x its mean speed)
                 first_dt = max(float(times[passed + 1]) - now,
                                PEAK_TO_MEAN_SPEED * remaining / self.mission.limits.velocity)
+        # free timing: start at the velocity the vehicle is tracking, so the new reference
+        # continues the current one instead of braking to rest at every replan
+        start_velocity = (None if self.current is None
+                          else self.current.make_spline().evaluate([now])[1][0])
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
-                                  verify=False, first_duration=first_dt)
+                                  verify=False, first_duration=first_dt, start_velocity=start_velocity)
         solve_time = time.perf_counter() - start
         verdicts = self.verdicts()
         if not plan.ok:

@@ -31,12 +31,17 @@ import numpy as np
 
 from . import spec as stl
 from .encoding import Encoder, Smooth, always_eventually_windows
+from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
 from .robustness import DEFAULT_DT, robustness
-from .splines import CENTRIPETAL_BETA, DEFAULT_DELTA, make_spline
+from .splines import DEFAULT_DELTA, make_spline
+from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, RestToRestTiming,
+                     Timing)
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
+N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, automatic N's range
+AUTO_N_SPARE = 2
 DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
 MODES = ("robust", "boolean")
 
@@ -61,8 +66,11 @@ def default_gamma(limits) -> float:
 @dataclass(frozen=True)
 class PlannerOptions:
     spline: str = "catmull_rom"
+    # Catmull-Rom time stamps: "free" (durations are variables, limits are constraints) or the
+    # thesis's "centripetal" (4.2) with a fixed gamma; rest-to-rest durations are always free
+    timing: str = "free"
     mode: str = "robust"
-    N: int = 8
+    N: int | None = None       # control points; None: automatic_N() from the formula
     k: float = 50.0            # log-sum-exp sharpness (thesis: 50)
     M: float = 10.0            # weight of temporal predicates (section 3.2.2)
     gamma: float | None = None  # Catmull-Rom time scale (4.2); None: default_gamma(limits)
@@ -70,6 +78,13 @@ class PlannerOptions:
     safety_margin: float = 0.0  # extra metres of clearance demanded from always-avoid hulls
     boolean_margin: float = 0.01
     max_iter: int = 300
+    max_wall_time_s: float | None = None   # IPOPT's max_wall_time (online: the replan deadline)
+    # the first stage (initial_guess.GuessBuilder.tours): candidate tours, the partial tours
+    # its search may extend (a count, not seconds: the same mission gives the same plan), and
+    # how many candidates a cold solve may polish with the NLP
+    first_stage_candidates: int = 4
+    first_stage_budget: int = 2000
+    first_stage_polish: int = 3
     tol: float = 1e-6
     warm_mu_init: float = 1e-4
     robustness_dt: float = DEFAULT_DT
@@ -83,10 +98,12 @@ class PlannerOptions:
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
             raise ValueError(f"spline must be one of {SPLINE_KINDS}, got {self.spline!r}")
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if int(self.N) < 2:
-            raise ValueError(f"N must be >= 2, got {self.N}")
+        if self.N is not None and not N_MIN_USER <= int(self.N) <= N_MAX:
+            raise ValueError(f"N must be in [{N_MIN_USER}, {N_MAX}], got {self.N}")
         if self.k < 1 or self.M <= 0:
             raise ValueError("need k >= 1 and M > 0")
 
@@ -109,6 +126,9 @@ class Plan:
     aux: np.ndarray = field(default_factory=lambda: np.zeros(0))
     guess_time: float = 0.0
     warm_started: bool = False
+    timing: str = "centripetal"
+    start_velocity: np.ndarray | None = None   # free timing: the spline's first tangent
+    end_velocity: np.ndarray | None = None     # free timing: zero (at rest at the last point)
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -120,7 +140,8 @@ class Plan:
         return self.status == "ok"
 
     def make_spline(self):
-        return make_spline(self.spline, self.control_points, self.times)
+        return make_spline(self.spline, self.control_points, self.times,
+                           start_velocity=self.start_velocity, end_velocity=self.end_velocity)
 
     def to_dict(self) -> dict:
         return {"spline": self.spline, "control_points": self.control_points.tolist(),
@@ -128,32 +149,48 @@ class Plan:
                 "robustness": self.robustness, "relaxed_robustness": self.relaxed_robustness,
                 "status": self.status, "solver_status": self.solver_status,
                 "iterations": self.iterations, "solve_time_s": self.solve_time,
-                "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k}
+                "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k, "timing": self.timing}
 
 
 class SplinePlanner:
     def __init__(self, mission: Mission, options: PlannerOptions = PlannerOptions()):
         t_build = time.perf_counter()
         self.mission, self.opt = mission, options
-        self.N, self.d = int(options.N), mission.dim
-        self.gamma = (options.gamma or default_gamma(mission.limits)) if options.spline == "catmull_rom" else None
+        self.d = mission.dim
+        self.timing = make_timing(mission, options)
+        self.gamma = getattr(self.timing, "gamma", None)
         self.rest, self.avoid = stl.split_avoidance(mission.fragment)
         if self.rest is None:       # nothing but safety: then safety is what we maximise
             self.rest, self.avoid = mission.fragment, []
         self.tasks = list(dict.fromkeys(stl.fragment_tasks(mission.fragment)))
         self.rest_formula = self.rest.to_formula()
-        self._build()
         obstacles = [mission.regions[a.region] for t in self.avoid for a in stl.atoms(t.state)]
         clearance = 0.25 + options.safety_margin   # detour corners this far out
         self.guess = GuessBuilder(mission, self.rest, self.tasks, obstacles, options.spline,
-                                  self.gamma or 1.0, options.delta, clearance)
+                                  self.gamma or default_gamma(mission.limits), options.delta, clearance,
+                                  free_timing=self.timing.has_duration_variables and options.spline == "catmull_rom")
+        self.N = int(options.N) if options.N else self.automatic_N()
+        self._build()
         self.build_time = time.perf_counter() - t_build
+
+    def automatic_N(self) -> int:
+        """N from the formula and the geometry: the points the first stage's best tours need
+        (every visit, detour corner, dwell and revisit), plus spare points that can split a
+        segment whose hull reaches into an obstacle, within [N_MIN, N_MAX]."""
+        start = self.mission.start
+        needed = 0
+        for order in self.guess.tours(start, 0.0, count=self.opt.first_stage_candidates,
+                                      budget=self.opt.first_stage_budget):
+            self.guess.build(start, 0.0, N_MAX, order=order)
+            needed = max(needed, self.guess.needed)
+        return int(np.clip(needed + AUTO_N_SPARE, N_MIN, N_MAX))
 
     # ------------------------------------------------------------------ problem construction
     def _build(self):
         N, d, opt, m = self.N, self.d, self.opt, self.mission
+        timing = self.timing
         enc = Encoder(m.regions, opt.k, opt.M)
-        q0, t0 = ca.SX.sym("q0", d), ca.SX.sym("t0")
+        q0, t0, v0 = ca.SX.sym("q0", d), ca.SX.sym("t0"), ca.SX.sym("v0", d)
         Q = ca.SX.sym("Q", d, N - 1)
         q = [q0] + [Q[:, i] for i in range(N - 1)]
         aux_kinds = [t for t in self.tasks if t.kind == "FG"]
@@ -161,32 +198,19 @@ class SplinePlanner:
         aux_of = {task: A[i] for i, task in enumerate(aux_kinds)}
         lengths = [ca.sqrt(ca.sumsqr(q[i + 1] - q[i]) + opt.delta ** 2) for i in range(N - 1)]
         lbg, ubg, g = [], [], []
-        # Replanning online keeps the previous plan's arrival time at the next control point:
-        # re-timing the first (partly flown) segment by (4.2) from the current position would
-        # give gamma*sqrt(L - x) > the old plan's remaining time, and replanning every 0.2 s would
-        # then slow the whole flight down (about 2x in the limit). fix_first = 1 uses first_dt.
+        # fix_first = 1: the first duration is first_dt (centripetal timing online, timing.py)
         first_dt, fix_first = ca.SX.sym("first_dt"), ca.SX.sym("fix_first")
-        if opt.spline == "catmull_rom":
-            Tdur = ca.SX.sym("T", 0)
-            durations = [self.gamma * L ** CENTRIPETAL_BETA for L in lengths]   # (4.2)
-            durations[0] = fix_first * first_dt + (1 - fix_first) * durations[0]
-            h = [L / 4.0 for L in lengths]                                          # (2.48)
-        else:
-            Tdur = ca.SX.sym("T", N - 1)
-            durations = [Tdur[i] for i in range(N - 1)]
-            h = [0.0] * (N - 1)       # straight segments (Proposition 2.3.1)
-            cv = 8.0 / 15.0 * m.limits.velocity                      # (2.34): |dp| <= 8/15 v T
-            ca_ = 3.0 / (10.0 * math.sqrt(3.0)) * m.limits.acceleration  # (2.35): |dp| <= 3a T^2/(10 sqrt3)
-            for i in range(N - 1):
-                dp = q[i + 1] - q[i]
-                for j in range(d):
-                    g += [dp[j] - cv * Tdur[i], -dp[j] - cv * Tdur[i],
-                          dp[j] - ca_ * Tdur[i] ** 2, -dp[j] - ca_ * Tdur[i] ** 2]
-                    lbg += [-ca.inf] * 4
-                    ubg += [0.0] * 4
+        Tdur = ca.SX.sym("T", N - 1 if timing.has_duration_variables else 0)
+        T_ref = ca.SX.sym("T_ref", Tdur.numel())     # the durations' pull (FreeTiming)
+        durations = timing.durations(q, lengths, Tdur, first_dt, fix_first)
+        for row in timing.limit_constraints(q, durations, v0):
+            g.append(row.expr)
+            lbg += [row.lower] * row.expr.numel()
+            ubg += [row.upper] * row.expr.numel()
         t = [t0]
         for dur in durations:
             t.append(t[-1] + dur)
+        hulls = timing.hulls(q, t, durations, lengths, v0)
 
         def early(a, b):
             return tightened_deadline(a, b, opt.deadline_margin_s)
@@ -199,10 +223,12 @@ class SplinePlanner:
             if frag.kind == "F":
                 return enc.eventually(s, frag.a, early(frag.a, frag.b), q, t)
             if frag.kind == "G":
-                return enc.always(s, frag.a, frag.b, q, t, h)
+                return enc.always(s, frag.a, frag.b, q, t, hulls)
+            if frag.kind == "U":
+                return enc.until(frag.hold, s, frag.a, early(frag.a, frag.b), q, t, hulls)
             if frag.kind == "FG":                  # (4.14): G[t', t'+tau] with a <= t' <= b
                 tp = aux_of[frag]
-                return enc.always(s, tp, tp + frag.tau, q, t, h)
+                return enc.always(s, tp, tp + frag.tau, q, t, hulls)
             windows = always_eventually_windows(frag.a, frag.b, frag.tau, opt.gf_divisions)   # (4.16)
             return enc.smin([enc.eventually(s, lo, early(lo, hi), q, t) for lo, hi in windows])
 
@@ -216,15 +242,19 @@ class SplinePlanner:
         parts = [encode(c) for c in self.conjuncts]
         parts = [Smooth((1 - done[i]) * part.expr + done[i] * DONE_VALUE, part.lo, part.hi)
                  for i, part in enumerate(parts)]
-        rho = enc.smin(parts)
-        self.epsilon = max(abs(rho.lo), abs(rho.hi))
-        # always-avoid conjuncts: one hard constraint per segment hull (and the final hover)
+        # always-avoid conjuncts: one hard constraint per segment hull (and the final hover); with
+        # tight hulls also in the objective, so that the plan maximises the whole formula's
+        # robustness (a plan kept only >= 0 from an obstacle by its Bezier hull grazes it)
+        clearance_terms = []
         for task in self.avoid:
-            terms = enc.always_terms(task.state, task.a, task.b, q, t, h, every_segment=task.a <= 0.0)
+            terms = enc.always_terms(task.state, task.a, task.b, q, t, hulls, every_segment=task.a <= 0.0)
             for term in terms:
                 g.append(term.expr)
                 lbg.append(max(term.hi, 0.0) + opt.safety_margin)
                 ubg.append(ca.inf)
+            clearance_terms += terms
+        rho = enc.smin(parts + (clearance_terms if timing.tight_hulls else []))
+        self.epsilon = max(abs(rho.lo), abs(rho.hi))
         if opt.mode == "boolean":
             # rho~ + s >= eps + margin, minimise the slack s >= 0: feasible from any guess (IPOPT
             # needs no restoration phase), and s = 0 is exactly "find rho~ >= eps" (4.5a)
@@ -232,17 +262,19 @@ class SplinePlanner:
             g.append(rho.expr + slack)
             lbg.append(max(rho.hi, 0.0) + opt.boolean_margin)
             ubg.append(ca.inf)
-            objective = slack
+            objective = slack + timing.regularization(Tdur, T_ref)
         else:
             slack = ca.SX.sym("slack", 0)
-            objective = -rho.expr
+            objective = -rho.expr + timing.regularization(Tdur, T_ref)
 
         x = ca.vertcat(ca.vec(Q), A, Tdur, slack)
-        p = ca.vertcat(q0, t0, done, first_dt, fix_first)
+        p = ca.vertcat(q0, t0, done, first_dt, fix_first, v0, T_ref)
+        self._n_T = Tdur.numel()
         self.n_g = len(g)
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
         base = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": opt.max_iter, "ipopt.tol": opt.tol,
+                **({"ipopt.max_wall_time": float(opt.max_wall_time_s)} if opt.max_wall_time_s else {}),
                 "ipopt.hessian_approximation": "exact",
                 # adaptive barrier updates: 2-3x fewer iterations on two_target than monotone
                 "ipopt.mu_strategy": "adaptive",
@@ -264,28 +296,51 @@ class SplinePlanner:
         for task in aux_kinds:
             lbx.append([task.a])
             ubx.append([tightened_deadline(task.a, task.b, opt.deadline_margin_s)])
-        if opt.spline == "rest_to_rest":
-            lbx.append(np.full(N - 1, 0.1))                 # (3.30d)
-            ubx.append(np.full(N - 1, m.horizon))
+        if timing.has_duration_variables:
+            lo, hi = timing.variable_bounds(N - 1, m.horizon)
+            lbx.append(lo)
+            ubx.append(hi)
         if opt.mode == "boolean":
             lbx.append([0.0])
             ubx.append([ca.inf])
         self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
 
     # ------------------------------------------------------------------ guesses
-    def _params(self, start, t0: float, done=None, first_duration: float | None = None) -> np.ndarray:
-        """The NLP's parameter vector: start, mission time, conjunct switches, first duration."""
+    def _params(self, start, t0: float, done=None, first_duration: float | None = None,
+                start_velocity=None) -> np.ndarray:
+        """The NLP's parameter vector: start, mission time, conjunct switches, first duration,
+        start velocity."""
         flags = np.zeros(len(self.conjuncts)) if done is None else np.asarray(done, float)
-        fixed = first_duration is not None and self.opt.spline == "catmull_rom"
-        return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)]])
+        fixed = first_duration is not None and self.timing.keeps_first_arrival
+        v0 = np.zeros(self.d) if start_velocity is None else np.asarray(start_velocity, float)
+        return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)], v0,
+                               np.ones(self._n_T)])
+
+    def _start_velocity(self, p) -> np.ndarray:
+        return p[len(p) - self._n_T - self.d:len(p) - self._n_T]
+
+    def _with_reference(self, p, x, first_duration: float | None = None):
+        """(p, x) with the durations' reference set to the durations of the primal point x, the
+        first one to `first_duration` if given: an online replan keeps the previous plan's
+        arrival time at the next point (otherwise every replan postpones it by the time since
+        the last one, and the flight slows down without end)."""
+        if not self._n_T:
+            return p, x
+        nq, na = (self.N - 1) * self.d, len(self._aux_tasks)
+        p, x = p.copy(), np.array(x, float)
+        if first_duration is not None:
+            x[nq + na] = np.clip(first_duration, self._lbx[nq + na], self._ubx[nq + na])
+        p[len(p) - self._n_T:] = x[nq + na:nq + na + self._n_T]
+        return p, x
 
     def _pack(self, points, durations, aux, p) -> np.ndarray:
         avals = [aux.get(self.tasks.index(task), 0.5 * (lo + hi))
                  for task, lo, hi in zip(self._aux_tasks, self._lbx[(self.N - 1) * self.d:],
                                          self._ubx[(self.N - 1) * self.d:])]
         parts = [points[1:].reshape(-1), np.array(avals, float)]
-        if self.opt.spline == "rest_to_rest":
-            parts.append(np.clip(durations, 0.1, self.mission.horizon))
+        if self.timing.has_duration_variables:
+            durations = self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
+            parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
         if self.opt.mode == "boolean":
             parts.append([0.0])
         x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
@@ -298,19 +353,28 @@ class SplinePlanner:
         return self._best_guess(self._params(np.asarray(start, float), t0, done))
 
     def _best_guess(self, p) -> np.ndarray:
+        return self._guesses(p)[0]
+
+    def _guesses(self, p) -> list[np.ndarray]:
+        """Primal starts from the first stage, best first: its tours, and the greedy tour with
+        each dwell group moved last, ranked by smooth robustness less 10 x constraint violation."""
         start, t0 = p[:self.d], float(p[self.d])
         flags = p[self.d + 1:self.d + 1 + len(self.conjuncts)]
         skip = {g for g in range(len(self.guess.groups)) if flags[g] > 0}
-        orders = [()] + [(g,) for g, alts in enumerate(self.guess.groups)
-                         if g not in skip and any(goal.dwell > 0 for alt in alts for goal in alt)]
-        best, best_val = None, -np.inf
-        for last in orders:
-            pts, durs, aux = self.guess.build(start, t0, self.N, last, skip)
+        orders = self.guess.tours(start, t0, skip, self.opt.first_stage_candidates,
+                                  self.opt.first_stage_budget)
+        for g, alts in enumerate(self.guess.groups):
+            if g not in skip and any(goal.dwell > 0 for alt in alts for goal in alt):
+                order = self.guess.greedy_order(start, (g,), skip)
+                if order not in orders:
+                    orders.append(order)
+        scored = []
+        for order in orders:
+            pts, durs, aux = self.guess.build(start, t0, self.N, skip=skip, order=order)
             x = self._pack(pts, durs, aux, p)
-            val = float(self._rho(x, p)) - 10.0 * self._violation(x, p)
-            if val > best_val:
-                best, best_val = x, val
-        return best
+            scored.append((float(self._rho(x, p)) - 10.0 * self._violation(x, p), len(scored), x))
+        scored.sort(key=lambda item: (-item[0], item[1]))
+        return [x for _, _, x in scored]
 
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:
@@ -320,10 +384,11 @@ class SplinePlanner:
         Q = x[:nq].reshape(self.N - 1, self.d)
         passed = min(passed, self.N - 2)
         x[:nq] = np.vstack([Q[passed:], np.repeat(Q[-1:], passed, axis=0)]).ravel()
-        if self.opt.spline == "rest_to_rest":
+        if self.timing.has_duration_variables:
             na = len(self._aux_tasks)
             T = x[nq + na:nq + na + self.N - 1]
-            x[nq + na:nq + na + self.N - 1] = np.concatenate([T[passed:], np.full(passed, 0.1)])
+            lowest = self._lbx[nq + na:nq + na + passed]
+            x[nq + na:nq + na + self.N - 1] = np.concatenate([T[passed:], lowest])
         return np.clip(x, self._lbx, self._ubx)
 
     def _violation(self, x, p) -> float:
@@ -336,7 +401,7 @@ class SplinePlanner:
     # ------------------------------------------------------------------ solving
     def solve(self, start=None, t0: float = 0.0, warm: Plan | None = None,
               x0: np.ndarray | None = None, done=None, verify: bool = True,
-              first_duration: float | None = None) -> Plan:
+              first_duration: float | None = None, start_velocity=None) -> Plan:
         """Plan from `start` at mission time `t0`.
 
         warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
@@ -345,17 +410,24 @@ class SplinePlanner:
         done: one flag per top-level conjunct (`self.conjuncts`); 1 switches it off.
         verify: check the plan's exact robustness (over the formula from t0); an online caller
         that checks flown history + plan itself passes False.
-        first_duration: Catmull-Rom only: seconds to the first free control point, instead of
-        (4.2) (an online replan keeps the previous plan's arrival time there).
+        first_duration: seconds to the first free control point (an online replan keeps the
+        previous plan's arrival time there): fixed for centripetal timing, instead of (4.2);
+        the start and reference of the first duration for free timing.
+        start_velocity: free timing only: the spline's velocity at `start` (default: at rest).
         """
         start = np.asarray(self.mission.start if start is None else start, float)
         if start.shape != (self.d,) or not np.all(np.isfinite(start)):
             raise ValueError(f"start must be {self.d} finite numbers, got {start}")
-        p = self._params(start, t0, done, first_duration)
+        if t0 <= 0.0:      # later, the flown part may already have settled what a check assumes
+            reason = refusal(self.mission, start)
+            if reason is not None:
+                return self._failed(start, t0, f"infeasible: {reason}")
+        p = self._params(start, t0, done, first_duration, start_velocity)
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         if warm is not None and warm._warm is not None:
-            plan = self._run(self._warm, p, dict(args, x0=warm._warm["x"], lam_x0=warm._warm["lam_x"],
-                                                 lam_g0=warm._warm["lam_g"]), verify)
+            p_warm, x_warm = self._with_reference(p, warm._warm["x"], first_duration)
+            plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, lam_x0=warm._warm["lam_x"],
+                                                      lam_g0=warm._warm["lam_g"]), verify)
             plan.warm_started = True
             if plan.ok:
                 return plan
@@ -363,11 +435,21 @@ class SplinePlanner:
         else:
             spent = 0.0
         t_guess = time.perf_counter()
-        x_start = self._best_guess(p) if x0 is None else np.asarray(x0, float)
+        starts = self._guesses(p) if x0 is None else [np.asarray(x0, float)]
         guess_time = time.perf_counter() - t_guess
-        plan = self._run(self._cold, p, dict(args, x0=x_start), verify)
-        plan.guess_time, plan.solve_time = guess_time, plan.solve_time + spent
-        return plan
+        # polish the first stage's best tours in turn; keep the first satisfying plan, else the
+        # most robust one (without verification, only the first: the caller judges it)
+        best = None
+        for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
+            p_cold, x_start = self._with_reference(p, x_start, first_duration if x0 is not None else None)
+            plan = self._run(self._cold, p_cold, dict(args, p=p_cold, x0=x_start), verify)
+            spent += plan.solve_time
+            if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
+                best = plan
+            if plan.ok:
+                break
+        best.guess_time, best.solve_time = guess_time, spent
+        return best
 
     def _run(self, solver, p, args, verify: bool = True) -> Plan:
         t_solve = time.perf_counter()
@@ -392,13 +474,17 @@ class SplinePlanner:
         times = np.asarray(self._times(x, p)).ravel()
         aux = x[nq:nq + len(self._aux_tasks)]
         smooth = float(self._rho(x, p))
+        start_v, end_v = self.timing.boundary(self._start_velocity(p))
+        boundary = dict(start_velocity=start_v, end_velocity=end_v)
         if not verify:
             rho, relaxed = math.nan, None
         elif np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
-            spline = make_spline(self.opt.spline, points, times)
+            spline = make_spline(self.timing.spline, points, times, **boundary)
             regions = self.mission.regions
-            rho = robustness(self.mission.formula, spline, regions, t0, self.opt.robustness_dt)
-            relaxed = (robustness(self.rest_formula, spline, regions, t0, self.opt.robustness_dt)
+            # the formula's windows are in absolute mission time: judge it from t = 0 (the spline
+            # holds its start before t0), never from t0, which would shift every window by t0
+            rho = robustness(self.mission.formula, spline, regions, 0.0, self.opt.robustness_dt)
+            relaxed = (robustness(self.rest_formula, spline, regions, 0.0, self.opt.robustness_dt)
                        if self.avoid else None)
         else:
             rho, relaxed = -math.inf, None
@@ -409,16 +495,26 @@ class SplinePlanner:
             status = "ok"
         else:
             status = "ok" if rho > 0 else "not_satisfying"
-        return Plan(self.opt.spline, points, times, smooth, rho, relaxed, status, solver_status,
-                    iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux)
+        return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
+                    iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
+                    timing=self.timing.name, **boundary)
 
     def _failed(self, start, t0, reason) -> Plan:
-        return Plan(self.opt.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
-                    None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k)
+        return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
+                    None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k,
+                    timing=self.timing.name)
+
+
+def make_timing(mission: Mission, options: PlannerOptions) -> Timing:
+    if options.spline == "rest_to_rest":
+        return RestToRestTiming(mission.limits, options.delta)
+    if options.timing == "centripetal":
+        return CentripetalTiming(mission.limits, options.delta, options.gamma or default_gamma(mission.limits))
+    return FreeTiming(mission.limits, options.delta)
 
 
 def options_for(mission: Mission, **overrides) -> PlannerOptions:
     """PlannerOptions with the mission file's optional planner hints (N, gamma, k) applied."""
     hints = {k: v for k, v in mission.planner.items() if k in ("N", "gamma", "k")}
     opt = PlannerOptions(**{**hints, **{k: v for k, v in overrides.items() if v is not None}})
-    return replace(opt, N=int(opt.N))
+    return replace(opt, N=int(opt.N) if opt.N else None)

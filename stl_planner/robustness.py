@@ -6,7 +6,9 @@ covering the formula's whole time bound (Definition 2.1.2) from `t0`; before its
 trajectory holds its first position, after its last sample its last one (a plan hovers at its
 final control point). Temporal windows [t+a, t+b] are taken on the grid; bounds that are
 multiples of `dt` are exact, others are rounded inwards for F and outwards for G, so a window
-edge never makes a trajectory look better than it is.
+edge never makes a trajectory look better than it is (an F window with no sample in it is -inf).
+Until follows the robust semantics of Maler-Nickovic / Donze: rho(phi U[a,b] psi, t) =
+max_{t' in [t+a, t+b]} min(rho(psi, t'), min_{t'' in [t, t']} rho(phi, t'')).
 """
 from __future__ import annotations
 
@@ -69,12 +71,37 @@ def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict,
         kids = np.stack([signal(c, positions, dt, regions, unknown_from, unknown_value)
                          for c in phi.children])
         return kids.min(axis=0) if isinstance(phi, stl.And) else kids.max(axis=0)
+    if isinstance(phi, stl.Until):
+        left = signal(phi.left, positions, dt, regions, unknown_from, unknown_value)
+        right = signal(phi.right, positions, dt, regions, unknown_from, unknown_value)
+        return _until(left, right, _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False))
     child = signal(phi.child, positions, dt, regions, unknown_from, unknown_value)
     if isinstance(phi, stl.Eventually):   # inward: [ceil(a), floor(b)]
         lo, hi = _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False)
+        if hi < lo:      # a window narrower than the grid step holds no sample: never optimistic
+            return np.full(len(child), -np.inf)
         return _window(child, lo, hi, maximum_filter1d)
     lo, hi = _grid_index(phi.a, dt, False), _grid_index(phi.b, dt, True)   # outward
     return _window(child, lo, hi, minimum_filter1d)
+
+
+def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """out[j] = max over k in [j+lo, j+hi] of min(right[k], min(left[j..k])), both signals held
+    at their last value past the end; O(n * hi), one vector operation per offset."""
+    n = len(left)
+    if hi < lo:
+        return np.full(n, -np.inf)
+    pad = hi + 1
+    left_p = np.concatenate([left, np.full(pad, left[-1])])
+    right_p = np.concatenate([right, np.full(pad, right[-1])])
+    running = left.copy()               # min of left[j .. j+k]
+    out = np.full(n, -np.inf)
+    for k in range(hi + 1):
+        if k:
+            running = np.minimum(running, left_p[k:k + n])
+        if k >= lo:
+            out = np.maximum(out, np.minimum(running, right_p[k:k + n]))
+    return out
 
 
 def grid(t0: float, bound: float, dt: float = DEFAULT_DT) -> np.ndarray:

@@ -138,26 +138,31 @@ def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
     cp.points = [_point(p) for p in pts]
     out.markers.append(cp)
     if plan.spline == "catmull_rom":
-        h = hull_halfwidths(plan.control_points)
-        for i in range(len(pts) - 1):
-            out.markers.append(_hull_marker(i, plan.control_points[i], plan.control_points[i + 1],
-                                            h[i], frame, altitude))
+        # the hulls the planner certified: L/4 hypercubes (centripetal) or Bezier polygons (free)
+        if plan.timing == "centripetal":
+            points = np.stack([plan.control_points[:-1], plan.control_points[1:]], axis=1)
+            h = hull_halfwidths(plan.control_points)
+        else:
+            points = plan.make_spline().segment_hulls()
+            h = np.zeros(len(points))
+        for i in range(len(points)):
+            out.markers.append(_hull_marker(i, points[i], h[i], frame, altitude))
     return out
 
 
-def _hull_marker(i, qa, qb, h, frame, altitude) -> Marker:
-    """The convex hull of the two hypercubes of half-side h on a segment's end points."""
+def _hull_marker(i, points, h, frame, altitude) -> Marker:
+    """The convex hull of the hypercubes of half-side h on a segment's hull points."""
     from itertools import product
 
     from scipy.spatial import ConvexHull
 
-    d = len(qa)
-    corners = np.array([q + np.array(s) * h for q in (qa, qb) for s in product((-1, 1), repeat=d)])
+    d = points.shape[1]
+    corners = np.array([q + np.array(s) * h for q in points for s in product((-1, 1), repeat=d)])
     m = Marker(ns="segment_hulls", id=i, action=Marker.ADD)
     m.header.frame_id = frame
     m.pose.orientation.w = 1.0
     m.color = _colour(0.5, 0.5, 0.9, 0.25)
-    hull = ConvexHull(corners)
+    hull = ConvexHull(corners, qhull_options="QJ")   # joggled: Bezier points may be coplanar
     if d == 2:
         m.type = Marker.LINE_STRIP
         m.scale.x = 0.01

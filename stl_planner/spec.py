@@ -12,11 +12,12 @@ Two layers:
 Grammar of the text form (temporal operators bind tighter than `&`, which binds tighter than `|`):
 
     formula := conj ('|' conj)*
-    conj    := unary ('&' unary)*
+    conj    := until ('&' until)*
+    until   := unary ('U' '[' NUM ',' NUM ']' unary)?
     unary   := '!' NAME | ('F' | 'G') '[' NUM ',' NUM ']' unary | '(' formula ')' | NAME
 
-`F` and `G` are operators only when followed by `[`, so regions may be called `F` or `G`
-(the two-target benchmark's goal is `G`).
+`F`, `G` and `U` are operators only when followed by `[`, so regions may be called `F`, `G`
+or `U` (the two-target benchmark's goal is `G`). `a U[..] b U[..] c` must be parenthesised.
 """
 from __future__ import annotations
 
@@ -100,7 +101,21 @@ class Always:
         return f"G[{_num(self.a)},{_num(self.b)}] {self.child}"
 
 
-Formula = Union[Atom, And, Or, Eventually, Always]
+@dataclass(frozen=True)
+class Until:
+    """left U[a,b] right: right holds at some t' in [t+a, t+b], and left holds on all of [t, t']
+    (both ends included, as in Maler-Nickovic / Donze's robust semantics)."""
+    a: float
+    b: float
+    left: "Formula"
+    right: "Formula"
+    pos: int | None = None
+
+    def __str__(self) -> str:
+        return f"({self.left} U[{_num(self.a)},{_num(self.b)}] {self.right})"
+
+
+Formula = Union[Atom, And, Or, Eventually, Always, Until]
 
 
 def _num(x: float) -> str:
@@ -114,6 +129,9 @@ def atoms(phi: Formula) -> Iterator[Atom]:
     elif isinstance(phi, (And, Or)):
         for c in phi.children:
             yield from atoms(c)
+    elif isinstance(phi, Until):
+        yield from atoms(phi.left)
+        yield from atoms(phi.right)
     else:
         yield from atoms(phi.child)
 
@@ -124,6 +142,8 @@ def time_bound(phi: Formula) -> float:
         return 0.0
     if isinstance(phi, (And, Or)):
         return max(time_bound(c) for c in phi.children)
+    if isinstance(phi, Until):
+        return phi.b + max(time_bound(phi.left), time_bound(phi.right))
     return phi.b + time_bound(phi.child)
 
 
@@ -132,6 +152,8 @@ def temporal_depth(phi: Formula) -> int:
         return 0
     if isinstance(phi, (And, Or)):
         return max(temporal_depth(c) for c in phi.children)
+    if isinstance(phi, Until):
+        return 1 + max(temporal_depth(phi.left), temporal_depth(phi.right))
     return 1 + temporal_depth(phi.child)
 
 
@@ -204,11 +226,23 @@ class _Parser:
 
     def conjunction(self) -> Formula:
         pos = self.peek()[2]
-        items = [self.unary()]
+        items = [self.until()]
         while self.peek()[1] == "&":
             self.take()
-            items.append(self.unary())
+            items.append(self.until())
         return items[0] if len(items) == 1 else And(tuple(items), pos)
+
+    def until(self) -> Formula:
+        pos = self.peek()[2]
+        left = self.unary()
+        if not self._is_operator("U"):
+            return left
+        self.take()
+        a, b = self.interval()
+        right = self.unary()
+        if self._is_operator("U"):
+            raise self.error("chained 'U': parenthesise, e.g. (a U[0,5] b) U[0,5] c")
+        return Until(a, b, left, right, pos)
 
     def unary(self) -> Formula:
         kind, val, pos = self.peek()
@@ -239,8 +273,11 @@ class _Parser:
         raise self.error(f"unexpected {val!r}; expected a region, '!', '(', 'F[' or 'G['")
 
     def _is_temporal(self) -> bool:
+        return self._is_operator("F") or self._is_operator("G")
+
+    def _is_operator(self, name: str) -> bool:
         kind, val, _ = self.peek()
-        return kind == "name" and val in ("F", "G") and self.peek(1)[1] == "["
+        return kind == "name" and val == name and self.peek(1)[1] == "["
 
     def interval(self) -> tuple[float, float]:
         open_pos = self.expect("[")[2]
@@ -280,7 +317,8 @@ def parse(text: str) -> Formula:
 class TemporalTask:
     """One temporal operator of the fragment, over a state formula `state`.
 
-    kind: 'F' (eventually), 'G' (always), 'FG' (F[a,b] G[0,tau]), 'GF' (G[a,b] F[0,tau]).
+    kind: 'F' (eventually), 'G' (always), 'FG' (F[a,b] G[0,tau]), 'GF' (G[a,b] F[0,tau]),
+    'U' (hold U[a,b] state).
     """
     kind: str
     a: float
@@ -288,8 +326,11 @@ class TemporalTask:
     state: Formula
     tau: float = 0.0
     pos: int | None = None
+    hold: Formula | None = None
 
     def to_formula(self) -> Formula:
+        if self.kind == "U":
+            return Until(self.a, self.b, self.hold, self.state, self.pos)
         if self.kind == "F":
             return Eventually(self.a, self.b, self.state, self.pos)
         if self.kind == "G":
@@ -355,6 +396,14 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
         return kids[0] if len(kids) == 1 else Junction(op, tuple(kids))
     if isinstance(phi, Atom):
         return TemporalTask("F", 0.0, 0.0, phi, pos=phi.pos)
+    if isinstance(phi, Until):
+        for side in (phi.left, phi.right):
+            if not is_state(side):
+                where = _first_temporal_pos(side)
+                raise SpecError("unsupported until: both sides of 'U' must be without time "
+                                "operators (regions, '!', '&', '|')",
+                                where if where is not None else phi.pos, text)
+        return TemporalTask("U", phi.a, phi.b, phi.right, pos=phi.pos, hold=phi.left)
     # temporal operator
     kind = "F" if isinstance(phi, Eventually) else "G"
     child = phi.child
@@ -374,10 +423,27 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
             return TemporalTask(kind, phi.a + child.a, phi.b + child.b, child.child, pos=phi.pos)
         return TemporalTask(kind + inner, phi.a + child.a, phi.b + child.a, child.child,
                             tau=child.b - child.a, pos=phi.pos)
+    if isinstance(child, Until) or (isinstance(child, (Eventually, Always)) and not is_state(child.child)):
+        where = child.pos if child.pos is not None else phi.pos
+        what = "'U' under 'F'/'G'" if isinstance(child, Until) else "three nested time operators"
+        raise SpecError(f"unsupported nesting ({what}): only F[a,b] G[c,d] s and G[a,b] F[c,d] s "
+                        "(s without time operators) can be nested, and 'U' only at the top "
+                        "level of the formula's boolean structure", where, text)
     where = child.pos if child.pos is not None else phi.pos
     raise SpecError(
         "unsupported nesting: only F[a,b] G[c,d] s and G[a,b] F[c,d] s (s without time operators) "
         "can be nested, and F may only be pushed through '|', G only through '&'", where, text)
+
+
+def _first_temporal_pos(phi: Formula) -> int | None:
+    if isinstance(phi, (Eventually, Always, Until)):
+        return phi.pos
+    if isinstance(phi, (And, Or)):
+        for c in phi.children:
+            pos = _first_temporal_pos(c)
+            if pos is not None:
+                return pos
+    return None
 
 
 def fragment_tasks(frag: Fragment) -> Iterator[TemporalTask]:

@@ -8,7 +8,14 @@ position with zero velocity (the vehicle hovers there).
   on [t_i, t_{i+1}]. The virtual end points mirror their neighbours, P_-1 = 2 q_0 - q_1 and
   P_N = 2 q_{N-1} - q_{N-2}; their knots follow the same centripetal rule, and since a mirrored
   point is as far away as its neighbour, t_-1 = 2 t_0 - t_1 and t_N = 2 t_{N-1} - t_{N-2}.
+  With `start_velocity`/`end_velocity` given, the end tangents are those velocities instead
+  (a replan starts at the vehicle's velocity; a free-timing plan comes to rest at its end).
 * `RestToRestSpline`: minimum-jerk rest-to-rest primitives (section 2.3.1, (2.31) with (2.33)).
+
+Each spline knows a sound container of every segment, `segment_hulls()`: the Bezier control
+polygon of a cubic Hermite segment contains it for any timing (convex-hull property), and a
+rest-to-rest segment is its chord. The thesis's L/4 hypercubes (2.48) hold only for centripetal
+timing (4.2), so the planner uses them only there.
 """
 from __future__ import annotations
 
@@ -83,6 +90,34 @@ class _PiecewiseSpline:
         return np.abs(v).max(axis=0), np.abs(a).max(axis=0)
 
 
+def hermite_bezier(p1, p2, m1, m2, h):
+    """Bezier control points of the cubic Hermite segment (p1, p2, tangents m1, m2 per second,
+    duration h): p1, p1 + m1 h/3, p2 - m2 h/3, p2. Works on numpy arrays and CasADi symbols."""
+    return [p1, p1 + m1 * (h / 3.0), p2 - m2 * (h / 3.0), p2]
+
+
+def catmull_rom_tangents(P, t, start_velocity=None, end_velocity=None):
+    """Tangent at every control point (velocity, m/s): the Barry-Goldman form of (2.41)-(2.46)
+    with mirrored virtual end points, or the given end velocities. P: list of points, t: times;
+    numpy or CasADi alike (only arithmetic)."""
+    n = len(P)
+    out = []
+    for i in range(n):
+        if i == 0 and start_velocity is not None:
+            out.append(start_velocity)
+            continue
+        if i == n - 1 and end_velocity is not None:
+            out.append(end_velocity)
+            continue
+        p0 = P[i - 1] if i > 0 else 2 * P[0] - P[1]
+        t0 = t[i - 1] if i > 0 else 2 * t[0] - t[1]
+        p2 = P[i + 1] if i < n - 1 else 2 * P[-1] - P[-2]
+        t2 = t[i + 1] if i < n - 1 else 2 * t[-1] - t[-2]
+        p1, t1 = P[i], t[i]
+        out.append((p1 - p0) / (t1 - t0) - (p2 - p0) / (t2 - t0) + (p2 - p1) / (t2 - t1))
+    return out
+
+
 class CatmullRomSpline(_PiecewiseSpline):
     """Centripetal Catmull-Rom through the control points at the given time stamps.
 
@@ -92,14 +127,18 @@ class CatmullRomSpline(_PiecewiseSpline):
     the tests check the two forms agree, with (2.41)'s second weight read as (t-t_1)/(t_2-t_1).
     """
 
-    def __init__(self, points, times):
+    def __init__(self, points, times, start_velocity=None, end_velocity=None):
         super().__init__(points, times)
-        P, t = self.points, self.times
-        ext_p = np.vstack([2 * P[0] - P[1], P, 2 * P[-1] - P[-2]])
-        ext_t = np.concatenate([[2 * t[0] - t[1]], t, [2 * t[-1] - t[-2]]])
-        p0, p1, p2 = ext_p[:-2], ext_p[1:-1], ext_p[2:]
-        t0, t1, t2 = ext_t[:-2, None], ext_t[1:-1, None], ext_t[2:, None]
-        self.tangents = (p1 - p0) / (t1 - t0) - (p2 - p0) / (t2 - t0) + (p2 - p1) / (t2 - t1)
+        as_vec = (lambda v: None if v is None else np.asarray(v, dtype=float).reshape(self.dim))
+        self.start_velocity, self.end_velocity = as_vec(start_velocity), as_vec(end_velocity)
+        self.tangents = np.array(catmull_rom_tangents(list(self.points), list(self.times),
+                                                      self.start_velocity, self.end_velocity))
+
+    def segment_hulls(self) -> np.ndarray:
+        """(N-1, 4, d): each segment's Bezier control polygon, which contains the segment."""
+        h = np.diff(self.times)[:, None]
+        P, m = self.points, self.tangents
+        return np.stack(hermite_bezier(P[:-1], P[1:], m[:-1], m[1:], h), axis=1)
 
     def _segment(self, seg, s, h):
         P1, P2 = self.points[seg], self.points[seg + 1]
@@ -115,6 +154,10 @@ class CatmullRomSpline(_PiecewiseSpline):
 class RestToRestSpline(_PiecewiseSpline):
     """Minimum-jerk rest-to-rest primitives: a straight line per segment, at rest at every q_i."""
 
+    def segment_hulls(self) -> np.ndarray:
+        """(N-1, 2, d): a straight segment is its own chord (Proposition 2.3.1)."""
+        return np.stack([self.points[:-1], self.points[1:]], axis=1)
+
     def _segment(self, seg, s, h):
         dp = self.points[seg + 1] - self.points[seg]
         p = self.points[seg] + dp * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
@@ -126,8 +169,10 @@ class RestToRestSpline(_PiecewiseSpline):
 SPLINES = {"catmull_rom": CatmullRomSpline, "rest_to_rest": RestToRestSpline}
 
 
-def make_spline(kind: str, points, times) -> _PiecewiseSpline:
+def make_spline(kind: str, points, times, **boundary) -> _PiecewiseSpline:
+    """boundary: start_velocity / end_velocity for Catmull-Rom (None: mirrored end points)."""
     try:
-        return SPLINES[kind](points, times)
+        cls = SPLINES[kind]
     except KeyError:
         raise ValueError(f"unknown spline {kind!r}; choose one of {', '.join(SPLINES)}") from None
+    return cls(points, times, **{k: v for k, v in boundary.items() if v is not None})

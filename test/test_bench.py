@@ -4,7 +4,7 @@ from stl_planner import bench
 
 FIELDS = {"scenario", "T", "N", "spline", "mode", "status", "iterations", "smooth_robustness",
           "robustness", "relaxed_robustness", "solve_time_median_s", "solve_time_p95_s",
-          "build_time_s", "control_points", "times", "gamma", "k"}
+          "build_time_s", "control_points", "times", "gamma", "k", "timing", "solver_status"}
 
 
 def test_bench_rows_have_exactly_the_contract_fields(tmp_path, capsys):
@@ -18,7 +18,10 @@ def test_bench_rows_have_exactly_the_contract_fields(tmp_path, capsys):
         assert set(row) == FIELDS
         assert row["status"] == "ok" and row["robustness"] > 0
         assert len(row["control_points"]) == row["N"] == len(row["times"])
-    assert rows[0]["gamma"] > 0 and rows[1]["gamma"] is None
+    # free timing (the default) has no single gamma; rest-to-rest neither
+    assert rows[0]["timing"] == "free" and rows[1]["timing"] == "rest_to_rest"
+    assert rows[0]["gamma"] is None and rows[1]["gamma"] is None
+    assert all(row["solver_status"] for row in rows)
     text = capsys.readouterr().out
     assert "thesis" in text and "many_target_50" in text
 
@@ -39,3 +42,26 @@ def test_bench_bad_mission_is_one_line(tmp_path, capsys):
     assert bench.main(["--mission", str(bad), "--repeats", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bad.yaml" in err
+
+
+def test_bench_centripetal_timing_reports_its_gamma(tmp_path):
+    out = tmp_path / "rows.json"
+    assert bench.main(["--scenario", "many_target_50", "--spline", "catmull_rom", "--mode", "robust",
+                       "--timing", "centripetal", "--repeats", "1", "--json", str(out), "--no-studies"]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["timing"] == "centripetal" and row["gamma"] > 0 and row["robustness"] > 0
+
+
+def test_bench_random_batch_is_deterministic_and_judged_by_the_monitor(tmp_path, capsys):
+    rows = []
+    for k in range(2):
+        out = tmp_path / f"random{k}.json"
+        assert bench.main(["--random", "3", "--seed", "5", "--spline", "catmull_rom", "--mode", "robust",
+                           "--json", str(out)]) == 0
+        rows.append(json.loads(out.read_text()))
+    assert len(rows[0]) == 3 and {r["family"] for r in rows[0]} == {"multitarget", "sequenced", "obstacle_field"}
+    for a, b in zip(*rows):
+        assert (a["seed"], a["family"], a["status"]) == (b["seed"], b["family"], b["status"])
+        assert a["robustness"] == b["robustness"] and a["control_points"] == b["control_points"]
+        assert (a["status"] == "ok") == (a["robustness"] > 0)
+    assert "satisfied" in capsys.readouterr().out

@@ -20,8 +20,10 @@ def check_plan(m, plan, spline_cls):
     assert plan.ok, plan.status
     assert plan.control_points.shape == (len(plan.times), m.dim)
     assert np.allclose(plan.control_points[0], m.start)
-    # rebuild the spline from the two arrays alone and re-check it independently
-    spline = spline_cls(plan.control_points, plan.times)
+    # rebuild the spline from the arrays alone (and its end velocities) and re-check it independently
+    boundary = {} if plan.start_velocity is None else dict(start_velocity=plan.start_velocity,
+                                                           end_velocity=plan.end_velocity)
+    spline = spline_cls(plan.control_points, plan.times, **boundary)
     rho = robustness(m.formula, spline, m.regions, dt=0.005)
     assert rho > 0
     assert rho == pytest.approx(plan.robustness, abs=0.01)
@@ -30,11 +32,19 @@ def check_plan(m, plan, spline_cls):
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_catmull_rom_robust(name):
+def test_catmull_rom_robust_centripetal_as_in_the_thesis(name):
     m = mission(name)
-    plan = SplinePlanner(m, PlannerOptions(N=THESIS[(name, "catmull_rom")].N)).solve()
+    plan = SplinePlanner(m, PlannerOptions(N=THESIS[(name, "catmull_rom")].N, timing="centripetal")).solve()
     check_plan(m, plan, CatmullRomSpline)
     assert plan.smooth_robustness > 0
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_catmull_rom_robust_free_timing_automatic_N(name):
+    m = mission(name)
+    plan = SplinePlanner(m, PlannerOptions()).solve()
+    check_plan(m, plan, CatmullRomSpline)
+    assert _limits_hold(m, plan)[0]
 
 
 @pytest.mark.parametrize("name", ["two_target_25", "many_target_50", "persistent_surveillance"])
@@ -119,3 +129,49 @@ def test_relaxed_robustness_drops_only_the_avoidance():
     assert "!O" not in str(planner.rest_formula)
     plan = planner.solve()
     assert plan.relaxed_robustness >= plan.robustness - 1e-12
+
+
+def _limits_hold(m, plan, tolerance=1e-3):
+    v, a = plan.make_spline().max_abs_derivatives(dt=0.002)
+    return (np.all(v <= m.limits.velocity * (1 + tolerance)) and
+            np.all(a <= m.limits.acceleration * (1 + tolerance))), (v, a)
+
+
+@pytest.mark.parametrize("name", ["two_target_50", "many_target_50", "timed_delivery"])
+def test_free_timing_keeps_every_plan_within_the_limits(name):
+    m = mission(name)
+    plan = SplinePlanner(m, PlannerOptions(N=THESIS[(name, "catmull_rom")].N, timing="free")).solve()
+    assert plan.timing == "free"
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+    assert plan.robustness > 0
+
+
+def test_free_timing_hulls_contain_their_segments():
+    m = mission("timed_delivery")
+    plan = SplinePlanner(m, PlannerOptions(N=8, timing="free")).solve()
+    spline = plan.make_spline()
+    hulls = spline.segment_hulls()
+    for i in range(len(plan.times) - 1):
+        t = np.linspace(plan.times[i], plan.times[i + 1], 101)
+        pts = spline(t)
+        assert np.all(pts >= hulls[i].min(axis=0) - 1e-9) and np.all(pts <= hulls[i].max(axis=0) + 1e-9)
+
+
+def test_first_stage_routes_out_of_a_trap():
+    """The goal lies behind a U-shaped wall that opens towards the start: the straight line and
+    its corner detours lead into the U; the visibility graph goes around it."""
+    m = mission_from_dict({
+        "name": "trap", "horizon": 40, "start": [3.5, 5], "workspace": {"min": [0, 0], "max": [10, 10]},
+        "limits": {"velocity": 1.0, "acceleration": 0.5},
+        "regions": {"W": {"min": [5, 2], "max": [6, 8]}, "N": {"min": [2, 7.5], "max": [6, 8]},
+                    "S": {"min": [2, 2], "max": [6, 2.5]}, "G": {"min": [8, 4.5], "max": [9, 5.5]}},
+        "spec": "F[0,40] G & G[0,40] (!W & !N & !S)"})
+    plan = SplinePlanner(m, PlannerOptions()).solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+
+
+def test_automatic_N_grows_with_the_tour():
+    small = SplinePlanner(mission("two_target_25"), PlannerOptions())
+    large = SplinePlanner(mission("many_target_50"), PlannerOptions())
+    assert 4 <= small.N <= large.N

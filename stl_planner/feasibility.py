@@ -1,0 +1,84 @@
+"""Cheap checks that prove a mission cannot be satisfied, so the planner refuses it at once.
+
+Each check is sound (it only refuses what no trajectory can satisfy with positive robustness)
+and says why:
+
+* a start inside an obstacle that an always-avoid conjunct covering t = 0 forbids;
+* a start outside every region that a top-level `G[0,b] (R1 | R2 | ...)` keeps the vehicle in;
+* a target that a top-level `F[a,b] T` (a <= b_stay) needs, outside the part of that union
+  connected to the start: the vehicle cannot leave its connected component of the union
+  without leaving the union (boxes connect where their interiors overlap).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import spec as stl
+
+
+def _positive_atoms(state) -> list | None:
+    """The region names of an atom or a disjunction of atoms; None for anything else."""
+    if isinstance(state, stl.Atom):
+        return None if state.negated else [state.region]
+    if isinstance(state, stl.Or) and all(isinstance(c, stl.Atom) and not c.negated for c in state.children):
+        return [c.region for c in state.children]
+    return None
+
+
+def _inside(point, box) -> bool:
+    return bool(np.all(point > box.lo) and np.all(point < box.hi))
+
+
+def _overlap(a, b) -> bool:
+    return bool(np.all(np.minimum(a.hi, b.hi) - np.maximum(a.lo, b.lo) > 0))
+
+
+def _component(names: list, regions: dict, seeds: list) -> set:
+    reached, todo = set(seeds), list(seeds)
+    while todo:
+        here = todo.pop()
+        for other in names:
+            if other not in reached and _overlap(regions[here], regions[other]):
+                reached.add(other)
+                todo.append(other)
+    return reached
+
+
+def refusal(mission, start) -> str | None:
+    """Why no trajectory from `start` can satisfy the mission, or None if no check proves it."""
+    start = np.asarray(start, float)
+    regions = mission.regions
+    frag = mission.fragment
+    conjuncts = list(frag.children) if isinstance(frag, stl.Junction) and frag.op == "&" else [frag]
+    for task in conjuncts:
+        if stl.is_avoidance(task) and task.a <= 0.0:
+            for atom in stl.atoms(task.state):
+                if _inside(start, regions[atom.region]):
+                    return (f"the start {start.tolist()} is inside {atom.region}, which {task} "
+                            "forbids from t = 0")
+    for stay in conjuncts:
+        if not (isinstance(stay, stl.TemporalTask) and stay.kind == "G" and stay.a <= 0.0):
+            continue
+        names = _positive_atoms(stay.state)
+        if names is None:
+            continue
+        seeds = [n for n in names if _inside(start, regions[n])]
+        if not seeds:
+            return f"the start {start.tolist()} is in none of the regions that {stay} keeps the vehicle in"
+        reachable = _component(names, regions, seeds)
+        for task in conjuncts:
+            alternatives = list(task.children) if isinstance(task, stl.Junction) and task.op == "|" else [task]
+            targets = []
+            for alt in alternatives:
+                if not (isinstance(alt, stl.TemporalTask) and alt.kind == "F" and alt.a <= stay.b):
+                    break
+                wanted = _positive_atoms(alt.state)
+                if wanted is None:
+                    break
+                targets += wanted
+            else:
+                if targets and not any(_overlap(regions[t], regions[r]) for t in targets for r in reachable):
+                    return (f"{task} cannot be met: {stay} keeps the vehicle in {', '.join(sorted(reachable))} "
+                            f"(the regions connected to the start), and none of them overlaps "
+                            f"{', '.join(dict.fromkeys(targets))}")
+    return None

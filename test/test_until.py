@@ -1,0 +1,90 @@
+"""Until: parser, exact monitor at interval edges, smooth encoding bounds, and a planned mission."""
+import numpy as np
+import pytest
+
+from stl_planner import spec as stl
+from stl_planner.mission import mission_from_dict
+from stl_planner.planner import PlannerOptions, SplinePlanner
+from stl_planner.robustness import SampledTrajectory, _until, robustness
+
+BOXES = {"D": {"min": [4, 0], "max": [5, 10]}, "K": {"min": [1, 8], "max": [2, 9]},
+         "G": {"min": [8, 4], "max": [9, 5]}}
+
+
+def mission(spec, horizon=40.0):
+    return mission_from_dict({"name": "door", "horizon": horizon, "start": [1, 1],
+                              "workspace": {"min": [0, 0], "max": [10, 10]},
+                              "limits": {"velocity": 1.0, "acceleration": 0.5},
+                              "regions": BOXES, "spec": spec})
+
+
+def test_parser_until_binds_tighter_than_and_and_keeps_regions_named_u():
+    phi = stl.parse("!D U[0,30] K & F[0,40] G")
+    assert isinstance(phi, stl.And) and isinstance(phi.children[0], stl.Until)
+    until = phi.children[0]
+    assert (until.a, until.b, str(until.left), str(until.right)) == (0, 30, "!D", "K")
+    assert isinstance(stl.parse("U & F[0,1] U"), stl.And)     # U without '[' is a region
+
+
+@pytest.mark.parametrize("text, construct", [
+    ("a U[0,1] b U[0,1] c", "chained 'U'"),
+    ("F[0,5] (a U[0,1] b)", "'U' under 'F'/'G'"),
+    ("a U[0,1] F[0,2] b", "both sides of 'U'"),
+    ("G[0,1] F[0,1] G[0,1] a", "three nested time operators"),
+])
+def test_unsupported_constructs_are_named_with_their_position(text, construct):
+    with pytest.raises(stl.SpecError) as err:
+        stl.normalize(stl.parse(text), text)
+    assert construct in str(err.value) and err.value.position is not None
+
+
+def test_until_monitor_matches_its_definition_on_random_signals():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        n = int(rng.integers(1, 25))
+        left, right = rng.normal(size=n), rng.normal(size=n)
+        lo = int(rng.integers(0, 4))
+        hi = lo + int(rng.integers(0, 6))
+        held_l = np.concatenate([left, np.full(hi + 1, left[-1])])
+        held_r = np.concatenate([right, np.full(hi + 1, right[-1])])
+        ref = [max(min(held_r[k], held_l[j:k + 1].min()) for k in range(j + lo, j + hi + 1)) for j in range(n)]
+        assert np.allclose(_until(left, right, lo, hi), ref)
+
+
+def test_until_at_interval_edges():
+    m = mission("!D U[2,3] K")
+    # inside K from t = 3 exactly: satisfied; from t = 3.02 (after the window): violated
+    for enter, sign in ((3.0, 1), (3.02, -1)):
+        traj = SampledTrajectory([0, enter - 0.01, enter, 10], [[1.5, 7], [1.5, 7], [1.5, 8.5], [1.5, 8.5]])
+        assert np.sign(robustness(m.formula, traj, m.regions)) == sign
+    # crossing the door before reaching the key violates it, whatever comes next
+    traj = SampledTrajectory([0, 1, 2, 3], [[1, 1], [4.5, 1], [1.5, 8.5], [1.5, 8.5]])
+    assert robustness(m.formula, traj, m.regions) < 0
+
+
+def test_empty_eventually_window_is_never_optimistic():
+    m = mission("F[1.001,1.005] K")
+    traj = SampledTrajectory([0, 10], [[1.5, 8.5], [1.5, 8.5]])   # always inside K
+    assert robustness(m.formula, traj, m.regions, dt=0.01) == -np.inf
+
+
+def test_door_puzzle_plans_key_before_door():
+    m = mission("!D U[0,30] K & F[0,40] G")
+    plan = SplinePlanner(m, PlannerOptions()).solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    spline = plan.make_spline()
+    t = np.arange(0, plan.times[-1], 0.01)
+    p = spline(t)
+    in_key = np.all((p >= BOXES["K"]["min"]) & (p <= BOXES["K"]["max"]), axis=1)
+    in_door = np.all((p > BOXES["D"]["min"]) & (p < BOXES["D"]["max"]), axis=1)
+    assert in_key.any() and in_door.any()
+    assert t[in_key][0] < t[in_door][0]
+
+
+def test_until_smooth_robustness_bounds_hold_at_the_solution():
+    m = mission("!D U[0,30] K & F[0,40] G")
+    planner = SplinePlanner(m, PlannerOptions())
+    plan = planner.solve()
+    # smooth >= epsilon implies the exact encoding >= 0, which implies the spline satisfies it
+    if plan.smooth_robustness >= planner.epsilon:
+        assert plan.robustness > 0
