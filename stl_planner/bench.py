@@ -153,7 +153,9 @@ def horizon_study(spline: str, repeats: int, out=None):
 
 
 def _verdict(row: dict) -> bool:
-    return row["robustness"] is not None and row["robustness"] > 0
+    """A plan is satisfied only if it is feasible (within the limits and safety constraints)
+    and the exact monitor finds robustness > 0: the planner's status "ok"."""
+    return row["status"] == "ok"
 
 
 def random_study(count: int, seed: int, families, spline: str, mode: str, timing: str, N,
