@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .initial_guess import _segment_hits_box
 from .mission import Box, Mission, mission_from_dict
 from .robustness import robustness
 from .splines import RestToRestSpline
@@ -155,24 +156,9 @@ def point_box_gap(p, box: Box) -> float:
 
 
 def segment_hits_box(p, q, box: Box, pad: float) -> bool:
-    """Does the closed segment p-q meet the closed box grown by `pad` on every side? (Slab test.)
-
-    False means every point of the segment is more than `pad` (Chebyshev) from the box, i.e. the
-    robustness of `!box` is > pad all along the segment.
-    """
-    lo, hi = box.lo - pad, box.hi + pad
-    d = q - p
-    t0, t1 = 0.0, 1.0
-    for j in range(len(p)):
-        if d[j] == 0.0:
-            if p[j] < lo[j] or p[j] > hi[j]:
-                return False
-            continue
-        u, v = (lo[j] - p[j]) / d[j], (hi[j] - p[j]) / d[j]
-        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
-        if t0 > t1:
-            return False
-    return True
+    """Does the closed segment p-q meet the closed box grown by `pad` on every side? False means
+    the robustness of `!box` is > pad all along the segment (the planner's own slab test)."""
+    return _segment_hits_box(np.asarray(p, float), np.asarray(q, float), box, pad)
 
 
 def segment_clear_of_box(p, q, box: Box, pad: float) -> bool:
