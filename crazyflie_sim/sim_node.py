@@ -34,23 +34,35 @@ from rosgraph_msgs.msg import Clock
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from stl_planner.ros_main import run_node
+from stl_planner.ros_main import Spec, check_set, declare, run_node
 from stl_planner.ros_messages import to_time
+
+PARAMETERS = {
+    "robot_name": Spec("cf1", "topics /<robot_name>/cmd_vel_legacy, /pose, /odom"),
+    "world_frame": Spec("world", "frame_id of pose and odometry"),
+    "initial_position": Spec([0.0, 0.0, 0.0], "[m]"),
+    "start_hovering": Spec(False, "false: resting on the ground at initial_position"),
+    "physics_rate_hz": Spec(1000.0, ">= 500; a whole multiple of the 500 Hz onboard controller", positive=True),
+    "publish_rate_hz": Spec(100.0, "pose/odom rate in real-time mode", positive=True),
+    "real_time_factor": Spec(1.0, "simulated time per wall time", positive=True),
+    "lockstep": Spec(False, "advance control_period_s per received command"),
+    "control_period_s": Spec(0.02, "lockstep: simulated time per command [s]", positive=True),
+    "lockstep_timeout_s": Spec(0.5, "lockstep: advance anyway after this much wall time [s]", positive=True),
+    "wait_for_first_command": Spec(True, "time stands still until the first setpoint"),
+    "position_noise": Spec(0.0, "std [m]", low=0.0),
+    "velocity_noise": Spec(0.0, "std [m/s]", low=0.0),
+    "seed": Spec(0, "noise seed"),
+    "motor_time_constant": Spec(0.015, "first-order rpm lag [s] (0: none)", low=0.0),
+    "linear_drag": Spec(0.0, "N per m/s", low=0.0),
+    "autostart": Spec(True, "start publishing at once (a runner may start it later)"),
+}
 
 
 class SimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("sim_node", **kwargs)
-        p = self.declare_parameters("", [
-            ("robot_name", "cf1"), ("world_frame", "world"),
-            ("initial_position", [0.0, 0.0, 0.0]), ("start_hovering", False),
-            ("physics_rate_hz", 1000.0), ("publish_rate_hz", 100.0),
-            ("real_time_factor", 1.0), ("lockstep", False), ("control_period_s", 0.02),
-            ("lockstep_timeout_s", 0.5), ("wait_for_first_command", True),
-            ("position_noise", 0.0), ("velocity_noise", 0.0), ("seed", 0),
-            ("motor_time_constant", 0.015), ("linear_drag", 0.0), ("autostart", True),
-        ])
-        val = {q.name: q.value for q in p}
+        val = declare(self, PARAMETERS)
+        self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
         self.name, self.frame = val["robot_name"], val["world_frame"]
         self.lockstep, self.period = val["lockstep"], val["control_period_s"]
         self.rtf, self.timeout = val["real_time_factor"], val["lockstep_timeout_s"]

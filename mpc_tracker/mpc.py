@@ -20,7 +20,17 @@ median) or per step (3.8 ms) costs the QP its banded structure or doubles its si
 
 The QP is built once; the initial state, the reference and the previous input are parameters,
 the limits are bounds, and each tick warm-starts from the previous solution shifted one step.
+
+Ctrl-C during a solve: OSQP installs its own SIGINT handler while it iterates, so an interrupt
+landing there never reaches the process's handler; OSQP stops with status "interrupted" and
+CasADi raises (printing every input of the QP on stderr). `solve` swallows that print, reports
+the tick as failed with status "interrupted", and raises SIGINT again once OSQP has restored the
+process's handler, so the interrupt ends the program exactly as one landing anywhere else.
 """
+import contextlib
+import io
+import signal
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -151,8 +161,18 @@ class DoubleIntegratorMPC:
         if self._warm is not None:
             args.update(self._warm)
         start = time.perf_counter()
-        sol = self.solver(**args)
+        captured = io.StringIO()
+        try:
+            with contextlib.redirect_stderr(captured):    # a failed call prints all of the QP
+                sol = self.solver(**args)
+        except RuntimeError:
+            if str(self.solver.stats().get("return_status", "")) != "interrupted":
+                sys.stderr.write(captured.getvalue())
+                raise
+            return self._interrupted(x0, time.perf_counter() - start, widened)
         elapsed = time.perf_counter() - start
+        if captured.getvalue():
+            sys.stderr.write(captured.getvalue())
         stats = self.solver.stats()
         w = np.asarray(sol["x"]).ravel()
         X, U = self._unpack(w)
@@ -164,6 +184,13 @@ class DoubleIntegratorMPC:
             self._warm = None
         return MPCSolution(U.copy(), X.copy(), str(stats.get("return_status", "unknown")), ok,
                            int(stats.get("iter_count", -1)), elapsed, widened)
+
+    def _interrupted(self, x0: np.ndarray, elapsed: float, widened: bool) -> MPCSolution:
+        """OSQP took a Ctrl-C meant for the process: hand it on (see the module docstring)."""
+        self._warm = None
+        signal.raise_signal(signal.SIGINT)
+        return MPCSolution(np.zeros((self.N, 3)), np.tile(x0, (self.N + 1, 1)), "interrupted", False, -1,
+                           elapsed, widened)
 
     def _shift(self, w: np.ndarray) -> np.ndarray:
         """The previous solution moved one step forward in time, as the next warm start."""

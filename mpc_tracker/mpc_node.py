@@ -12,30 +12,81 @@ Publishes   /<name>/cmd_vel_legacy        geometry_msgs/Twist (roll/pitch deg, y
 
 Runs on a `rate_hz` timer, or (run_on_odometry, for the simulator's lockstep) once per odometry
 message. With use_sim_time the timer follows /clock.
+
+Faults: a reference that is not plausible (non-finite, a point without a transform, points more
+than reference_margin_m outside the workspace, speeds or accelerations far above the limits, a
+start more than max_reference_ahead_s ahead or one that ended before it arrived) is rejected
+with the reason in the log and on /diagnostics, and the last good one stays; so is odometry
+with non-finite numbers. A wall-clock watchdog reports a diagnostics ERROR when /clock
+(use_sim_time) or, with run_on_odometry, the odometry stops for more than clock_timeout_s:
+the last word of a node whose simulator died is then that, never "tracking".
 """
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from crazyflie_sim.dynamics import euler_from_quaternion, rotation_matrix
-
 from .conversion import ConversionParams
 from .mpc import Limits, MPCConfig
-from .reference import Reference
-from .tracker import Tracker, TrackerConfig, VehicleState
-from stl_planner.ros_main import run_node
+from .reference import Reference, check_reference
+from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
+from stl_planner.boundary import Watchdog
+from stl_planner.ros_main import LastLine, Spec, check_set, declare, run_node
 from stl_planner.ros_messages import to_seconds, to_time
+
+PARAMETERS = {
+    "robot_name": Spec("cf1", "topics are /<robot_name>/..."),
+    "world_frame": Spec("world", "frame_id of the predicted path"),
+    "rate_hz": Spec(50.0, "control rate of the timer (not with run_on_odometry)", positive=True),
+    "run_on_odometry": Spec(False, "one tick per odometry message (simulator lockstep)"),
+    "dt": Spec(0.02, "ZOH discretisation [s]", positive=True),
+    "horizon_steps": Spec(100, "MPC horizon [steps]", low=1),
+    "q_position": Spec(10.0, "position tracking weight", low=0.0),
+    "q_velocity": Spec(1.0, "velocity tracking weight", low=0.0),
+    "r_input": Spec(0.5, "weight on u - a_ref", low=0.0),
+    "r_rate": Spec(2.0, "weight on u_k - u_{k-1}", low=0.0),
+    "terminal_weight": Spec(10.0, "factor on the last state's cost", low=0.0),
+    "solver": Spec("osqp", "CasADi conic plugin"),
+    "workspace_min": Spec([-1.5, -1.5, 0.0], "state limit (5.7) [m]"),
+    "workspace_max": Spec([1.5, 1.5, 2.0], "state limit (5.7) [m]"),
+    "max_velocity": Spec([0.5, 0.5, 0.5], "per axis [m/s]", positive=True),
+    "max_acceleration": Spec([0.25, 0.25, 0.25], "per axis [m/s^2]", positive=True),
+    "mass": Spec(0.034, "kg", positive=True),
+    "max_angle_deg": Spec(20.0, "roll/pitch limit [deg]", positive=True),
+    "thrust_trim": Spec(0.0, "PWM added to the model's hover thrust"),
+    "tilt_compensation": Spec(True, "divide thrust by cos(roll) cos(pitch)"),
+    "command_lookahead_s": Spec(0.0, "send the input planned this far ahead [s]", low=0.0),
+    "yaw_gain": Spec(2.0, "yaw rate [deg/s] per deg of yaw error"),
+    "odom_timeout_s": Spec(0.25, "older odometry is stale: level hover [s]", positive=True),
+    "reference_timeout_s": Spec(1.0, "hold position this long after a reference ended [s]", low=0.0),
+    "max_replay_ticks": Spec(10, "solver failure: replay the previous solution this many ticks", low=0),
+    "mission": Spec("", "a mission file (or shipped name): its workspace and limits win"),
+    "path_every_ticks": Spec(5, "publish the predicted path every n-th tick", low=1),
+    "reference_margin_m": Spec(0.5, "a reference point further outside the workspace is refused [m]", low=0.0),
+    "reference_limit_factor": Spec(5.0, "a reference faster than this times the limits is refused", positive=True),
+    "max_reference_ahead_s": Spec(60.0, "a reference starting further in the future is refused [s]", positive=True),
+    "clock_timeout_s": Spec(1.0, "report /clock (or odometry, run_on_odometry) stopped this long [s]",
+                            positive=True),
+}
+WATCHDOG_PERIOD_S = 0.25
+REPORT_PERIOD_S = 1.0
 
 
 def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
+    """The reference in a message; ValueError if a point has no transform (a position is never
+    made up) or the values are not a valid reference. Missing velocities or accelerations are 0."""
     pts = msg.points
+    missing = [k for k, p in enumerate(pts) if not p.transforms]
+    if missing:
+        raise ValueError(f"point {missing[0]} has no transform ({len(missing)} of {len(pts)} points)")
     offsets = np.array([to_seconds(p.time_from_start) for p in pts])
 
     def vec(items, attr):
@@ -64,19 +115,9 @@ def limits_from_mission(name_or_path: str, base: Limits) -> Limits:
 class MPCNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mpc_node", **kwargs)
-        params = self.declare_parameters("", [
-            ("robot_name", "cf1"), ("world_frame", "world"), ("rate_hz", 50.0),
-            ("run_on_odometry", False), ("dt", 0.02), ("horizon_steps", 100),
-            ("q_position", 10.0), ("q_velocity", 1.0), ("r_input", 0.5), ("r_rate", 2.0),
-            ("terminal_weight", 10.0), ("solver", "osqp"),
-            ("workspace_min", [-1.5, -1.5, 0.0]), ("workspace_max", [1.5, 1.5, 2.0]),
-            ("max_velocity", [0.5, 0.5, 0.5]), ("max_acceleration", [0.25, 0.25, 0.25]),
-            ("mass", 0.034), ("max_angle_deg", 20.0), ("thrust_trim", 0.0),
-            ("tilt_compensation", True), ("command_lookahead_s", 0.0), ("yaw_gain", 2.0),
-            ("odom_timeout_s", 0.25), ("reference_timeout_s", 1.0), ("max_replay_ticks", 10),
-            ("mission", ""), ("path_every_ticks", 5),
-        ])
-        v = {p.name: p.value for p in params}
+        self.guard = LastLine(self, lambda why: self.publish_status(
+            DiagnosticStatus.ERROR, f"internal error: {why}", "internal_error"))
+        v = self.p = declare(self, PARAMETERS)
         self.name, self.frame = v["robot_name"], v["world_frame"]
         self.tracker = Tracker(TrackerConfig(
             mpc=MPCConfig(dt=v["dt"], horizon=v["horizon_steps"], q_position=v["q_position"],
@@ -96,40 +137,106 @@ class MPCNode(Node):
         self.cmd_pub = self.create_publisher(Twist, f"/{self.name}/cmd_vel_legacy", 10)
         self.path_pub = self.create_publisher(Path, f"/{self.name}/mpc/predicted_path", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Odometry, f"/{self.name}/odom", self.on_odometry, 10)
+        self.create_subscription(Odometry, f"/{self.name}/odom",
+                                 self.guard.wrap("odometry callback")(self.on_odometry), 10)
         self.create_subscription(MultiDOFJointTrajectory, f"/{self.name}/reference_trajectory",
-                                 self.on_reference, 10)
+                                 self.guard.wrap("reference callback")(self.on_reference), 10)
         self.run_on_odometry = v["run_on_odometry"]
         self.path_every = max(1, int(v["path_every_ticks"]))
         if not self.run_on_odometry:
-            self.create_timer(1.0 / v["rate_hz"], self.control_tick)
+            self.create_timer(1.0 / v["rate_hz"], self.guard.wrap("control timer")(self.control_tick))
         self.ticks = 0
+        self.odometry_count = 0
+        self.rejected_references = self.rejected_odometry = 0
+        self.last_rejection = ""
+        self._reported_at = {"reference": -math.inf, "odometry": -math.inf, "watchdog": -math.inf}
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_watchdog = Watchdog(v["clock_timeout_s"])
+        self.odom_watchdog = Watchdog(v["clock_timeout_s"])
+        if self.use_sim_time or self.run_on_odometry:
+            self.create_timer(WATCHDOG_PERIOD_S, self.guard.wrap("watchdog")(self.check_inputs),
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
         timing = "on odometry" if self.run_on_odometry else f"{v['rate_hz']:g} Hz"
         self.get_logger().info(f"MPC tracking /{self.name} with {v['solver']} ({timing})")
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def control_time(self) -> float | None:
+        """The time a tick is computed for: the odometry's in lockstep, else the node's clock;
+        None on sim time before the first /clock (and odometry)."""
+        if self.run_on_odometry and self.state is not None:
+            return self.state.time
+        now = self.now()
+        return None if self.use_sim_time and now == 0.0 and self.state is None else now
+
     def on_odometry(self, msg: Odometry):
-        q = msg.pose.pose.orientation
-        quat = (q.w, q.x, q.y, q.z)
-        R = rotation_matrix(quat)
-        tl = msg.twist.twist.linear
-        body = (tl.x, tl.y, tl.z)
-        world_v = np.array([sum(R[i][j] * body[j] for j in range(3)) for i in range(3)])  # twist is in the body frame
-        pp = msg.pose.pose.position
-        self.state = VehicleState(to_seconds(msg.header.stamp), np.array([pp.x, pp.y, pp.z]),
-                                  world_v, euler_from_quaternion(quat)[2])
+        q, pp, tl = msg.pose.pose.orientation, msg.pose.pose.position, msg.twist.twist.linear
+        stamp = to_seconds(msg.header.stamp)
+        self.odometry_count += 1
+        try:
+            self.state = vehicle_state(stamp, (pp.x, pp.y, pp.z), (q.w, q.x, q.y, q.z), (tl.x, tl.y, tl.z))
+        except ValueError as err:
+            self.reject("odometry", str(err))     # the last good state stays (and goes stale)
         if self.run_on_odometry or self.ticks == 0:
             # the first tick (the unlock) answers the first odometry: a simulator that holds its
             # clock until the first setpoint would otherwise never let a sim-time timer fire
-            self.control_tick(now=self.state.time)
+            self.control_tick(now=stamp)
 
     def on_reference(self, msg: MultiDOFJointTrajectory):
+        p = self.p
+        limits = self.tracker.limits
         try:
-            self.tracker.set_reference(reference_from_msg(msg))
-        except ValueError as err:
-            self.get_logger().warn(f"ignored a reference: {err}")
+            ref = check_reference(reference_from_msg(msg), self.control_time(), limits.workspace_min,
+                                  limits.workspace_max, limits.velocity, limits.acceleration,
+                                  p["reference_margin_m"], p["reference_limit_factor"],
+                                  p["max_reference_ahead_s"], p["reference_timeout_s"])
+        except ValueError as err:     # ReferenceRejected, or not a valid reference at all
+            self.reject("reference", str(err))
+            return
+        self.tracker.set_reference(ref)
+
+    def reject(self, what: str, reason: str):
+        """Refuse an input: counted, logged (throttled), and on /diagnostics (at most 1 Hz)."""
+        if what == "reference":
+            self.rejected_references += 1
+            keep = "keeping the last good reference"
+        else:
+            self.rejected_odometry += 1
+            keep = "keeping the last good state"
+        self.last_rejection = f"{what}: {reason}"
+        self.get_logger().warn(f"rejected {what}, {keep}: {reason}", throttle_duration_sec=REPORT_PERIOD_S)
+        wall = time.monotonic()
+        if wall - self._reported_at[what] >= REPORT_PERIOD_S:
+            self._reported_at[what] = wall
+            self.publish_status(DiagnosticStatus.WARN, f"{what} rejected: {reason}", f"{what}_rejected")
+
+    def check_inputs(self):
+        """Wall-clock timer: do /clock (sim time) and, in lockstep, the odometry still come?"""
+        wall = time.monotonic()
+        problems = []
+        if self.use_sim_time:
+            if self.clock_watchdog.feed(self.get_clock().now().nanoseconds, wall):
+                self.get_logger().info("/clock advances again")
+            idle = self.clock_watchdog.stalled_for(wall)
+            if idle is not None:
+                problems.append(("clock_stopped", f"clock stopped: simulated time {self.now():.3f} s has "
+                                                  f"not advanced for {idle:.1f} s of wall time"))
+        if self.run_on_odometry:
+            if self.odom_watchdog.feed(self.odometry_count, wall):
+                self.get_logger().info("odometry arrives again")
+            idle = self.odom_watchdog.stalled_for(wall)
+            if idle is not None:
+                problems.append(("odometry_stopped", f"no odometry for {idle:.1f} s of wall time: no "
+                                                     f"control ticks (run_on_odometry)"))
+        if not problems or wall - self._reported_at["watchdog"] < REPORT_PERIOD_S:
+            return
+        self._reported_at["watchdog"] = wall
+        self.clock_watchdog.reported = self.odom_watchdog.reported = True
+        message = "; ".join(m for _, m in problems) + " (is the simulator running?)"
+        self.get_logger().error(message, throttle_duration_sec=5.0)
+        self.publish_status(DiagnosticStatus.ERROR, message, problems[0][0])
 
     def control_tick(self, now: float | None = None):
         now = self.now() if now is None else now
@@ -157,6 +264,21 @@ class MPCNode(Node):
             path.poses.append(pose)
         self.path_pub.publish(path)
 
+    def _fault_values(self):
+        return [("rejected_references", self.rejected_references),
+                ("rejected_odometry", self.rejected_odometry), ("last_rejection", self.last_rejection),
+                ("internal_errors", self.guard.count)]
+
+    def publish_status(self, level: int, message: str, mode: str):
+        """A diagnostic that is not a tick's (rejections, the watchdog)."""
+        status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name, level=level,
+                                  message=message)
+        status.values = [KeyValue(key=k, value=str(val)) for k, val in
+                         [("mode", mode), ("ticks", self.ticks)] + self._fault_values()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = to_time(self.now())
+        self.diag_pub.publish(msg)
+
     def publish_diagnostics(self, now: float, r):
         status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name)
         fallback = r.mode not in ("tracking", "reference_ended", "unlock", "no_odometry")
@@ -166,7 +288,7 @@ class MPCNode(Node):
             ("mode", r.mode), ("solve_time_ms", f"{r.solve_time * 1e3:.3f}"),
             ("solver_status", r.solver_status), ("iterations", r.iterations),
             ("tracking_error_m", "nan" if math.isnan(r.tracking_error) else f"{r.tracking_error:.4f}"),
-            ("state_bounds_widened", r.widened), ("ticks", self.ticks))]
+            ("state_bounds_widened", r.widened), ("ticks", self.ticks), *self._fault_values())]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = to_time(now)
         self.diag_pub.publish(msg)

@@ -47,6 +47,22 @@ class VehicleState:
     yaw: float               # rad
 
 
+def vehicle_state(stamp: float, position, quaternion, body_velocity) -> VehicleState:
+    """The state in an odometry message (pose in the world, twist in the body frame, REP-105);
+    ValueError with the reason if a number is not finite (the message is then refused)."""
+    from crazyflie_sim.dynamics import euler_from_quaternion, rotation_matrix
+
+    for what, values in (("position", position), ("orientation", quaternion),
+                         ("velocity", body_velocity), ("stamp", (stamp,))):
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"odometry {what} is not finite: {tuple(values)}")
+    norm = math.sqrt(sum(v * v for v in quaternion))
+    quat = tuple(v / norm for v in quaternion) if norm > 1e-9 else (1.0, 0.0, 0.0, 0.0)
+    R = rotation_matrix(quat)
+    world_v = np.array([sum(R[i][j] * body_velocity[j] for j in range(3)) for i in range(3)])
+    return VehicleState(float(stamp), np.asarray(position, float), world_v, euler_from_quaternion(quat)[2])
+
+
 @dataclass
 class TickResult:
     command: LegacyCommand

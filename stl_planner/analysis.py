@@ -5,22 +5,40 @@
 `flight_metrics` computes the fields of the mission report from the recorded messages alone:
 stl-mission writes its report with this same function, so `stl-analyze` on its bag gives the
 same numbers.
+
+What a report claims:
+* `verdict` is "satisfied" or "violated" only when the flown data settles it: the worst (best)
+  robustness over every continuation of the flight after its last recorded pose is > 0 (<= 0),
+  `robustness_worst` / `robustness_best` (null: unbounded). A flight that did not reach the
+  formula's time bound (`time_bound_s`) and is not settled is "undecided". `satisfied` is true
+  only for a settled "satisfied". `robustness` is the robustness of the flight held at its last
+  pose to the end of the formula (what the flight would score if it hovered there).
+* Missions switched while flying (each one on the latched mission_active topic): each mission
+  is judged from its own start (mission time 0, the first replan after it was accepted, as the
+  planner's diagnostics record it in mission_start_s) until the next one took over; `missions`
+  lists them in order, and the top-level mission fields (mission, verdict, satisfied,
+  robustness*, flight_time_s, min_obstacle_clearance) are those of the last one, the mission
+  being flown when the data ends. Solve times, replans and tracking are over the whole run.
+* A run that ended before the first plan says so: `planned` false, verdict "undecided",
+  robustness null, and a `note`.
 """
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import spec as stl
+from .boundary import verdict as verdict_of
 from .mission import Mission, mission_from_yaml
-from .robustness import SampledTrajectory, box_robustness, robustness
+from .robustness import SampledTrajectory, box_robustness, robustness, robustness_bounds
 from .ros_messages import to_seconds
 
 RUN_INFO_TOPIC = "/{name}/stl_plan/run_info"   # std_msgs/String JSON written by stl-mission
+STAMP_TOLERANCE_S = 1e-6   # a flight whose last pose is this close to the time bound reached it
 
 
 class BagError(ValueError):
@@ -78,11 +96,24 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                         continue
                     msg = typestore.deserialize_cdr(message.data, schema.name)
                     data.messages.setdefault(channel.topic, []).append((message.log_time, msg))
-    except BagError:
-        raise
-    except Exception as err:  # a truncated or foreign file: one line, no traceback
+    except _read_errors() as err:   # a truncated or foreign file: one line, no traceback
         raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
     return data
+
+
+def _read_errors() -> tuple:
+    """What the readers raise for a file that is not a (complete) bag; anything else is a bug."""
+    import struct
+
+    from mcap.exceptions import McapError
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag2 import ReaderError
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    return (McapError, AnyReaderError, ReaderError, SerdeError, TypesysError, OSError, EOFError,
+            struct.error, UnicodeDecodeError)
+
 
 
 def metric_topics(name: str = "cf1") -> tuple[set, set]:
@@ -114,20 +145,128 @@ def diagnostics(data: BagData, node: str, name: str = "cf1") -> list[tuple[float
     return out
 
 
+@dataclass(frozen=True)
+class Segment:
+    """One mission of a flight: from its own mission time 0 until another one took over."""
+    mission: Mission
+    start: float | None          # ROS time of mission time 0; None: never started
+    end: float | None = None     # ROS time the next mission started; None: to the end of the data
+    seq: int | None = None       # the planner's mission_seq (None: a bag without it)
+
+
+def mission_segments(data: BagData, name: str = "cf1", mission: Mission | None = None,
+                     fallback: Mission | None = None) -> list[Segment]:
+    """The missions flown, in order, each with its own start (see the module docstring).
+
+    mission: judge the last one against this mission instead of the recorded one; fallback: the
+    mission if the bag records none. Bags without the planner's mission_seq/mission_start_s give
+    one segment starting at the first plan."""
+    actives = data.get(f"/{name}/stl_plan/mission_active")
+    starts, last_seq = {}, 0
+    for _, d in diagnostics(data, "planner_node", name):
+        if d.get("mission_seq", "").isdigit():
+            seq = int(d["mission_seq"])
+            last_seq = max(last_seq, seq)
+            if d.get("mission_start_s"):
+                starts.setdefault(seq, float(d["mission_start_s"]))
+    if actives and 0 < len(actives) <= last_seq:
+        # the recorded mission_active messages are the last len(actives) missions accepted
+        first_seq = last_seq - len(actives) + 1
+        segments = [Segment(mission_from_yaml(msg.data, f"{data.path} (recorded mission {k + 1})"),
+                            starts.get(first_seq + k), None, first_seq + k)
+                    for k, (_, msg) in enumerate(actives)]
+    else:
+        refs = data.get(f"/{name}/reference_trajectory")
+        if mission is None and not actives and fallback is not None:
+            mission = fallback
+        segments = [Segment(mission if mission is not None else mission_from_bag(data, name),
+                            stamp_s(refs[0][1]) if refs else None)]
+    started = [k for k, seg in enumerate(segments) if seg.start is not None]
+    for a, b in zip(started, started[1:]):
+        segments[a] = replace(segments[a], end=segments[b].start)
+    if mission is not None:
+        segments[-1] = replace(segments[-1], mission=mission)
+    return segments
+
+
+def last_segment(data: BagData, name: str = "cf1") -> Segment:
+    return mission_segments(data, name)[-1]
+
+
 def mission_start(data: BagData, name: str = "cf1") -> float:
-    """ROS time of mission time 0: the stamp of the first plan."""
-    return stamp_s(data.require(f"/{name}/reference_trajectory")[0][1])
+    """ROS time of mission time 0 of the mission flown last (the first plan in older bags)."""
+    start = last_segment(data, name).start
+    if start is None:
+        raise BagError(f"{data.path}: nothing was planned (no mission start recorded)")
+    return start
+
+
+def segment_poses(data: BagData, segment: Segment, name: str = "cf1",
+                  dims: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mission times and positions of one segment's poses (from its start to its end)."""
+    poses = data.get(f"/{name}/pose")
+    d = dims or segment.mission.dim
+    if segment.start is None or not poses:
+        return np.zeros(0), np.zeros((0, d))
+    stamps = np.array([stamp_s(m) for _, m in poses])
+    pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
+    times = stamps - segment.start
+    keep = times >= -1e-9
+    if segment.end is not None:
+        keep &= stamps < segment.end
+    return times[keep], pos[keep, :d]
 
 
 def flown_trajectory(data: BagData, mission: Mission, name: str = "cf1",
-                     dims: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Mission times and positions (the mission's dimensions, or `dims`) from /<name>/pose."""
-    t0 = mission_start(data, name)
-    poses = data.require(f"/{name}/pose")
-    times = np.array([stamp_s(m) - t0 for _, m in poses])
-    pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
-    keep = times >= -1e-9
-    return times[keep], pos[keep, :dims or mission.dim]
+                     dims: int | None = None, segment: Segment | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mission times and positions (the mission's dimensions, or `dims`) from /<name>/pose, of
+    `segment` (default: the mission flown last)."""
+    data.require(f"/{name}/pose")
+    seg = segment or last_segment(data, name)
+    if seg.start is None:
+        raise BagError(f"{data.path}: nothing was planned (no mission start recorded)")
+    return segment_poses(data, seg, name, dims or mission.dim)
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def judge(data: BagData, segment: Segment, name: str = "cf1") -> dict:
+    """The verdict on one mission from what was flown of it (see the module docstring)."""
+    m = segment.mission
+    bound = stl.time_bound(m.formula)
+    seq = segment.seq
+    planner = [d for _, d in diagnostics(data, "planner_node", name)
+               if seq is None or d.get("mission_seq") == str(seq)]
+    replans = sum(d.get("accepted") == "True" for d in planner)
+    if seq is None:
+        replans = max(replans, len(data.get(f"/{name}/reference_trajectory")[:1]))
+    out = {"mission": m.name, "verdict": "undecided", "satisfied": False, "robustness": None,
+           "robustness_worst": None, "robustness_best": None, "time_bound_s": float(bound),
+           "start_s": segment.start, "end_s": segment.end, "flight_time_s": 0.0,
+           "planned": replans > 0, "replans": int(replans), "min_obstacle_clearance": None}
+    times, pos = segment_poses(data, segment, name)
+    if not len(times):
+        out["note"] = ("nothing was planned: the run ended before the first plan" if not replans
+                       else "no pose was recorded after the mission started")
+        return out
+    flown = SampledTrajectory(times, pos)
+    flown_to = float(times[-1])
+    known = bound if flown_to >= bound - STAMP_TOLERANCE_S else flown_to
+    rho = robustness(m.formula, flown, m.regions)
+    worst, best = robustness_bounds(m.formula, flown, m.regions, known)
+    v = verdict_of(worst, best)
+    _, avoid = stl.split_avoidance(m.fragment)
+    obstacles = [m.regions[a.region] for t in avoid for a in stl.atoms(t.state)]
+    out.update(verdict=v, satisfied=v == "satisfied", robustness=float(rho),
+               robustness_worst=_finite_or_none(worst), robustness_best=_finite_or_none(best),
+               flight_time_s=flown_to,
+               min_obstacle_clearance=(float(min((-box_robustness(pos, b.lo, b.hi)).min() for b in obstacles))
+                                       if obstacles else None))
+    if not replans:
+        out["note"] = "nothing was planned: the run ended before the first plan"
+    return out
 
 
 def _stats(values) -> tuple:
@@ -137,14 +276,19 @@ def _stats(values) -> tuple:
     return float(np.median(v)), float(np.percentile(v, 95)), float(v.max())
 
 
-def flight_metrics(data: BagData, mission: Mission, name: str = "cf1") -> dict:
-    """The mission report's fields, from the recorded messages alone."""
-    times, pos = flown_trajectory(data, mission, name)
-    rho = robustness(mission.formula, SampledTrajectory(times, pos), mission.regions)
-    _, avoid = stl.split_avoidance(mission.fragment)
-    obstacles = [mission.regions[a.region] for t in avoid for a in stl.atoms(t.state)]
-    clearance = (float(min((-box_robustness(pos, b.lo, b.hi)).min() for b in obstacles))
-                 if obstacles else None)
+REPORT_MISSION_FIELDS = ("mission", "verdict", "satisfied", "robustness", "robustness_worst",
+                         "robustness_best", "time_bound_s", "min_obstacle_clearance", "flight_time_s",
+                         "planned")
+
+
+def flight_metrics(data: BagData, mission: Mission | None = None, name: str = "cf1",
+                   fallback: Mission | None = None) -> dict:
+    """The mission report's fields, from the recorded messages alone (see the module docstring).
+
+    mission: judge the mission flown last against this one instead of the recorded one;
+    fallback: the mission to judge if the bag records none (a run interrupted that early)."""
+    missions = [judge(data, seg, name) for seg in mission_segments(data, name, mission, fallback)]
+    last = missions[-1]
     planner = diagnostics(data, "planner_node", name)
     solves = [float(d["solve_time_ms"]) * 1e-3 for _, d in planner if "solve_time_ms" in d]
     replans = sum(d.get("accepted") == "True" for _, d in planner)
@@ -157,14 +301,16 @@ def flight_metrics(data: BagData, mission: Mission, name: str = "cf1") -> dict:
     info = json.loads(run[-1][1].data) if run else {}
     p_med, p_95, p_max = _stats(solves)
     m_med, m_95, m_max = _stats(mpc_solves)
-    return {
-        "mission": mission.name, "satisfied": bool(rho > 0), "robustness": float(rho),
-        "min_obstacle_clearance": clearance, "replans": int(replans), "dropped_replans": int(dropped),
+    report = {k: last[k] for k in REPORT_MISSION_FIELDS}
+    report.update({
+        "replans": int(replans), "dropped_replans": int(dropped),
         "planner_solve_time_median_s": p_med, "planner_solve_time_p95_s": p_95,
         "planner_solve_time_max_s": p_max,
         "mpc_solve_time_median_s": m_med, "mpc_solve_time_p95_s": m_95, "mpc_solve_time_max_s": m_max,
         "rms_tracking_error_m": float(np.sqrt(np.mean(np.square(errors)))) if errors else None,
-        "flight_time_s": float(times[-1]) if len(times) else 0.0,
         "wall_time_s": info.get("wall_time_s"), "real_time_factor": info.get("real_time_factor"),
-        "time_mode": info.get("time_mode"),
-    }
+        "time_mode": info.get("time_mode"), "missions": missions,
+    })
+    if "note" in last:
+        report["note"] = last["note"]
+    return report

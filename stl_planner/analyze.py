@@ -12,6 +12,11 @@ Figures (PNG, matplotlib headless), after thesis Figures 5.6-5.9:
   solve_times.png  planner solve time per replan, MPC solve time per tick
   robustness.png   robustness of the mission formula given the flight so far (the worst and
                    best over every continuation) and each plan's predicted robustness
+
+It prints the verdict: satisfied or violated when the flown data settles it, else undecided
+(a flight that ended before the formula's time bound). After a mission switch, the mission
+flown last is judged from its own start (metrics.json lists every mission in `missions`).
+A run that ended before the first plan gets metrics.json and no figures.
 """
 from __future__ import annotations
 
@@ -23,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
-                       mission_from_bag, mission_start, read_bag, stamp_s)
+                       last_segment, mission_from_bag, mission_start, read_bag, stamp_s)
 from .mission import MissionError, load_mission
 from .robustness import SampledTrajectory, robustness_bounds
 from .ros_messages import region_roles, to_seconds
@@ -72,12 +77,24 @@ def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.n
     return np.array(times), np.array(pos)
 
 
+def first_plan(data: BagData, name: str = "cf1"):
+    """The first plan of the mission flown last (the first reference from its start on)."""
+    start = mission_start(data, name)
+    for _, msg in data.require(f"/{name}/reference_trajectory"):
+        if stamp_s(msg) >= start - 1e-6:
+            return msg
+    raise BagError(f"{data.path}: no plan after the start of the last mission")
+
+
 def first_plan_markers(data: BagData, name: str = "cf1"):
     msgs = data.get(f"/{name}/stl_plan/markers")
     if not msgs:
         return np.zeros((0, 3)), []
+    refs = data.get(f"/{name}/reference_trajectory")
+    start = mission_start(data, name)
+    index = next((k for k, (_, r) in enumerate(refs) if stamp_s(r) >= start - 1e-6), 0)
     points, hulls = np.zeros((0, 3)), []
-    for m in msgs[0][1].markers:
+    for m in msgs[min(index, len(msgs) - 1)][1].markers:
         pts = np.array([(p.x, p.y, p.z) for p in m.points])
         if m.ns == "control_points":
             points = pts
@@ -91,7 +108,7 @@ def figure_path(data, mission, out: Path, name="cf1") -> Path:
     roles = region_roles(mission)
     groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
     times, flown = flown_trajectory(data, mission, name)
-    first = data.get(f"/{name}/reference_trajectory")[0][1]
+    first = first_plan(data, name)
     first_xyz = np.array([(p.transforms[0].translation.x, p.transforms[0].translation.y,
                            p.transforms[0].translation.z) for p in first.points])
     cps, hulls = first_plan_markers(data, name)
@@ -228,18 +245,34 @@ def analyze(bag, mission_file=None, out=None, name: str = "cf1") -> dict:
         if set(mission.regions) != flown_regions:
             raise BagError(f"{mission_file} does not match the mission recorded in {bag} "
                            f"(regions {sorted(mission.regions)} vs {sorted(flown_regions)})")
-    metrics = flight_metrics(data, mission, name)
+    metrics = flight_metrics(data, mission if mission_file else None, name)
     out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
     out.mkdir(parents=True, exist_ok=True)
-    figure_path(data, mission, out, name)
-    figure_tracking(data, mission, out, name)
-    figure_solve_times(data, out, name)
-    figure_robustness(data, mission, out, name)
+    if metrics["planned"]:
+        mission = last_segment(data, name).mission if not mission_file else mission
+        figure_path(data, mission, out, name)
+        figure_tracking(data, mission, out, name)
+        figure_solve_times(data, out, name)
+        figure_robustness(data, mission, out, name)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     return metrics
 
 
-COMPARE_FIELDS = [("satisfied", "{}"), ("robustness", "{:.3f}"), ("min_obstacle_clearance", "{:.3f}"),
+def verdict_line(r: dict, upper: bool = False) -> str:
+    """`mission: verdict, robustness ...` as stl-analyze (and, upper case, stl-mission) print it."""
+    v = r["verdict"].upper() if upper else r["verdict"]
+    if not r.get("planned", True) and r.get("note"):
+        return f"{r['mission']}: {v} ({r['note']})"
+    detail = f"robustness {r['robustness']:.3f} m" if r.get("robustness") is not None else "no robustness"
+    if r["verdict"] == "undecided":
+        worst, best = r.get("robustness_worst"), r.get("robustness_best")
+        detail += (f"; flown {r['flight_time_s']:.1f} s of the formula's {r['time_bound_s']:g} s, "
+                   f"worst {'-inf' if worst is None else format(worst, '.3f')}, best "
+                   f"{'+inf' if best is None else format(best, '.3f')} over the continuations")
+    return f"{r['mission']}: {v}, {detail}"
+
+
+COMPARE_FIELDS = [("verdict", "{}"), ("satisfied", "{}"), ("robustness", "{:.3f}"), ("min_obstacle_clearance", "{:.3f}"),
                   ("replans", "{}"), ("planner_solve_time_p95_s", "{:.4f}"), ("planner_solve_time_max_s", "{:.4f}"),
                   ("mpc_solve_time_median_s", "{:.5f}"), ("rms_tracking_error_m", "{:.4f}"),
                   ("real_time_factor", "{:.2f}")]
@@ -285,8 +318,7 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.out) if args.out else None
     where = out or ((Path(args.bags[0]) if Path(args.bags[0]).is_dir() else Path(args.bags[0]).parent) / "analysis")
-    print(f"{metrics['mission']}: {'satisfied' if metrics['satisfied'] else 'NOT satisfied'}, robustness "
-          f"{metrics['robustness']:.3f} m; figures and metrics.json in {where}")
+    print(f"{verdict_line(metrics)}; {'figures and ' if metrics['planned'] else ''}metrics.json in {where}")
     return 0
 
 

@@ -12,43 +12,84 @@ Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTraje
             /diagnostics                      solve time, iterations, status, robustness, the
                                               formula still to be satisfied
 
-Parameters (config/planner.yaml): mission, spline, mode, N, k, gamma, replan_period_s,
-solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin.
+Parameters (config/planner.yaml, `PARAMETERS` below): mission, spline, mode, N, k, gamma,
+replan_period_s, solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin,
+deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m. Only `mission` can change
+while running; a parameter of the wrong type or range is refused with the reason (at start-up:
+one line and exit status 2; an integer where a double is declared is taken as that double).
+
+Faults: an odometry message with a non-finite position, a stamp from the future or a position far
+outside the workspace is rejected (throttled log, /diagnostics) and the current plan stays; a
+mission that does not load or whose NLP does not build is rejected with its reason and the
+current mission continues. With use_sim_time, a /clock that stops advancing for more than
+clock_timeout_s of wall time is reported as a diagnostics ERROR.
 """
 from __future__ import annotations
 
 import math
+import threading
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from .mission import MissionError, mission_from_yaml, resolve_mission
+from .boundary import Rejected, Watchdog, odometry_position, read_mission_text
+from .mission import Mission, MissionError, mission_from_yaml
 from .online import OnlineReplanner
-from .planner import PlannerOptions, options_for
+from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
+from .ros_main import LastLine, Spec, check_set, declare, run_node
 from .ros_messages import markers_msg, path_msg, reference_msg, to_seconds, to_time
-from .ros_main import run_node
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMETERS = {
+    "robot_name": Spec("cf1", "topics are /<robot_name>/..."),
+    "world_frame": Spec("world", "frame_id of every published pose"),
+    "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (settable while flying)"),
+    "spline": Spec("catmull_rom", "spline kind", choices=SPLINE_KINDS),
+    "mode": Spec("robust", "robust or boolean encoding", choices=MODES),
+    "N": Spec(0, "control points; 0: the mission's planner.N hint, else automatic", low=0),
+    "k": Spec(50.0, "log-sum-exp sharpness", low=1.0),
+    "gamma": Spec(0.0, "Catmull-Rom time scale (4.2); 0: from the mission's limits", low=0.0),
+    "replan_period_s": Spec(0.2, "seconds between replans", positive=True),
+    "solve_deadline_s": Spec(0.1, "a replan slower than this is dropped", positive=True),
+    "altitude_2d": Spec(0.5, "2D missions fly at this height [m]"),
+    "safety_margin": Spec(0.0, "extra clearance demanded from always-avoid hulls [m]", low=0.0),
+    "deadline_margin_s": Spec(2.0, "plan 'eventually' deadlines this early [s]", low=0.0),
+    "sample_period_s": Spec(0.02, "reference_trajectory point spacing [s]", positive=True),
+    "clock_timeout_s": Spec(1.0, "use_sim_time: report a /clock stopped this long (wall) [s]", positive=True),
+    "odometry_margin_m": Spec(1.0, "odometry further than this outside the workspace is rejected [m]", low=0.0),
+}
+RUNTIME_PARAMETERS = frozenset({"mission"})
+WATCHDOG_PERIOD_S = 0.25
+REJECTION_REPORT_PERIOD_S = 1.0
+
+
+@dataclass(frozen=True)
+class ActiveMission:
+    """The mission being flown, swapped as a whole: a replan works on the one it started with."""
+    mission: Mission
+    online: OnlineReplanner
+    seq: int                      # 1 for the first mission accepted, +1 for every switch
+    start: float | None = None    # ROS time of mission time 0 (the first replan)
 
 
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("planner_node", **kwargs)
-        params = self.declare_parameters("", [
-            ("robot_name", "cf1"), ("world_frame", "world"), ("mission", "many_target_2d"),
-            ("spline", "catmull_rom"), ("mode", "robust"), ("N", 0), ("k", 50.0), ("gamma", 0.0),
-            ("replan_period_s", 0.2), ("solve_deadline_s", 0.1), ("altitude_2d", 0.5),
-            ("safety_margin", 0.0), ("deadline_margin_s", 2.0), ("sample_period_s", 0.02),
-        ])
-        self.p = {q.name: q.value for q in params}
+        self.guard = LastLine(self, lambda why: self.publish_diagnostics(
+            None, f"internal error: {why}", DiagnosticStatus.ERROR))
+        self.p = declare(self, PARAMETERS)
         self.name, self.frame = self.p["robot_name"], self.p["world_frame"]
         ns = f"/{self.name}"
         self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, f"{ns}/reference_trajectory", 10)
@@ -56,22 +97,45 @@ class PlannerNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, f"{ns}/stl_plan/markers", 10)
         self.mission_pub = self.create_publisher(String, f"{ns}/stl_plan/mission_active", LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Odometry, f"{ns}/odom", self.on_odometry, 10)
-        self.create_subscription(String, f"{ns}/stl_plan/mission", self.on_mission, 10)
+        self.create_subscription(Odometry, f"{ns}/odom", self.guard.wrap("odometry callback")(self.on_odometry), 10)
+        self.create_subscription(String, f"{ns}/stl_plan/mission",
+                                 self.guard.wrap("mission callback")(self.on_mission), 10)
         self.position: np.ndarray | None = None
-        self.mission_start: float | None = None
         self.replans = self.dropped = 0
-        self.online: OnlineReplanner | None = None
-        self.last_reject = ""
-        path = resolve_mission(self.p["mission"])
-        try:
-            text = path.read_text()
-        except OSError as err:
-            raise MissionError(str(path), "(file)", f"cannot read: {err.strerror or err}") from None
+        self.odometry_rejected = 0
+        self.last_reject = ""                # why the last mission was rejected
+        self.last_odometry_rejection = ""
+        self._reported_rejection_at = -math.inf
+        self._lock = threading.Lock()
+        self._active: ActiveMission | None = None
+        self._seq = 0
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_watchdog = Watchdog(self.p["clock_timeout_s"])
+        self._clock_reported_at = -math.inf
+        text, path = read_mission_text(self.p["mission"])
         if not self.load(text, str(path)):
             raise MissionError(str(path), "(mission)", self.last_reject)
-        self.add_on_set_parameters_callback(self.on_parameters)
-        self.create_timer(self.p["replan_period_s"], self.replan)
+        self.add_on_set_parameters_callback(self.guard.wrap(
+            "parameter callback", lambda why: SetParametersResult(successful=False, reason=f"internal error: {why}"))(
+            self.on_parameters))
+        self.create_timer(self.p["replan_period_s"], self.guard.wrap("replan timer")(self.replan))
+        if self.use_sim_time:   # on the wall clock: a sim-time timer stops with the clock it watches
+            self.create_timer(WATCHDOG_PERIOD_S, self.guard.wrap("clock watchdog")(self.check_clock),
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # ------------------------------------------------------------------ the active mission
+    @property
+    def mission(self) -> Mission:
+        return self._active.mission
+
+    @property
+    def online(self) -> OnlineReplanner:
+        return self._active.online
+
+    @property
+    def mission_start(self) -> float | None:
+        active = self._active
+        return None if active is None else active.start
 
     # ------------------------------------------------------------------ missions
     def options(self, mission) -> PlannerOptions:
@@ -80,86 +144,147 @@ class PlannerNode(Node):
                            k=p["k"], gamma=p["gamma"] or None, safety_margin=p["safety_margin"],
                            deadline_margin_s=p["deadline_margin_s"])
 
+    def _reject_mission(self, reason: str) -> bool:
+        self.last_reject = reason.splitlines()[0]
+        self.get_logger().error(f"mission rejected, keeping the current one: {reason}")
+        self.publish_diagnostics(None, f"mission rejected: {self.last_reject}")
+        return False
+
     def load(self, text: str, source: str) -> bool:
         """Switch to a mission (YAML text); a bad one is rejected and the current one continues."""
         try:
             mission = mission_from_yaml(text, source)
+        except MissionError as err:
+            return self._reject_mission(str(err))
+        try:
             online = OnlineReplanner(mission, self.options(mission), self.p["solve_deadline_s"])
-        except (MissionError, ValueError) as err:
-            self.last_reject = str(err).splitlines()[0]
-            self.get_logger().error(f"mission rejected, keeping the current one: {err}")
-            self.publish_diagnostics(None, f"mission rejected: {self.last_reject}")
-            return False
-        self.mission, self.online, self.mission_start = mission, online, None
+        except (ValueError, RuntimeError) as err:   # invalid options, or CasADi cannot build the NLP
+            return self._reject_mission(f"{source}: the planner cannot be built for it: {err}")
+        with self._lock:
+            self._seq += 1
+            self._active = ActiveMission(mission, online, self._seq)
         self.mission_pub.publish(String(data=text))
         self.get_logger().info(f"mission '{mission.name}' ({mission.dim}D, T = {mission.horizon:g} s): "
                                f"{mission.spec_text}  [NLP built in {online.build_time * 1e3:.0f} ms]")
+        self.publish_diagnostics(None, f"mission accepted: {mission.name}", DiagnosticStatus.OK)
         return True
 
     def on_mission(self, msg: String):
-        self.load(msg.data, "/stl_plan/mission")
+        self.load(msg.data, f"/{self.name}/stl_plan/mission")
 
     def on_parameters(self, params) -> SetParametersResult:
         """`ros2 param set /planner_node mission <file or name>` switches missions too."""
+        checked = check_set(PARAMETERS, params, RUNTIME_PARAMETERS)
+        if not checked.successful:
+            return checked
         for param in params:
             if param.name == "mission":
-                path = resolve_mission(param.value)
                 try:
-                    text = path.read_text()
-                except OSError as err:
-                    return SetParametersResult(successful=False, reason=f"{path}: cannot read: {err.strerror}")
+                    text, path = read_mission_text(param.value)
+                except MissionError as err:
+                    self._reject_mission(str(err))
+                    return SetParametersResult(successful=False, reason=self.last_reject)
                 if not self.load(text, str(path)):
                     return SetParametersResult(successful=False, reason=self.last_reject)
-            elif param.name in self.p and param.name != "mission":
-                return SetParametersResult(successful=False,
-                                           reason=f"{param.name} is read at start-up only")
         return SetParametersResult(successful=True)
 
-    # ------------------------------------------------------------------ replanning
+    # ------------------------------------------------------------------ inputs
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_odometry(self, msg: Odometry):
+        active = self._active
         p = msg.pose.pose.position
-        self.position = np.array([p.x, p.y, p.z])
-        if self.mission_start is not None:
-            t = to_seconds(msg.header.stamp) - self.mission_start
-            self.online.observe(t, self.position)
+        stamp, now = to_seconds(msg.header.stamp), self.now()
+        clock_known = not (self.use_sim_time and now == 0.0)    # no /clock yet: cannot judge stamps
+        ws = active.mission.workspace
+        try:
+            position = odometry_position((p.x, p.y, p.z), stamp, now if clock_known else math.inf,
+                                         ws.lo, ws.hi, self.p["odometry_margin_m"])   # inf: any stamp
+        except Rejected as err:
+            self.reject_odometry(str(err))
+            return
+        self.position = position
+        if active.start is not None:
+            active.online.observe(stamp - active.start, position)
 
+    def reject_odometry(self, reason: str):
+        self.odometry_rejected += 1
+        self.last_odometry_rejection = reason
+        self.get_logger().warn(f"odometry rejected ({self.odometry_rejected} so far), keeping the "
+                               f"current plan: {reason}", throttle_duration_sec=REJECTION_REPORT_PERIOD_S)
+        wall = time.monotonic()
+        if wall - self._reported_rejection_at >= REJECTION_REPORT_PERIOD_S:
+            self._reported_rejection_at = wall
+            self.publish_diagnostics(None, f"odometry rejected: {reason}")
+
+    # ------------------------------------------------------------------ replanning
     def replan(self):
-        if self.position is None:
+        active = self._active
+        position = self.position
+        if position is None or active is None:
             return
         now = self.now()
-        if self.mission_start is None:
-            self.mission_start = now          # mission time 0: the first plan
-        t = now - self.mission_start
-        if t > self.mission.horizon:
+        if active.start is None:              # mission time 0: the first replan of this mission
+            with self._lock:
+                if self._active is not active:
+                    return
+                active = self._active = replace(active, start=now)
+        t = now - active.start
+        if t > active.mission.horizon:
             return
-        result = self.online.replan(t, self.position)
+        result = active.online.replan(t, position)
+        if self._active is None or self._active.online is not active.online:
+            self.get_logger().info("a new mission arrived during the replan: its result is dropped")
+            return
         if result.complete:
             self.publish_diagnostics(result, result.reason)
             return
         if result.accepted:
             self.replans += 1
-            stamp = to_time(self.mission_start + t)
+            stamp = to_time(active.start + t)
             altitude = self.p["altitude_2d"]
             plan = result.plan
             self.ref_pub.publish(reference_msg(plan, t, stamp, self.frame, altitude, self.p["sample_period_s"]))
-            self.path_pub.publish(path_msg(plan, t, self.mission_start, self.frame, altitude))
-            self.marker_pub.publish(markers_msg(self.mission, plan, self.frame, altitude))
+            self.path_pub.publish(path_msg(plan, t, active.start, self.frame, altitude))
+            self.marker_pub.publish(markers_msg(active.mission, plan, self.frame, altitude))
         else:
             self.dropped += 1
             self.get_logger().warn(f"replan at t = {t:.2f} s dropped: {result.reason}",
                                    throttle_duration_sec=1.0)
         self.publish_diagnostics(result, "plan accepted" if result.accepted else result.reason)
 
-    def publish_diagnostics(self, result, message: str):
+    # ------------------------------------------------------------------ faults
+    def check_clock(self):
+        """Wall-clock timer: is /clock still advancing?"""
+        wall = time.monotonic()
+        if self.clock_watchdog.feed(self.get_clock().now().nanoseconds, wall):
+            self.get_logger().info("/clock advances again")
+        idle = self.clock_watchdog.stalled_for(wall)
+        if idle is None or wall - self._clock_reported_at < 1.0:
+            return
+        self._clock_reported_at = wall
+        self.clock_watchdog.reported = True
+        message = (f"clock stopped: simulated time {self.now():.3f} s has not advanced for "
+                   f"{idle:.1f} s of wall time (is the simulator running?)")
+        self.get_logger().error(message, throttle_duration_sec=5.0)
+        self.publish_diagnostics(None, message, DiagnosticStatus.ERROR)
+
+    def publish_diagnostics(self, result, message: str, level: int | None = None):
         status = DiagnosticStatus(name=f"{self.name}/planner_node", hardware_id=self.name)
         ok = result is not None and (result.accepted or result.complete)
-        status.level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
+        if level is None:
+            level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
+        status.level = level
         status.message = message
-        values = [("mission", self.mission.name if hasattr(self, "mission") else ""),
-                  ("replans", self.replans), ("dropped", self.dropped)]
+        active = self._active
+        values = [("mission", active.mission.name if active else ""),
+                  ("replans", self.replans), ("dropped", self.dropped),
+                  ("mission_seq", active.seq if active else 0),
+                  ("mission_start_s", repr(active.start) if active and active.start is not None else ""),
+                  ("odometry_rejected", self.odometry_rejected),
+                  ("last_odometry_rejection", self.last_odometry_rejection),
+                  ("internal_errors", self.guard.count)]
         if result is not None and result.complete:
             values.append(("complete", True))
         elif result is not None:
@@ -167,6 +292,7 @@ class PlannerNode(Node):
             values += [("accepted", result.accepted), ("solve_time_ms", f"{result.solve_time * 1e3:.3f}"),
                        ("iterations", plan.iterations if plan else -1),
                        ("status", plan.status if plan else ""),
+                       ("ipopt_status", plan.solver_status if plan else ""),
                        ("smooth_robustness", f"{plan.smooth_robustness:.4f}" if plan else "nan"),
                        ("robustness", f"{result.predicted_robustness:.4f}"
                         if math.isfinite(result.predicted_robustness) else "nan"),

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -40,9 +41,15 @@ def message_class(msgtype: str):
 
 
 class Recorder(Node):
-    def __init__(self, bag: Path, robot_name: str = "cf1", **kwargs):
+    """track_stamps: topics (with {name}) whose last header stamp is kept in `last_stamp` [s]
+    (a runner ends a flight once the recorded poses cover the mission)."""
+
+    def __init__(self, bag: Path, robot_name: str = "cf1", track_stamps=("/{name}/pose",), **kwargs):
         super().__init__("recorder", **kwargs)
         self.bag = Path(bag)
+        self.last_stamp: dict[str, float] = {}
+        self._stamped = {pattern.format(name=robot_name): message_class(RECORDED_TOPICS[pattern])
+                         for pattern in track_stamps}
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
@@ -63,6 +70,9 @@ class Recorder(Node):
             return
         self.writer.write(conn, self.get_clock().now().nanoseconds, data)
         self.counts[topic] += 1
+        if topic in self._stamped:
+            stamp = deserialize_message(data, self._stamped[topic]).header.stamp
+            self.last_stamp[topic] = stamp.sec + stamp.nanosec * 1e-9
 
     def close(self, custom: dict | None = None):
         """Finish the bag (metadata.yaml and the MCAP summary); safe to call twice."""

@@ -21,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .analysis import BagError
 from .recorder import is_latched, message_class
+from .ros_main import shutdown
 
 
 def raw_messages(bag, topics=None):
@@ -109,7 +110,7 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
     finally:
-        rclpy.try_shutdown()
+        shutdown()
     print("replayed " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
     return 0
 

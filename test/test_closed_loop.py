@@ -204,29 +204,36 @@ def matched(node, topic) -> bool:
     return all(sub.get_publisher_count() >= 1 for sub in node.subscriptions if sub.topic_name == topic)
 
 
+DRIVER = """
+import atexit, sys
+sys.path.insert(0, {testdir!r})
+from test_faults_interrupt import inject_inside_mpc_solve
+log = []
+inject_inside_mpc_solve(150, log)              # Ctrl-C lands inside the 150th OSQP solve
+atexit.register(lambda: print("INJECTED", log, flush=True))
+from stl_planner.mission_runner import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 @pytest.mark.timeout(120)
 def test_ctrl_c_leaves_a_complete_readable_bag(tmp_path):
-    import signal
+    """The interrupt lands on purpose inside an MPC solve, where OSQP's own SIGINT handler takes
+    it (this used to end in a CasADi error, the QP on the terminal and exit status 2)."""
+    from stl_planner.mission_runner import EXIT_CODES
 
     bag, report = tmp_path / "bag", tmp_path / "report.json"
     env = dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + 13) % 200 + 20),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.mission_runner", str(SHORT), "--realtime", "1.0",
-                             "--bag", str(bag), "--report", str(report)], env=env, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not list(bag.glob("*.mcap")):
-            time.sleep(0.2)
-        time.sleep(4.0)                                   # a few seconds into the flight
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode in (0, 1), out
+    proc = subprocess.run([sys.executable, "-c", DRIVER.format(testdir=str(Path(__file__).parent)), str(SHORT),
+                           "--bag", str(bag), "--report", str(report)], env=env, cwd=ROOT,
+                          capture_output=True, text=True, timeout=100)
+    out = proc.stdout + proc.stderr
+    assert "INJECTED [(True, 'interrupted')]" in proc.stdout, out
     r = json.loads(report.read_text())
-    assert r["interrupted"] and 0 < r["flight_time_s"] < 24
+    assert r["interrupted"] and 0 < r["flight_time_s"] < 24 and r["verdict"] == "undecided"
+    assert proc.returncode == EXIT_CODES["undecided"] == 3, out
+    assert "Traceback" not in out and "Input 0" not in out and "UNDECIDED" in proc.stdout
     data = read_bag(bag)                                  # metadata.yaml and MCAP summary intact
     assert (bag / "metadata.yaml").is_file()
     assert len(data.get("/cf1/pose")) > 50 and data.get("/cf1/stl_plan/run_info")
