@@ -361,10 +361,18 @@ class GuessBuilder:
         need = wait + dwell
         if need <= 0:
             return now
-        if self.spline == "rest_to_rest" or self.free_timing:
+        if self.spline == "rest_to_rest":
             self.pts.append(self.pts[-1] + 1e-3)   # stay: a second point in the region, its duration is free
             self.stay.append(need)
             return now + need
+        if self.free_timing:
+            # brake, then hold: a long segment right after the arrival would keep the arrival
+            # speed as its tangent and bulge out of the region; a short braking segment first
+            # leaves the holding segment with near-zero tangents at both ends
+            brake = self.m.limits.velocity / self.m.limits.acceleration
+            self.pts += [self.pts[-1] + 1e-3, self.pts[-1] + 2e-3]
+            self.stay += [brake, need]
+            return now + brake + need
         extra = self.dwell_points(goal.box, need)
         self.pts[-1] = extra[0]       # the centre we headed for becomes the zig-zag's entry
         self.pts.extend(extra[1:])

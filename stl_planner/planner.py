@@ -42,7 +42,9 @@ from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, Res
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
 N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, automatic N's range
 AUTO_N_SPARE = 2
+N_GROWTH = 3    # a cold solve whose automatic N fails every candidate retries with this many more
 DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
+SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
 MODES = ("robust", "boolean")
 
 
@@ -170,6 +172,7 @@ class SplinePlanner:
                                   self.gamma or default_gamma(mission.limits), options.delta, clearance,
                                   free_timing=self.timing.has_duration_variables and options.spline == "catmull_rom")
         self.N = int(options.N) if options.N else self.automatic_N()
+        self._grown: SplinePlanner | None = None   # the same planner with more points (solve())
         self._build()
         self.build_time = time.perf_counter() - t_build
 
@@ -245,11 +248,20 @@ class SplinePlanner:
         # always-avoid conjuncts: one hard constraint per segment hull (and the final hover); with
         # tight hulls also in the objective, so that the plan maximises the whole formula's
         # robustness (a plan kept only >= 0 from an obstacle by its Bezier hull grazes it)
+        # One elastic slack e >= 0 is shared by all of them (hull + e >= clearance, cost
+        # SAFETY_PENALTY * e): a guess whose hulls touch an obstacle is then a feasible start, and
+        # IPOPT no longer ends in a failed restoration ("Infeasible_Problem_Detected"); a plan
+        # with e > 0 is reported as violating its hull clearance, never as ok.
         clearance_terms = []
+        # (free timing only: the thesis's centripetal mode keeps hard constraints, which its
+        # conservative L/4 hulls make easy to start inside, and with them its Table 5.2 figures)
+        unsafe = ca.SX.sym("unsafe", 1 if self.avoid and timing.tight_hulls else 0)
+        self._safety_rows = []
         for task in self.avoid:
             terms = enc.always_terms(task.state, task.a, task.b, q, t, hulls, every_segment=task.a <= 0.0)
             for term in terms:
-                g.append(term.expr)
+                self._safety_rows.append(len(lbg))
+                g.append(term.expr + (unsafe[0] if unsafe.numel() else 0))
                 lbg.append(max(term.hi, 0.0) + opt.safety_margin)
                 ubg.append(ca.inf)
             clearance_terms += terms
@@ -267,7 +279,10 @@ class SplinePlanner:
             slack = ca.SX.sym("slack", 0)
             objective = -rho.expr + timing.regularization(Tdur, T_ref)
 
-        x = ca.vertcat(ca.vec(Q), A, Tdur, slack)
+        if unsafe.numel():
+            objective = objective + SAFETY_PENALTY * unsafe[0]
+        x = ca.vertcat(ca.vec(Q), A, Tdur, unsafe, slack)
+        self._n_unsafe = unsafe.numel()
         p = ca.vertcat(q0, t0, done, first_dt, fix_first, v0, T_ref)
         self._n_T = Tdur.numel()
         self.n_g = len(g)
@@ -300,6 +315,9 @@ class SplinePlanner:
             lo, hi = timing.variable_bounds(N - 1, m.horizon)
             lbx.append(lo)
             ubx.append(hi)
+        if unsafe.numel():
+            lbx.append([0.0])
+            ubx.append([ca.inf])
         if opt.mode == "boolean":
             lbx.append([0.0])
             ubx.append([ca.inf])
@@ -315,6 +333,9 @@ class SplinePlanner:
         v0 = np.zeros(self.d) if start_velocity is None else np.asarray(start_velocity, float)
         return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)], v0,
                                np.ones(self._n_T)])
+
+    def _unsafe_index(self) -> int:
+        return (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
 
     def _start_velocity(self, p) -> np.ndarray:
         return p[len(p) - self._n_T - self.d:len(p) - self._n_T]
@@ -341,9 +362,16 @@ class SplinePlanner:
         if self.timing.has_duration_variables:
             durations = self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
             parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
+        if self._n_unsafe:
+            parts.append([0.0])
         if self.opt.mode == "boolean":
             parts.append([0.0])
         x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
+        if self._n_unsafe:                 # just enough slack to make the guess's hulls feasible
+            k = self._unsafe_index()
+            rows = np.array(self._safety_rows)
+            gv = np.asarray(self._g(x, p)).ravel()[rows]
+            x[k] = max(0.0, float(np.max(self._lbg[rows] - gv)))
         if self.opt.mode == "boolean":     # start with the slack that makes the guess feasible
             x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, p)))
         return x
@@ -449,6 +477,20 @@ class SplinePlanner:
             if plan.ok:
                 break
         best.guess_time, best.solve_time = guess_time, spent
+        if not best.ok and verify and x0 is None and self.opt.N is None and self.N + N_GROWTH <= N_MAX:
+            # automatic N was too small for every candidate: one more try with N_GROWTH more
+            # points (the larger NLP is built once, on demand; its build counts as solve time)
+            t_build = time.perf_counter()
+            if self._grown is None:
+                self._grown = SplinePlanner(self.mission, replace(self.opt, N=self.N + N_GROWTH))
+            built = time.perf_counter() - t_build
+            retry = self._grown.solve(start, t0, done=done, verify=True, first_duration=first_duration,
+                                      start_velocity=start_velocity)
+            retry.guess_time += best.guess_time
+            retry.solve_time += best.solve_time + built
+            if retry.ok or retry.robustness > best.robustness:
+                return retry
+            best.solve_time = retry.solve_time
         return best
 
     def _run(self, solver, p, args, verify: bool = True) -> Plan:
@@ -489,8 +531,13 @@ class SplinePlanner:
         else:
             rho, relaxed = -math.inf, None
         feasible = success or self._violation(x, p) < 1e-6
+        unsafe = float(x[self._unsafe_index()]) if self._n_unsafe else 0.0
         if not feasible:
             status = solver_status
+        elif unsafe > 1e-6 and not (verify and rho > self.opt.safety_margin):
+            # the hulls do not certify the clearance; the exact monitor of the dense spline
+            # still may (then the plan is ok, as every plan is, by the monitor's verdict)
+            status = f"hull_clearance_violated by {unsafe:.3f} m"
         elif not verify:
             status = "ok"
         else:
