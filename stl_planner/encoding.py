@@ -144,9 +144,10 @@ class Encoder:
         means hold on [t_0, t_i] (the segments' hulls include both ends) and goal at t_i. The
         last point may also count from when it is reached, as the plan hovers there."""
         n = len(q)
+        holds = [self.hull(hold, h) for h in hulls]      # built once: every later term shares them
         terms = []
         for i in range(n):
-            before = [self.hull(hold, hulls[k]) for k in range(i)] if i else [self.point(hold, q[0])]
+            before = holds[:i] if i else [self.point(hold, q[0])]
             window = [self.time(b - t[i])] + ([self.time(t[i] - a)] if i < n - 1 else [])
             terms.append(self.smin([self.point(goal, q[i])] + window + before))
         return self.smax(terms)

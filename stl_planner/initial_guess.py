@@ -140,14 +140,17 @@ class GuessBuilder:
     def path(self, p, q) -> list[np.ndarray]:
         """Waypoints after p up to q: the shortest path around the obstacle boxes (and the
         until-guards still in force) on the visibility graph; corner detours if none exists."""
+        found = self.shortest_path(p, q)
+        return found if found is not None else self._detour(p, q, depth=0)
+
+    def shortest_path(self, p, q) -> list[np.ndarray] | None:
+        """The visibility graph's path, or None if q cannot be reached at all."""
         boxes = tuple(self.obstacles) + tuple(g for g in self.guards if not _inside(p, g))
         key = tuple(id(b) for b in boxes)
         if key not in self._roadmaps:
             self._roadmaps[key] = Roadmaps(list(boxes), self.m.workspace)
         found = self._roadmaps[key].path(p, q)
-        if found is not None:
-            return [np.asarray(w, float) for w in found[0]]
-        return self._detour(p, q, depth=0)
+        return None if found is None else [np.asarray(w, float) for w in found[0]]
 
     def _detour(self, p, q, depth) -> list:
         pad = self.clearance
@@ -278,7 +281,10 @@ class GuessBuilder:
         for goal in alt:
             if goal.dwell < 0:
                 continue
-            waypoints = self.path(here, goal.box.center)
+            waypoints = self.shortest_path(here, goal.box.center)
+            if waypoints is None:        # walled in (e.g. a door whose key is not visited yet)
+                self.guards = ()
+                return None
             legs = zip([here] + waypoints[:-1], waypoints)
             now += sum(self.seg_time(a, b) for a, b in legs)
             now = max(now, goal.a + 0.5) + max(goal.dwell, 0.0)
