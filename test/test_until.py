@@ -88,3 +88,16 @@ def test_until_smooth_robustness_bounds_hold_at_the_solution():
     # smooth >= epsilon implies the exact encoding >= 0, which implies the spline satisfies it
     if plan.smooth_robustness >= planner.epsilon:
         assert plan.robustness > 0
+
+
+def test_first_stage_never_routes_through_a_door_before_its_key():
+    """stlpy's door puzzle: the goal is walled off by doors D1, D2 until keys K1, K2 are visited;
+    a tour that heads for the goal first is pruned, not routed through the doors."""
+    from stl_planner.mission import load_mission, missions_dir
+
+    m = load_mission(missions_dir() / "stlpy_door_puzzle.yaml")
+    planner = SplinePlanner(m, PlannerOptions(N=12))
+    goal_group = next(g for g, alts in enumerate(planner.guess.groups)
+                      if any(goal.box is m.regions["GOAL"] for alt in alts for goal in alt))
+    for order in planner.guess.tours(m.start, 0.0):
+        assert [g for g, _ in order][-1] == goal_group, order
