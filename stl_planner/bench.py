@@ -226,6 +226,19 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None)
     return rows
 
 
+def _n_argument(text: str):
+    """--N: a whole number, or 'auto' (returned as 0: no N, the planner chooses)."""
+    if text == "auto":
+        return 0
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number or 'auto', got {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"N must be >= 2, got {value}")
+    return value
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="stl-bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", nargs="+", choices=SCENARIOS + STLPY_SCENARIOS,
@@ -243,8 +256,9 @@ def main(argv=None) -> int:
     ap.add_argument("--family", nargs="+", help="families of --random (default: all)")
     ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "
                                                       "too (pip install '.[peers]')")
-    ap.add_argument("--N", type=int, help="control points (default: the thesis's for its scenarios, "
-                                          "else the mission's planner.N, else automatic)")
+    ap.add_argument("--N", type=_n_argument, help="control points, or 'auto' for automatic N (default: "
+                                                  "the thesis's for its scenarios, else the mission's "
+                                                  "planner.N, else automatic)")
     ap.add_argument("--repeats", type=int, default=5, help="solves per row (>= 5 for the tables)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list")
     ap.add_argument("--no-studies", action="store_true", help="skip the warm-start and horizon studies")
@@ -279,7 +293,7 @@ def main(argv=None) -> int:
             mission = load_mission(args.mission)
             for spline in args.spline:
                 for mode in args.mode:
-                    N = args.N or mission.planner.get("N")
+                    N = (args.N or None) if args.N is not None else mission.planner.get("N")
                     rows.append(bench_row(mission, mission.name, spline, mode, N, args.repeats, args.timing))
         else:
             for spline in args.spline:
@@ -287,7 +301,7 @@ def main(argv=None) -> int:
                     mission = load_mission(missions_dir() / f"{scenario}.yaml")
                     for mode in args.mode:
                         thesis = THESIS.get((scenario, spline))
-                        N = args.N or (thesis.N if thesis else mission.planner.get("N"))
+                        N = (args.N or None) if args.N is not None else (thesis.N if thesis else mission.planner.get("N"))
                         rows.append(bench_row(mission, scenario, spline, mode, N, args.repeats, args.timing))
     except MissionError as err:
         print(f"stl-bench: {err}", file=sys.stderr)
