@@ -65,3 +65,15 @@ def test_bench_random_batch_is_deterministic_and_judged_by_the_monitor(tmp_path,
         assert a["robustness"] == b["robustness"] and a["control_points"] == b["control_points"]
         assert (a["status"] == "ok") == (a["robustness"] > 0)
     assert "satisfied" in capsys.readouterr().out
+
+
+def test_bench_N_auto_lets_the_planner_choose(tmp_path, missions_path):
+    from stl_planner.mission import load_mission
+    from stl_planner.planner import PlannerOptions, SplinePlanner
+
+    out = tmp_path / "rows.json"
+    assert bench.main(["--scenario", "timed_delivery", "--spline", "catmull_rom", "--mode", "robust",
+                       "--N", "auto", "--repeats", "1", "--json", str(out), "--no-studies"]) == 0
+    (row,) = json.loads(out.read_text())
+    automatic = SplinePlanner(load_mission(missions_path / "timed_delivery.yaml"), PlannerOptions()).N
+    assert row["N"] == automatic
