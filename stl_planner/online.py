@@ -9,6 +9,8 @@
   with at least `settle_depth` of robustness, e.g. a target pair visited) are switched off in
   the NLP without rebuilding it; so are ones settled as violated (a missed deadline), which are
   reported.
+* When the warm plan and the current one both stop satisfying the formula, the first stage
+  (the planner's tours from the current position) is tried once more within the deadline.
 * A new plan is accepted only if the solver converged within the deadline and the exact
   robustness of the full mission formula over (flown history + new plan) is positive, or at
   least better than the current plan's; otherwise it is dropped and the current plan stays.
@@ -162,6 +164,16 @@ class OnlineReplanner:
         rho = self.predicted_robustness(plan, now)
         if self.current is not None and rho <= 0:   # only then does the current plan matter
             self.current_robustness = self.predicted_robustness(self.current, now)
+            if self.current_robustness <= 0 and solve_time < 0.5 * self.deadline:
+                # the warm plan stopped satisfying the formula, and so did the current one: back
+                # to the first stage (its tours from here), within what is left of the deadline
+                fresh = self.planner.solve(start=position, t0=now, done=self.done, verify=False,
+                                           start_velocity=start_velocity)
+                solve_time = time.perf_counter() - start
+                if fresh.ok and solve_time <= self.deadline:
+                    fresh_rho = self.predicted_robustness(fresh, now)
+                    if fresh_rho > rho:
+                        plan, rho = fresh, fresh_rho
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
             self.current, self.current_robustness = plan, rho

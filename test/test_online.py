@@ -70,3 +70,25 @@ def test_passed_control_points_are_dropped_from_the_warm_start():
     x = online.planner.shifted(plan, 2)
     Q = x[:(online.planner.N - 1) * 2].reshape(-1, 2)
     assert np.allclose(Q[:-2], plan.control_points[3:]) and np.allclose(Q[-2:], plan.control_points[-1])
+
+
+def test_a_warm_plan_that_stops_satisfying_falls_back_to_the_first_stage(monkeypatch):
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    assert online.replan(0.0, m.start).accepted
+    calls = []
+    solve = online.planner.solve
+
+    def recording(**kwargs):
+        plan = solve(**kwargs)
+        plan.fresh = kwargs.get("warm") is None and kwargs.get("x0") is None
+        calls.append(plan.fresh)
+        return plan
+
+    monkeypatch.setattr(online.planner, "solve", recording)
+    # pretend the warm plan (and the current one) no longer satisfy; a fresh one does
+    monkeypatch.setattr(online, "predicted_robustness",
+                        lambda plan, now: 0.2 if getattr(plan, "fresh", False) else -0.5)
+    r = online.replan(0.2, m.start)
+    assert calls == [False, True]
+    assert r.accepted and r.plan.fresh and r.predicted_robustness == pytest.approx(0.2)
