@@ -26,6 +26,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", [f for f in glob("config/*") if os.path.isfile(f)]),
         (f"share/{PACKAGE}/config/missions", glob("config/missions/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -42,7 +43,7 @@ setup(
         "ros-jazzy-common-interfaces>=5.3",
     ],
     extras_require={
-        "test": ["pytest>=7", "pytest-timeout>=2.1", "colcon-common-extensions>=0.3"],
+        "test": ["pytest>=7", "pytest-timeout>=2.1", "colcon-common-extensions>=0.3", "hypothesis>=6"],
         "peers": ["stlpy>=0.3", "drake>=1.30"],
     },
     zip_safe=False,

@@ -4,11 +4,16 @@ Subscribes  /<name>/odom                  nav_msgs/Odometry  (pose in world, twi
             /<name>/reference_trajectory  trajectory_msgs/MultiDOFJointTrajectory
                                           header.stamp = plan start; per point time_from_start,
                                           transforms[0].translation, velocities[0].linear,
-                                          accelerations[0].linear
+                                          accelerations[0].linear (read from its CDR bytes:
+                                          reference.reference_from_cdr)
+            /<name>/stl_plan/mission_start  std_msgs/String (latched): the planner's record
 Publishes   /<name>/cmd_vel_legacy        geometry_msgs/Twist (roll/pitch deg, yaw rate deg/s, thrust PWM)
             /<name>/mpc/predicted_path    nav_msgs/Path, the predicted 2 s
             /diagnostics                  diagnostic_msgs/DiagnosticArray: solve time, status,
                                           iterations, tracking error, mode (fallback state)
+            /<name>/stl_plan/mission_start  the last record heard, latched again (from the
+                                          first one on): a planner restarted after a kill
+                                          finds its mission's start here and resumes it
 
 Runs on a `rate_hz` timer, or (run_on_odometry, for the simulator's lockstep) once per odometry
 message. With use_sim_time the timer follows /clock.
@@ -32,13 +37,16 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .conversion import ConversionParams
 from .mpc import Limits, MPCConfig
-from .reference import Reference, check_reference
+from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
-from stl_planner.boundary import Watchdog
+from stl_planner.boundary import MAX_START_RECORD_CHARS, Watchdog
 from stl_planner.ros_main import LastLine, Spec, check_set, declare, run_node
 from stl_planner.ros_messages import to_seconds, to_time
 
@@ -101,6 +109,15 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
                      vec("velocities", "linear"), vec("accelerations", "linear"))
 
 
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def reference_from_raw(raw: bytes) -> Reference:
+    """reference_from_cdr, or for a layout it does not read, the ordinary deserialisation."""
+    ref = reference_from_cdr(raw)
+    return ref if ref is not None else reference_from_msg(deserialize_message(raw, MultiDOFJointTrajectory))
+
+
 def limits_from_mission(name_or_path: str, base: Limits) -> Limits:
     """The mission file's workspace and per-axis limits take precedence over the parameters
     (a 2D mission keeps the parameters' altitude band)."""
@@ -139,8 +156,15 @@ class MPCNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Odometry, f"/{self.name}/odom",
                                  self.guard.wrap("odometry callback")(self.on_odometry), 10)
+        # raw: read by reference_from_cdr, not deserialised into a Python object per point
         self.create_subscription(MultiDOFJointTrajectory, f"/{self.name}/reference_trajectory",
-                                 self.guard.wrap("reference callback")(self.on_reference), 10)
+                                 self.guard.wrap("reference callback")(self.on_reference), 10, raw=True)
+        # the keeper of the planner's mission start (stl_planner.boundary): re-latched here so a
+        # restarted planner finds it (a killed planner's latched messages die with it)
+        self.kept_mission_start = ""
+        self._start_pub = None
+        self.create_subscription(String, f"/{self.name}/stl_plan/mission_start",
+                                 self.guard.wrap("mission start callback")(self.keep_mission_start), LATCHED)
         self.run_on_odometry = v["run_on_odometry"]
         self.path_every = max(1, int(v["path_every_ticks"]))
         if not self.run_on_odometry:
@@ -184,11 +208,13 @@ class MPCNode(Node):
             # clock until the first setpoint would otherwise never let a sim-time timer fire
             self.control_tick(now=stamp)
 
-    def on_reference(self, msg: MultiDOFJointTrajectory):
+    def on_reference(self, msg):
+        """A reference (the serialised message, or a MultiDOFJointTrajectory)."""
         p = self.p
         limits = self.tracker.limits
         try:
-            ref = check_reference(reference_from_msg(msg), self.control_time(), limits.workspace_min,
+            ref = reference_from_raw(msg) if isinstance(msg, bytes) else reference_from_msg(msg)
+            ref = check_reference(ref, self.control_time(), limits.workspace_min,
                                   limits.workspace_max, limits.velocity, limits.acceleration,
                                   p["reference_margin_m"], p["reference_limit_factor"],
                                   p["max_reference_ahead_s"], p["reference_timeout_s"])
@@ -196,6 +222,15 @@ class MPCNode(Node):
             self.reject("reference", str(err))
             return
         self.tracker.set_reference(ref)
+
+    def keep_mission_start(self, msg: String):
+        """Latch the last mission start record again (its own echo is not re-published)."""
+        if msg.data == self.kept_mission_start or len(msg.data) > MAX_START_RECORD_CHARS:
+            return
+        self.kept_mission_start = msg.data
+        if self._start_pub is None:        # created only once there is something to keep
+            self._start_pub = self.create_publisher(String, f"/{self.name}/stl_plan/mission_start", LATCHED)
+        self._start_pub.publish(String(data=msg.data))
 
     def reject(self, what: str, reason: str):
         """Refuse an input: counted, logged (throttled), and on /diagnostics (at most 1 Hz)."""

@@ -102,3 +102,73 @@ def check_reference(ref: Reference, now: float | None, workspace_min, workspace_
 
 def _fmt(values) -> str:
     return "(" + ", ".join(f"{float(v):.4g}" for v in values) + ")"
+
+
+# CDR (little-endian, XCDR1, as rmw_fastrtps writes it) of a MultiDOFJointTrajectoryPoint with
+# one transform, one velocity and one acceleration, starting 8-aligned: offsets in the point
+_POINT = {"n_transforms": 0, "translation": 8, "n_velocities": 64, "velocity": 72,
+          "n_accelerations": 120, "acceleration": 128, "sec": 176, "nanosec": 180}
+_POINT_SIZE = 184
+
+
+def reference_from_cdr(raw) -> Reference | None:
+    """The reference in a serialised trajectory_msgs/MultiDOFJointTrajectory, read with numpy
+    without building a Python object per point (~50 ms for a 2,500-point plan through rclpy's
+    deserialisation, in the control thread: a missed tick per replan). Only the layout the
+    planner publishes is read here (one transform, velocity and acceleration per point, little
+    endian); for anything else, or bytes that do not hold a whole message, None: the caller then
+    deserialises the message the ordinary way, which also names what is wrong with it.
+    ValueError (from Reference) for non-finite values or unordered times."""
+    raw = bytes(raw)
+    if len(raw) < 8 or raw[0] != 0 or raw[1] != 1:       # encapsulation: CDR, little endian
+        return None
+    body = memoryview(raw)[4:]                             # alignment counts from here
+    size = len(body)
+
+    def align(offset, n):
+        return (offset + n - 1) // n * n
+
+    def u32(offset):
+        if offset + 4 > size:
+            raise IndexError(offset)
+        return int.from_bytes(body[offset:offset + 4], "little")
+
+    try:
+        sec = int.from_bytes(body[0:4], "little", signed=True)
+        nanosec = u32(4)
+        offset = 12 + u32(8)                               # frame_id: length (with its NUL), bytes
+        offset = align(offset, 4)
+        n_joints, offset = u32(offset), offset + 4
+        for _ in range(n_joints):
+            offset = align(offset, 4)
+            offset += 4 + u32(offset)
+        offset = align(offset, 4)
+        n_points, offset = u32(offset), offset + 4
+    except IndexError:
+        return None
+    if n_points == 0:
+        return None
+    # every point after the first starts 8-aligned and is _POINT_SIZE bytes long; a first point
+    # starting 4 bytes off alignment has no padding after its count, so it is the same as an
+    # aligned point starting 4 bytes earlier, except for where its count is
+    first = offset - offset % 8
+    if first + n_points * _POINT_SIZE > size:
+        return None
+    u4 = np.frombuffer(body, dtype="<u4", count=size // 4)
+    f8 = np.frombuffer(body, dtype="<f8", count=size // 8)
+    i4 = u4.view("<i4")
+    starts = first + _POINT_SIZE * np.arange(n_points)
+    cols = {name: starts + off for name, off in _POINT.items()}
+    cols["n_transforms"][0] = offset
+    counts = np.stack([u4[cols["n_transforms"] // 4], u4[cols["n_velocities"] // 4],
+                       u4[cols["n_accelerations"] // 4]])
+    if np.any(counts != 1):
+        return None
+
+    def triples(field):
+        idx = cols[field] // 8
+        return np.stack([f8[idx], f8[idx + 1], f8[idx + 2]], axis=1)
+
+    offsets = i4[cols["sec"] // 4].astype(float) + u4[cols["nanosec"] // 4] * 1e-9
+    return Reference(sec + nanosec * 1e-9, offsets, triples("translation"), triples("velocity"),
+                     triples("acceleration"))

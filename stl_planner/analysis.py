@@ -1,7 +1,10 @@
 """Read recorded flights back (no ROS needed) and compute the mission metrics from them.
 
 `read_bag` opens a rosbag2 directory (metadata.yaml + .mcap) with rosbags' AnyReader, or a bare
-.mcap file with the mcap reader, and deserialises with rosbags' ROS 2 Jazzy typestore.
+.mcap file with the mcap reader, and deserialises with rosbags' ROS 2 Jazzy typestore. A bag
+whose file was cut short (a full disk, a killed recorder: no summary at its end) is read
+sequentially instead, chunk by chunk, up to its last complete chunk: `BagData.truncated` then
+says where the data stops, and the report (`bag_truncated_after_s`) judges only what was read.
 `flight_metrics` computes the fields of the mission report from the recorded messages alone:
 stl-mission writes its report with this same function, so `stl-analyze` on its bag gives the
 same numbers.
@@ -50,6 +53,9 @@ class BagData:
     path: Path
     messages: dict = field(default_factory=dict)    # topic -> list of (log time ns, message)
     types: dict = field(default_factory=dict)       # topic -> message type name
+    # None, or the bag ends early: {"after_s": last log time read [s], "file": the .mcap,
+    # "size_bytes", "readable_bytes": up to the end of its last complete chunk, "reason"}
+    truncated: dict | None = None
 
     def get(self, topic: str) -> list:
         return self.messages.get(topic, [])
@@ -97,8 +103,79 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                     msg = typestore.deserialize_cdr(message.data, schema.name)
                     data.messages.setdefault(channel.topic, []).append((message.log_time, msg))
     except _read_errors() as err:   # a truncated or foreign file: one line, no traceback
-        raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
+        mcap = _mcap_file(path)
+        if mcap is None:
+            raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
+        recovered = read_mcap_stream(mcap, topics, first_only, BagData(path), typestore)
+        if not recovered.messages:
+            raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err}; "
+                           f"no complete chunk either)") from None
+        return recovered
     return data
+
+
+def _mcap_file(path: Path) -> Path | None:
+    if path.is_file() and path.suffix == ".mcap":
+        return path
+    files = sorted(path.glob("*.mcap")) if path.is_dir() else []
+    return files[0] if len(files) == 1 else None
+
+
+def read_mcap_stream(mcap: Path, topics, first_only, data: BagData, typestore) -> BagData:
+    """Read an MCAP file front to back without its summary (which a cut file has lost), keeping
+    every message of the complete chunks (CRC-checked) up to the first record that cannot be
+    read; `data.truncated` says where that was (None if the whole data section was read)."""
+    import struct
+
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, DataEnd, Message, Schema
+    from mcap.stream_reader import CRCValidationError, StreamReader
+
+    schemas, channels = {}, {}
+    size = mcap.stat().st_size
+    last_ns, readable, reason, complete = None, 0, "", False
+    with open(mcap, "rb") as handle:
+        reader = StreamReader(handle, validate_crcs=True, record_size_limit=size)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, rec.schema_id)
+                elif isinstance(rec, Message):
+                    if rec.channel_id not in channels or channels[rec.channel_id][1] not in schemas:
+                        reason = f"a message of unknown channel {rec.channel_id}"
+                        break
+                    topic, schema_id = channels[rec.channel_id]
+                    last_ns = rec.log_time if last_ns is None else max(last_ns, rec.log_time)
+                    if (topics is not None and topic not in topics) or (topic in first_only and topic in data.messages):
+                        continue
+                    msgtype = schemas[schema_id]
+                    data.types[topic] = msgtype
+                    data.messages.setdefault(topic, []).append((rec.log_time, typestore.deserialize_cdr(rec.data, msgtype)))
+                elif isinstance(rec, DataEnd):
+                    complete = True
+                    break
+                readable = handle.tell()
+        except (McapError, CRCValidationError, struct.error, EOFError) as err:
+            reason = f"{type(err).__name__} {err}".strip()
+    for msgs in data.messages.values():
+        msgs.sort(key=lambda item: item[0])
+    if not complete and last_ns is not None:
+        data.truncated = {"after_s": last_ns * 1e-9, "file": str(mcap), "size_bytes": size,
+                          "readable_bytes": readable, "reason": reason or "no end of data"}
+    return data
+
+
+def truncation_warning(data: BagData, start: float | None = None) -> str | None:
+    """One line saying a bag was cut short and what is lost, or None."""
+    t = data.truncated
+    if t is None:
+        return None
+    mission = f" (mission time {t['after_s'] - start:.1f} s)" if start is not None else ""
+    return (f"warning: {data.path} is truncated after t = {t['after_s']:.3f} s{mission}: its last "
+            f"{t['size_bytes'] - t['readable_bytes']} of {t['size_bytes']} bytes (what was recorded "
+            f"after that, and the summary) are lost; the metrics are from what was read")
 
 
 def _read_errors() -> tuple:
@@ -119,8 +196,17 @@ def _read_errors() -> tuple:
 def metric_topics(name: str = "cf1") -> tuple[set, set]:
     """What flight_metrics reads: (topics, topics of which the first message suffices)."""
     first = {f"/{name}/reference_trajectory"}
-    return {f"/{name}/pose", "/diagnostics", f"/{name}/stl_plan/mission_active",
+    return {f"/{name}/pose", "/diagnostics", f"/{name}/stl_plan/mission_active", f"/{name}/cmd_vel_legacy",
             RUN_INFO_TOPIC.format(name=name)} | first, first
+
+
+def tick_intervals(data: BagData, since: float | None = None, name: str = "cf1") -> np.ndarray:
+    """Seconds between consecutive MPC commands, from their bag stamps (the recorder's clock:
+    simulated time), counting commands from `since` (ROS time) on."""
+    stamps = np.array([t for t, _ in data.get(f"/{name}/cmd_vel_legacy")], dtype=float) * 1e-9
+    if since is not None:
+        stamps = stamps[stamps >= since - STAMP_TOLERANCE_S]
+    return np.diff(np.sort(stamps))
 
 
 def stamp_s(msg) -> float:
@@ -287,8 +373,11 @@ def flight_metrics(data: BagData, mission: Mission | None = None, name: str = "c
 
     mission: judge the mission flown last against this one instead of the recorded one;
     fallback: the mission to judge if the bag records none (a run interrupted that early)."""
-    missions = [judge(data, seg, name) for seg in mission_segments(data, name, mission, fallback)]
+    segments = mission_segments(data, name, mission, fallback)
+    missions = [judge(data, seg, name) for seg in segments]
     last = missions[-1]
+    started = [seg.start for seg in segments if seg.start is not None]
+    ticks = tick_intervals(data, started[0] if started else None, name)
     planner = diagnostics(data, "planner_node", name)
     solves = [float(d["solve_time_ms"]) * 1e-3 for _, d in planner if "solve_time_ms" in d]
     replans = sum(d.get("accepted") == "True" for _, d in planner)
@@ -307,9 +396,13 @@ def flight_metrics(data: BagData, mission: Mission | None = None, name: str = "c
         "planner_solve_time_median_s": p_med, "planner_solve_time_p95_s": p_95,
         "planner_solve_time_max_s": p_max,
         "mpc_solve_time_median_s": m_med, "mpc_solve_time_p95_s": m_95, "mpc_solve_time_max_s": m_max,
+        "mpc_tick_interval_p99_s": float(np.percentile(ticks, 99)) if len(ticks) else None,
+        "mpc_tick_interval_max_s": float(ticks.max()) if len(ticks) else None,
         "rms_tracking_error_m": float(np.sqrt(np.mean(np.square(errors)))) if errors else None,
         "wall_time_s": info.get("wall_time_s"), "real_time_factor": info.get("real_time_factor"),
-        "time_mode": info.get("time_mode"), "missions": missions,
+        "time_mode": info.get("time_mode"), "planner_executor": info.get("planner_executor"),
+        "bag_truncated_after_s": data.truncated["after_s"] if data.truncated else None,
+        "missions": missions,
     })
     if "note" in last:
         report["note"] = last["note"]

@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
-                       last_segment, mission_from_bag, mission_start, read_bag, stamp_s)
+                       last_segment, mission_from_bag, mission_start, read_bag, stamp_s,
+                       truncation_warning)
 from .mission import MissionError, load_mission
 from .robustness import SampledTrajectory, robustness_bounds
 from .ros_messages import region_roles, to_seconds
@@ -235,8 +236,9 @@ def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
     return _save(fig, out / "robustness.png")
 
 
-def analyze(bag, mission_file=None, out=None, name: str = "cf1") -> dict:
-    """Figures and metrics.json for one bag; returns the metrics."""
+def analyze(bag, mission_file=None, out=None, name: str = "cf1", warn=None) -> dict:
+    """Figures and metrics.json for one bag; returns the metrics. warn(line): told if the bag
+    was cut short (default: printed to stderr)."""
     data = read_bag(bag)
     mission = load_mission(mission_file) if mission_file else mission_from_bag(data, name)
     recorded = data.get(f"/{name}/stl_plan/mission_active")
@@ -246,6 +248,9 @@ def analyze(bag, mission_file=None, out=None, name: str = "cf1") -> dict:
             raise BagError(f"{mission_file} does not match the mission recorded in {bag} "
                            f"(regions {sorted(mission.regions)} vs {sorted(flown_regions)})")
     metrics = flight_metrics(data, mission if mission_file else None, name)
+    line = truncation_warning(data, metrics["missions"][-1].get("start_s"))
+    if line:
+        (warn or (lambda text: print(f"stl-analyze: {text}", file=sys.stderr)))(line)
     out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
     out.mkdir(parents=True, exist_ok=True)
     if metrics["planned"]:
@@ -274,7 +279,8 @@ def verdict_line(r: dict, upper: bool = False) -> str:
 
 COMPARE_FIELDS = [("verdict", "{}"), ("satisfied", "{}"), ("robustness", "{:.3f}"), ("min_obstacle_clearance", "{:.3f}"),
                   ("replans", "{}"), ("planner_solve_time_p95_s", "{:.4f}"), ("planner_solve_time_max_s", "{:.4f}"),
-                  ("mpc_solve_time_median_s", "{:.5f}"), ("rms_tracking_error_m", "{:.4f}"),
+                  ("mpc_solve_time_median_s", "{:.5f}"), ("mpc_tick_interval_p99_s", "{:.4f}"),
+                  ("rms_tracking_error_m", "{:.4f}"),
                   ("real_time_factor", "{:.2f}")]
 
 
@@ -285,6 +291,9 @@ def compare(bags, name: str = "cf1") -> list[dict]:
     topics, first = metric_topics(name)
     for bag in bags:
         data = read_bag(bag, topics, first)
+        line = truncation_warning(data)
+        if line:
+            print(f"stl-analyze: {line}", file=sys.stderr)
         rows.append({"bag": str(bag), **flight_metrics(data, mission_from_bag(data, name), name)})
     return rows
 

@@ -69,7 +69,7 @@ def _stats(times: list[float]) -> tuple[float, float]:
 
 
 def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, repeats: int,
-              timing: str = "free") -> dict:
+              timing: str | None = None) -> dict:
     """Build once, solve `repeats` times cold; the record of the last solve. N None: automatic."""
     planner = SplinePlanner(mission, options_for(mission, spline=spline, mode=mode, N=N, timing=timing))
     times, plan = [], None
@@ -171,7 +171,7 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
         row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing)
         row.update(seed=rm.seed, family=rm.family)
         rows.append(row)
-    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing}, "
+    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing or 'the hint, else free'}, "
           f"cold, one solve each):", file=out)
     print(f"  {'family':16s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
           f"{'max ms':>8s}", file=out)
@@ -198,7 +198,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None)
     if missing:
         print(f"stl-bench: peer {peer} unavailable: {missing}", file=sys.stderr)
         return []
-    print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing}, cold; both "
+    print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing or 'the hint, else free'}, cold; both "
           f"trajectories judged by our exact monitor; peer also by its own):", file=out)
     print(f"  {'mission':26s} {'ours ok':>7s} {'rho':>7s} {'ms':>8s} | {peer + ' ok':>8s} {'rho':>7s} "
           f"{'own rho':>7s} {'ms':>8s} | {'time ratio':>10s}", file=out)
@@ -247,9 +247,10 @@ def main(argv=None) -> int:
                     help="thesis (Tables 5.1/5.2, default) or stlpy (public benchmark scenarios)")
     ap.add_argument("--spline", nargs="+", choices=SPLINE_KINDS, default=list(SPLINE_KINDS))
     ap.add_argument("--mode", nargs="+", choices=MODES, default=list(MODES))
-    ap.add_argument("--timing", choices=TIMINGS, default="free",
-                    help="Catmull-Rom time stamps: free (default; durations are variables and the "
-                         "limits constraints) or centripetal (the thesis's (4.2), fixed gamma)")
+    ap.add_argument("--timing", choices=TIMINGS,
+                    help="Catmull-Rom time stamps: free (durations are variables and the limits "
+                         "constraints) or centripetal (the thesis's (4.2), fixed gamma); default: "
+                         "the mission's planner.timing hint, else free")
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")

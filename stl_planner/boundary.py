@@ -6,12 +6,14 @@ these to their subscriptions and timers.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .mission import MissionError, resolve_mission
+from .mission import MissionError, read_text, resolve_mission
 
 VERDICTS = ("satisfied", "violated", "undecided")
 
@@ -51,19 +53,64 @@ def odometry_position(position, stamp: float, now: float, workspace_lo=None, wor
 
 def read_mission_text(name_or_path) -> tuple[str, Path]:
     """The text of a mission file (path or shipped name) and its path; MissionError if it is
-    missing, unreadable, or not UTF-8 text."""
+    missing, unreadable, or not UTF-8 text (the decoding of mission.load_mission)."""
     try:
         path = resolve_mission(name_or_path)
-        data = path.read_bytes()
-    except OSError as err:
-        raise MissionError(str(name_or_path), "(file)", f"cannot read: {err.strerror or err}") from None
     except ValueError as err:            # e.g. an embedded NUL byte in the name
         raise MissionError(repr(str(name_or_path)), "(file)", f"not a usable file name: {err}") from None
+    return read_text(path), path
+
+
+# ---------------------------------------------------------------------------- the mission clock
+# planner_node latches one record per mission start on /<name>/stl_plan/mission_start (JSON in a
+# std_msgs/String): {"mission": name, "mission_sha256": digest of the YAML text, "seq", "start_s"}.
+# mpc_node keeps the last one latched too, so a planner restarted after a kill finds it and
+# resumes that mission's time instead of starting again at 0.
+MAX_START_RECORD_CHARS = 4096
+
+
+def mission_digest(text: str) -> str:
+    """What identifies a mission across planner restarts: the SHA-256 of its YAML text."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def start_record(name: str, digest: str, seq: int, start: float) -> str:
+    """The record of a mission's time 0 (`digest`: mission_digest of its text)."""
+    return json.dumps({"mission": name, "mission_sha256": digest, "seq": int(seq),
+                       "start_s": float(start)})
+
+
+def parse_start_record(data: str) -> dict:
+    """A record from the topic, checked; Rejected with the reason if it is not one."""
+    if not isinstance(data, str) or len(data) > MAX_START_RECORD_CHARS:
+        raise Rejected("mission start record: not a short string")
     try:
-        return data.decode("utf-8"), path
-    except UnicodeDecodeError as err:
-        raise MissionError(str(path), "(file)", f"not UTF-8 text (byte 0x{data[err.start]:02x} at "
-                                                f"offset {err.start})") from None
+        rec = json.loads(data)
+    except json.JSONDecodeError as err:
+        raise Rejected(f"mission start record: not JSON ({err.msg})") from None
+    if not isinstance(rec, dict):
+        raise Rejected("mission start record: not a JSON object")
+    digest, start, seq, name = (rec.get(k) for k in ("mission_sha256", "start_s", "seq", "mission"))
+    if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
+        raise Rejected("mission start record: mission_sha256 is not a SHA-256 hex digest")
+    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start):
+        raise Rejected(f"mission start record: start_s is not a finite number: {start!r}")
+    if isinstance(seq, bool) or not isinstance(seq, int) or seq < 1:
+        raise Rejected(f"mission start record: seq is not a positive integer: {seq!r}")
+    if not isinstance(name, str):
+        raise Rejected("mission start record: mission is not a name")
+    return {"mission": name, "mission_sha256": digest, "seq": seq, "start_s": float(start)}
+
+
+def resumed_start(records, digest: str, now: float, horizon: float = math.inf,
+                  tolerance_s: float = 1e-6) -> float | None:
+    """The mission time 0 to resume for the mission with this digest: the latest recorded start
+    of that very text whose mission is still running at `now` (start <= now <= start + horizon;
+    a start after now, or one a horizon or more ago, is another clock's or a finished run), or
+    None."""
+    starts = [r["start_s"] for r in records if r["mission_sha256"] == digest
+              and r["start_s"] <= now + tolerance_s and now - r["start_s"] <= horizon]
+    return max(starts) if starts else None
 
 
 def verdict(worst: float, best: float) -> str:

@@ -87,11 +87,7 @@ class Encoder:
 
     def point(self, s: stl.Formula, q) -> Smooth:
         """Smooth robustness of state formula s at position q."""
-        if isinstance(s, stl.Atom):
-            faces = [Smooth(f) for f in self._faces(s, q)]
-            return self.smax(faces) if s.negated else self.smin(faces)
-        kids = [self.point(c, q) for c in s.children]
-        return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
+        return s.evaluate(_AtPoint(self, q))
 
     def hull(self, s: stl.Formula, hull) -> Smooth:
         """Robustness that a whole segment, inside `hull` (timing.SegmentHull: the convex hull of
@@ -101,14 +97,7 @@ class Encoder:
         point inside one common half-space (3.26). '&' is exact, '|' conservative (one disjunct
         for the whole segment).
         """
-        if isinstance(s, stl.Atom):
-            faces = [self._faces(s, p) for p in hull.points]
-            grown = [[f - hull.inflate for f in fs] for fs in faces]
-            if s.negated:
-                return self.smax([self.smin([Smooth(fs[j]) for fs in grown]) for j in range(len(grown[0]))])
-            return self.smin([Smooth(f) for fs in grown for f in fs])
-        kids = [self.hull(c, hull) for c in s.children]
-        return self.smin(kids) if isinstance(s, stl.And) else self.smax(kids)
+        return s.evaluate(_OverHull(self, hull))
 
     # ---------------------------------------------------------------- temporal operators
     def eventually(self, s, a, b, q, t) -> Smooth:
@@ -151,6 +140,41 @@ class Encoder:
             window = [self.time(b - t[i])] + ([self.time(t[i] - a)] if i < n - 1 else [])
             terms.append(self.smin([self.point(goal, q[i])] + window + before))
         return self.smax(terms)
+
+
+class _StateSemantics(stl.Semantics):
+    """Smooth robustness of a state formula (no time): '&' is a smooth min, '|' a smooth max."""
+
+    def __init__(self, encoder: Encoder):
+        self.enc = encoder
+
+    def conjunction(self, values: list) -> Smooth:
+        return self.enc.smin(values)
+
+    def disjunction(self, values: list) -> Smooth:
+        return self.enc.smax(values)
+
+
+class _AtPoint(_StateSemantics):
+    def __init__(self, encoder: Encoder, q):
+        super().__init__(encoder)
+        self.q = q
+
+    def atom(self, atom: stl.Atom) -> Smooth:
+        faces = [Smooth(f) for f in self.enc._faces(atom, self.q)]
+        return self.enc.smax(faces) if atom.negated else self.enc.smin(faces)
+
+
+class _OverHull(_StateSemantics):
+    def __init__(self, encoder: Encoder, hull):
+        super().__init__(encoder)
+        self.hull = hull
+
+    def atom(self, atom: stl.Atom) -> Smooth:
+        grown = [[f - self.hull.inflate for f in self.enc._faces(atom, p)] for p in self.hull.points]
+        if atom.negated:     # all points in one common half-space
+            return self.enc.smax([self.enc.smin([Smooth(fs[j]) for fs in grown]) for j in range(len(grown[0]))])
+        return self.enc.smin([Smooth(f) for fs in grown for f in fs])
 
 
 def always_eventually_windows(a: float, b: float, tau: float, divisions: int) -> list:

@@ -32,19 +32,30 @@ class Goal:
     guards: tuple = ()   # boxes to keep out of until this goal is reached (phi U psi, phi = !R)
 
 
+class _TargetBox(stl.Semantics):
+    """A box where a state formula holds, if any: a positive atom's box, the intersection of a
+    conjunction's boxes (or its first, if they do not meet), a disjunction's first box."""
+
+    def __init__(self, regions: dict):
+        self.regions = regions
+
+    def atom(self, atom: stl.Atom) -> Box | None:
+        return None if atom.negated else self.regions[atom.region]
+
+    def disjunction(self, values: list) -> Box | None:
+        return next((box for box in values if box is not None), None)
+
+    def conjunction(self, values: list) -> Box | None:
+        boxes = [box for box in values if box is not None]
+        if not boxes:
+            return None
+        lo = np.max([box.lo for box in boxes], axis=0)
+        hi = np.min([box.hi for box in boxes], axis=0)
+        return Box(lo, hi) if np.all(hi > lo) else boxes[0]
+
+
 def _target_box(state: stl.Formula, regions: dict) -> Box | None:
-    """A box where the state formula holds (intersection of its positive atoms), if any."""
-    if isinstance(state, stl.Atom):
-        return None if state.negated else regions[state.region]
-    kids = [_target_box(c, regions) for c in state.children]
-    kids = [k for k in kids if k is not None]
-    if not kids:
-        return None
-    if isinstance(state, stl.Or):
-        return kids[0]
-    lo = np.max([k.lo for k in kids], axis=0)
-    hi = np.min([k.hi for k in kids], axis=0)
-    return Box(lo, hi) if np.all(hi > lo) else kids[0]
+    return state.evaluate(_TargetBox(regions))
 
 
 def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[list[list[Goal]]]:

@@ -5,9 +5,18 @@
     stl-mission many_target_2d --realtime 1.0
 
 A plain script you can copy and change: it builds the three nodes of the package plus a
-recorder, spins them on one SingleThreadedExecutor (steadier 50 Hz timers than a multi-threaded
+recorder, spins them on SingleThreadedExecutors (steadier 50 Hz timers than a multi-threaded
 one on 2 cores), stops when the mission horizon is over (or on Ctrl-C), closes the bag and
 writes the report, computed from the bag by stl_planner.analysis (so stl-analyze agrees).
+
+Where the planner runs (`--planner-executor`): `process` (the default in real time) starts
+planner_node as a process of its own (`python -m stl_planner.planner_node`, same ROS domain), so
+no planner solve, and no serialising of its 2,500-point references, can delay an MPC tick or a
+simulator step, which spin on this process's executor; `thread` gives planner_node an executor
+in a thread of this process (IPOPT releases the GIL, but building and serialising the plan's
+messages does not: ticks are still late); `shared` (the default in lockstep) spins all nodes on
+one executor: in lockstep simulated time waits for every node anyway, and a replan always sees
+the state it was timed for, which keeps lockstep runs reproducible.
 
 An interrupt (Ctrl-C, SIGINT) at any moment ends the run the same way: before the first plan,
 between two control ticks, inside an MPC solve (OSQP takes the signal; the MPC hands it on) or
@@ -22,27 +31,35 @@ import math
 import os
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 from crazyflie_sim.sim_node import SimNode
 from mpc_tracker.mpc_node import MPCNode
 
 from .analysis import RUN_INFO_TOPIC, STAMP_TOLERANCE_S, BagError, flight_metrics, metric_topics, read_bag
 from .analyze import verdict_line
-from .mission import MissionError, load_mission, resolve_mission
+from .mission import MissionError, load_mission, mission_from_yaml, resolve_mission
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
 from .ros_main import ParameterError, coerce, shutdown
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
+PLANNER_EXECUTORS = ("auto", "shared", "thread", "process")
+PROCESS_START_TIMEOUT_S = 60.0   # process: its interpreter, CasADi and the NLP build
 EXIT_ERROR = 2
 EPILOG = """exit status (the verdict of the report):
   0  satisfied: what was flown satisfies the mission whatever would come next
@@ -75,6 +92,140 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: dict | Non
         executor.spin_once(timeout_sec=0.01)
     missing = [p.topic_name for p in pubs if p.get_subscription_count() < wanted[p.topic_name]]
     raise RuntimeError(f"DDS discovery incomplete after {timeout:g} s: {', '.join(sorted(set(missing)))}")
+
+
+class PlannerThread:
+    """A node spun by an executor of its own in a thread of its own (see the module docstring)."""
+
+    def __init__(self, context, node):
+        self.node = node
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(node)
+        self._stop = threading.Event()
+        self.failure: BaseException | None = None
+        self.thread = threading.Thread(target=self._spin, name="planner_executor", daemon=True)
+
+    def _spin(self):
+        try:
+            while not self._stop.is_set() and self.executor.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+        except Exception as err:      # handed to the main thread by stop(), not lost in this one
+            self.failure = err
+
+    def start(self) -> "PlannerThread":
+        self.thread.start()
+        return self
+
+    def halt(self, timeout: float = 10.0):
+        """Stop spinning and wait for the thread, without judging how it ended (error paths)."""
+        self._stop.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout)
+
+    def stop(self, timeout: float = 10.0):
+        """Stop spinning (a solve under way finishes first: IPOPT's max_wall_time bounds it)."""
+        self._stop.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout)
+        if self.thread.is_alive():
+            raise RuntimeError(f"the planner's executor did not stop within {timeout:g} s")
+        self.executor.remove_node(self.node)
+        self.executor.shutdown()
+        if self.failure is not None:
+            raise RuntimeError(f"the planner's executor failed: {type(self.failure).__name__}: "
+                               f"{self.failure}") from self.failure
+
+
+class PlannerWatch(Node):
+    """What the runner needs to know of a planner_node in another process: the mission it flies
+    (the latched mission_active) and its mission time 0 (its diagnostics' mission_start_s)."""
+
+    def __init__(self, mission, robot: str = "cf1", **kwargs):
+        super().__init__("planner_watch", **kwargs)
+        self.mission = mission
+        self.seq, self.starts = 0, {}
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, f"/{robot}/stl_plan/mission_active", self._on_mission, latched)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+        self._status = f"{robot}/planner_node"
+
+    def _on_mission(self, msg: String):
+        try:
+            self.mission = mission_from_yaml(msg.data, "/stl_plan/mission_active")
+        except MissionError as err:     # the planner accepted it, so this is not expected
+            self.get_logger().error(f"cannot read the planner's mission: {err}")
+
+    def _on_diagnostics(self, msg: DiagnosticArray):
+        for status in msg.status:
+            if status.name != self._status:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            if values.get("mission_seq", "").isdigit():
+                self.seq = max(self.seq, int(values["mission_seq"]))
+                if values.get("mission_start_s"):
+                    self.starts.setdefault(int(values["mission_seq"]), float(values["mission_start_s"]))
+
+    @property
+    def mission_start(self) -> float | None:
+        return self.starts.get(self.seq)
+
+
+class PlannerProcess:
+    """planner_node as a process of its own (python -m stl_planner.planner_node), in the same
+    ROS domain, its parameters from a parameter file (typed as YAML)."""
+
+    def __init__(self, parameters: dict, domain_id: int):
+        import yaml
+
+        self.workdir = Path(tempfile.mkdtemp(prefix="stl_planner_params_"))
+        self.params_file = self.workdir / "planner_params.yaml"
+        self.params_file.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": parameters}}))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+        self.proc = subprocess.Popen([sys.executable, "-m", "stl_planner.planner_node", "--ros-args",
+                                      "--params-file", str(self.params_file)], env=env)
+
+    def check(self):
+        code = self.proc.poll()
+        if code is not None:
+            raise RuntimeError(f"planner_node (process {self.proc.pid}) exited with status {code}")
+
+    def stop(self, timeout: float = 10.0, grace: float = 0.0):
+        """SIGINT (a clean ROS shutdown), then SIGKILL if it does not end within `timeout`.
+        grace: first give it this long to end by itself (a terminal's Ctrl-C reached it too)."""
+        if grace > 0:
+            try:
+                self.proc.wait(grace)
+            except subprocess.TimeoutExpired:
+                pass
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout)
+        shutil.rmtree(self.workdir, ignore_errors=True)
+
+
+def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop: dict,
+                      timeout: float = PROCESS_START_TIMEOUT_S):
+    """Until the planner process has latched its mission and hears the odometry and the clock."""
+    local = {topic: sum(1 for node in (recorder, mpc) for sub in node.subscriptions if sub.topic_name == topic)
+             for topic in ("/cf1/odom", "/clock")}
+    pubs = [p for p in sim.publishers if p.topic_name in local]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if stop["flag"]:                      # a terminal's Ctrl-C reaches the child too
+            return
+        child.check()
+        if (recorder.counts["/cf1/stl_plan/mission_active"] > 0
+                and all(p.get_subscription_count() > local[p.topic_name] for p in pubs)):
+            return
+    raise RuntimeError(f"the planner process was not ready after {timeout:g} s")
 
 
 def _drain(executor, recorder, others, idle_spins: int = 5, timeout: float = 1.0):
@@ -122,12 +273,18 @@ def parse_planner_params(items) -> dict:
 def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: float = 1.0,
                 report=None, spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
                 domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
-                planner_params: dict | None = None) -> dict:
+                planner_params: dict | None = None, planner_executor: str = "auto") -> dict:
     """Fly `mission_file` and return the report (also written to `report` if given).
 
     planner_params: planner_node parameters to override (e.g. {"safety_margin": 0.1}).
+    planner_executor: "process", "thread", "shared" or "auto" (shared in lockstep, else process;
+    see the module docstring).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
     `interrupted` true."""
+    if planner_executor not in PLANNER_EXECUTORS:
+        raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS)}, got {planner_executor!r}")
+    if planner_executor == "auto":
+        planner_executor = "shared" if lockstep else "process"
     path = resolve_mission(mission_file)
     mission = load_mission(path)
     start = list(mission.start) + ([altitude_2d] if mission.dim == 2 else [])
@@ -147,7 +304,8 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         # from here on an interrupt only raises the flag: every path out closes the bag
         signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
         result = _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
-                      altitude_2d, wall_timeout, planner_params, stop)
+                      altitude_2d, wall_timeout, planner_params, stop, planner_executor,
+                      domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
         result["bag"] = str(bag_dir) if keep_bag else None
         result["interrupted"] = stop["flag"]
         if report:
@@ -163,10 +321,10 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
 
 
 def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-         wall_timeout, planner_params, stop) -> dict:
+         wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0) -> dict:
     sim_time = [Parameter("use_sim_time", value=True)]
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder = [], None
+    nodes, recorder, planner_thread, child = [], None, None, None
     pose_topic = "/cf1/pose"
     try:
         recorder = Recorder(bag_dir, context=ctx, parameter_overrides=sim_time)
@@ -175,17 +333,28 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             Parameter("initial_position", value=[float(x) for x in start]),
             Parameter("start_hovering", value=True), Parameter("autostart", value=False)])
         nodes = [recorder, sim]
-        nodes.append(MPCNode(context=ctx, parameter_overrides=sim_time + [
-            Parameter("run_on_odometry", value=lockstep), Parameter("mission", value=str(path))]))
-        planner = PlannerNode(context=ctx, parameter_overrides=sim_time + [
-            Parameter("mission", value=str(path)), Parameter("spline", value=spline),
-            Parameter("N", value=int(N)), Parameter("altitude_2d", value=float(altitude_2d))]
-            + [Parameter(k, value=v) for k, v in (planner_params or {}).items()])
+        mpc = MPCNode(context=ctx, parameter_overrides=sim_time + [
+            Parameter("run_on_odometry", value=lockstep), Parameter("mission", value=str(path))])
+        nodes.append(mpc)
+        # a fresh run: no recorded mission start to wait for (resume_wait_s 0)
+        planner_values = {"use_sim_time": True, "mission": str(path), "spline": spline, "N": int(N),
+                          "altitude_2d": float(altitude_2d), "resume_wait_s": 0.0, **(planner_params or {})}
+        if planner_executor == "process":
+            child = PlannerProcess(planner_values, domain_id)
+            planner = PlannerWatch(mission, context=ctx)
+        else:
+            planner = PlannerNode(context=ctx, parameter_overrides=[
+                Parameter(k, value=v) for k, v in planner_values.items()])
         nodes.append(planner)
         executor = SingleThreadedExecutor(context=ctx)
         for node in nodes:
-            executor.add_node(node)
+            if node is not planner or planner_executor != "thread":   # a PlannerWatch spins here
+                executor.add_node(node)
+        if planner_executor == "thread":
+            planner_thread = PlannerThread(ctx, planner).start()
         _wait_for_discovery(executor, nodes, stop=stop)
+        if child is not None:
+            _wait_for_process(executor, recorder, sim, mpc, child, stop)
         latched = "/cf1/stl_plan/mission_active"      # recorded before anything moves
         deadline = time.monotonic() + 10.0
         while not stop["flag"] and recorder.counts[latched] == 0 and time.monotonic() < deadline:
@@ -200,6 +369,12 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             except KeyboardInterrupt:         # an interrupt raised from inside a callback
                 stop["flag"] = True
                 break
+            if stop["flag"]:                  # (a Ctrl-C from a terminal ends the child too)
+                break
+            if planner_thread is not None and not planner_thread.thread.is_alive():
+                break                         # its stop() below says why
+            if child is not None:
+                child.check()
             if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
                 raise TimeoutError(f"mission did not finish within {wall_timeout:g} s of wall time")
             t0 = planner.mission_start
@@ -210,16 +385,25 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             if recorder.last_stamp.get(pose_topic, -math.inf) >= t0 + planner.mission.horizon - STAMP_TOLERANCE_S:
                 break
         wall = time.monotonic() - wall_start
-        _drain(executor, recorder, [n for n in nodes if n is not recorder])
+        if planner_thread is not None:
+            planner_thread, stopping = None, planner_thread
+            stopping.stop()
+        if child is not None:
+            child.stop(grace=2.0 if stop["flag"] else 0.0)
+        _drain(executor, recorder, [n for n in nodes if n is not recorder and n in executor.get_nodes()])
         flown = sim.sim.time - (first_start if first_start is not None else sim.sim.time)
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
-                "time_mode": mode}
+                "time_mode": mode, "planner_executor": planner_executor}
         conn = recorder.writer.add_connection(RUN_INFO_TOPIC.format(name="cf1"), "std_msgs/msg/String",
                                               typestore=recorder.typestore)
         raw = recorder.typestore.serialize_cdr(recorder.typestore.types["std_msgs/msg/String"](
             data=json.dumps(info)), "std_msgs/msg/String")
         recorder.writer.write(conn, recorder.get_clock().now().nanoseconds, raw)
     finally:
+        if planner_thread is not None:          # an error on the way: stop it before anything else
+            planner_thread.halt()
+        if child is not None:
+            child.stop()
         if recorder is not None:
             recorder.close()
         for node in nodes:
@@ -243,13 +427,15 @@ def print_summary(r: dict, out=None):
           f"{ms(r['planner_solve_time_median_s'])}, p95 {ms(r['planner_solve_time_p95_s'])}, max "
           f"{ms(r['planner_solve_time_max_s'])}", file=out)
     print(f"  MPC solve median {ms(r['mpc_solve_time_median_s'])}, p95 {ms(r['mpc_solve_time_p95_s'])}, "
-          f"max {ms(r['mpc_solve_time_max_s'])}; RMS tracking error "
+          f"max {ms(r['mpc_solve_time_max_s'])}; tick interval p99 {ms(r.get('mpc_tick_interval_p99_s'))}, "
+          f"max {ms(r.get('mpc_tick_interval_max_s'))}; RMS tracking error "
           f"{'-' if r['rms_tracking_error_m'] is None else format(r['rms_tracking_error_m'] * 1e3, '.1f') + ' mm'}",
           file=out)
     rtf = r["real_time_factor"]
     wall = r["wall_time_s"]
     print(f"  {r['flight_time_s']:.1f} s flown in {'-' if wall is None else format(wall, '.1f')} s wall "
-          f"({'-' if rtf is None else format(rtf, '.1f')}x, {r['time_mode']})"
+          f"({'-' if rtf is None else format(rtf, '.1f')}x, {r['time_mode']}, planner executor "
+          f"{r.get('planner_executor') or '-'})"
           + (f"; bag {r['bag']}" if r.get("bag") else ""), file=out)
     for m in r.get("missions", [])[:-1]:
         print(f"  earlier mission {verdict_line(m)} (replaced after {m['flight_time_s']:.1f} s)", file=out)
@@ -265,10 +451,14 @@ def main(argv=None) -> int:
     time_mode.add_argument("--realtime", type=float, metavar="FACTOR", help="simulated time at FACTOR x wall time")
     ap.add_argument("--report", help="write the JSON report here")
     ap.add_argument("--spline", choices=("catmull_rom", "rest_to_rest"), default="catmull_rom")
-    ap.add_argument("--N", type=int, default=0, help="control points (default: mission hint or 8)")
+    ap.add_argument("--N", type=int, default=0, help="control points (default 0: the mission's planner.N hint, else automatic)")
     ap.add_argument("--altitude", type=float, default=0.5, help="flight altitude of 2D missions [m]")
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a planner_node parameter (repeatable), e.g. safety_margin=0.1")
+    ap.add_argument("--planner-executor", choices=PLANNER_EXECUTORS, default="auto",
+                    help="process: planner_node in a process of its own, so nothing it does delays an "
+                         "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
+                         "executor for all nodes (auto, the default: shared in lockstep, process in real time)")
     args = ap.parse_args(argv)
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
         ap.error(f"--realtime {args.realtime}: expected a positive factor")
@@ -279,7 +469,8 @@ def main(argv=None) -> int:
     try:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
-                             N=args.N, altitude_2d=args.altitude, planner_params=overrides)
+                             N=args.N, altitude_2d=args.altitude, planner_params=overrides,
+                             planner_executor=args.planner_executor)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR

@@ -118,13 +118,13 @@ def peer_available(name: str = "stlpy") -> str | None:
 
 # --------------------------------------------------------------------------- conversion
 
-class _Context:
-    """What the node converters need: stlpy's predicate class, the regions, the signal layout."""
+class _StlpyFormulas(stl.Semantics):
+    """Our syntax tree as stlpy formulas over DoubleIntegrator(d)'s output y = (p, v, u)."""
 
     def __init__(self, regions: dict, signal_dim: int):
         self.predicate = _stlpy_formulas().LinearPredicate
         self.regions = regions
-        self.signal_dim = signal_dim   # stlpy's DoubleIntegrator(d) outputs y = (p, v, u)
+        self.signal_dim = signal_dim
 
     def half_plane(self, axis: int, sign: float, offset: float):
         """sign * p[axis] >= offset, as stlpy's a'y - b >= 0."""
@@ -138,63 +138,40 @@ class _Context:
         benchmarks build with `a & b & c` (its smooth solver's result depends on the shape)."""
         return functools.reduce(operator.and_ if kind == "and" else operator.or_, kids)
 
+    def atom(self, atom: stl.Atom):
+        box = self.regions[atom.region]
+        if atom.negated:   # outside: beyond at least one face
+            sides = [self.half_plane(j, s, b) for j in range(box.dim)
+                     for s, b in ((1.0, box.hi[j]), (-1.0, -box.lo[j]))]
+            return self.combine(sides, "or")
+        sides = [self.half_plane(j, s, b) for j in range(box.dim)
+                 for s, b in ((1.0, box.lo[j]), (-1.0, -box.hi[j]))]
+        return self.combine(sides, "and")
 
-def _steps(seconds: float, node) -> int:
+    def conjunction(self, values: list):
+        return self.combine(values, "and")
+
+    def disjunction(self, values: list):
+        return self.combine(values, "or")
+
+    def eventually(self, a, b, value):
+        return value.eventually(_steps(a), _steps(b))
+
+    def always(self, a, b, value):
+        return value.always(_steps(a), _steps(b))
+
+    def until(self, a, b, left, right):
+        # stlpy's until: some step t' in [t+a, t+b] with `right` at t' and `left` at every step
+        # t+a .. t'-1 (the textbook definition asks `left` on all of [t, t'])
+        return left.until(right, _steps(a), _steps(b))
+
+
+def _steps(seconds: float) -> int:
     steps = seconds / DT
     if abs(steps - round(steps)) > 1e-9:
-        raise ValueError(f"stlpy works in {DT:g} s steps: the bound {seconds:g} s of {node} is not "
-                         "a whole number of steps")
+        raise ValueError(f"stlpy works in {DT:g} s steps: the time bound {seconds:g} s is not a "
+                         "whole number of steps")
     return int(round(steps))
-
-
-def _atom(node: stl.Atom, ctx: _Context):
-    box = ctx.regions[node.region]
-    if node.negated:   # outside: beyond at least one face
-        sides = [ctx.half_plane(j, s, b) for j in range(box.dim)
-                 for s, b in ((1.0, box.hi[j]), (-1.0, -box.lo[j]))]
-        return ctx.combine(sides, "or")
-    sides = [ctx.half_plane(j, s, b) for j in range(box.dim)
-             for s, b in ((1.0, box.lo[j]), (-1.0, -box.hi[j]))]
-    return ctx.combine(sides, "and")
-
-
-def _and(node: stl.And, ctx: _Context):
-    return ctx.combine([to_stlpy_node(c, ctx) for c in node.children], "and")
-
-
-def _or(node: stl.Or, ctx: _Context):
-    return ctx.combine([to_stlpy_node(c, ctx) for c in node.children], "or")
-
-
-def _eventually(node: stl.Eventually, ctx: _Context):
-    return to_stlpy_node(node.child, ctx).eventually(_steps(node.a, node), _steps(node.b, node))
-
-
-def _always(node: stl.Always, ctx: _Context):
-    return to_stlpy_node(node.child, ctx).always(_steps(node.a, node), _steps(node.b, node))
-
-
-def _until(node, ctx: _Context):
-    # stlpy's until: some step t' in [t+a, t+b] with `right` at t' and `left` at every step
-    # t+a .. t'-1 (the textbook definition asks `left` on all of [t, t'])
-    return to_stlpy_node(node.left, ctx).until(to_stlpy_node(node.right, ctx),
-                                               _steps(node.a, node), _steps(node.b, node))
-
-
-_CONVERTERS = {stl.Atom: _atom, stl.And: _and, stl.Or: _or,
-               stl.Eventually: _eventually, stl.Always: _always}
-if hasattr(stl, "Until"):
-    _CONVERTERS[stl.Until] = _until
-
-
-def to_stlpy_node(node, ctx: _Context):
-    """One node of our syntax tree (and everything below it) as an stlpy formula."""
-    try:
-        convert = _CONVERTERS[type(node)]
-    except KeyError:
-        raise ValueError(f"stlpy has no counterpart for the {type(node).__name__} node "
-                         f"{node}") from None
-    return convert(node, ctx)
 
 
 def to_stlpy(mission):
@@ -202,8 +179,7 @@ def to_stlpy(mission):
     if mission.dim != 2:
         raise ValueError(f"{mission.source}: stlpy's benchmarks are planar; this mission has "
                          f"{mission.dim} dimensions")
-    ctx = _Context(mission.regions, 3 * mission.dim)
-    return to_stlpy_node(mission.formula, ctx)
+    return mission.formula.evaluate(_StlpyFormulas(mission.regions, 3 * mission.dim))
 
 
 def _horizon_steps(mission) -> int:

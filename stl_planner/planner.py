@@ -466,7 +466,9 @@ class SplinePlanner:
         starts = self._guesses(p) if x0 is None else [np.asarray(x0, float)]
         guess_time = time.perf_counter() - t_guess
         # polish the first stage's best tours in turn; keep the first satisfying plan, else the
-        # most robust one (without verification, only the first: the caller judges it)
+        # most robust one (without verification, only the first: the caller judges it).
+        # Polishing on to keep the most robust of all cost 2-5x the time on the stlpy and thesis
+        # missions for no better plan there (measured once, not reproducible here).
         best = None
         for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
             p_cold, x_start = self._with_reference(p, x_start, first_duration if x0 is not None else None)
@@ -561,7 +563,8 @@ def make_timing(mission: Mission, options: PlannerOptions) -> Timing:
 
 
 def options_for(mission: Mission, **overrides) -> PlannerOptions:
-    """PlannerOptions with the mission file's optional planner hints (N, gamma, k) applied."""
-    hints = {k: v for k, v in mission.planner.items() if k in ("N", "gamma", "k")}
+    """PlannerOptions with the mission file's optional planner hints (N, gamma, k, timing)
+    applied; an override that is None leaves the hint (or the default)."""
+    hints = {k: v for k, v in mission.planner.items() if k in ("N", "gamma", "k", "timing")}
     opt = PlannerOptions(**{**hints, **{k: v for k, v in overrides.items() if v is not None}})
     return replace(opt, N=int(opt.N) if opt.N else None)

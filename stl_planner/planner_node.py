@@ -9,12 +9,16 @@ Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTraje
             /<name>/stl_plan/markers          visualization_msgs/MarkerArray: regions by role,
                                               control points, the hull bound of each segment
             /<name>/stl_plan/mission_active   std_msgs/String (latched): the mission being flown
+            /<name>/stl_plan/mission_start    std_msgs/String (latched, JSON): each mission's time 0
+                                              (boundary.start_record); also subscribed: see below
             /diagnostics                      solve time, iterations, status, robustness, the
                                               formula still to be satisfied
 
 Parameters (config/planner.yaml, `PARAMETERS` below): mission, spline, mode, N, k, gamma,
 replan_period_s, solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin,
-deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m. Only `mission` can change
+deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m, resume_wait_s. N, k
+and gamma at 0 take the mission's planner hints; the mission's timing hint is always used;
+IPOPT's max_wall_time is solve_deadline_s (a slower solve is dropped anyway). Only `mission` can change
 while running; a parameter of the wrong type or range is refused with the reason (at start-up:
 one line and exit status 2; an integer where a double is declared is taken as that double).
 
@@ -23,6 +27,14 @@ outside the workspace is rejected (throttled log, /diagnostics) and the current 
 mission that does not load or whose NLP does not build is rejected with its reason and the
 current mission continues. With use_sim_time, a /clock that stops advancing for more than
 clock_timeout_s of wall time is reported as a diagnostics ERROR.
+
+Restarts: mission time 0 is the first replan after a mission was accepted, and is latched on
+/<name>/stl_plan/mission_start (mpc_node keeps the last record latched as well). A planner
+started with a mission whose text matches a recorded start, and whose horizon has not passed
+since, resumes that mission time instead of starting again at 0; before its first plan it waits
+up to resume_wait_s (its own clock) for such a record. A mission sent while flying always starts at 0. The resumed planner sees the flight
+only from its own start: conjuncts the flight settled before the restart are judged again from
+what it sees (a deadline that passed counts as missed).
 """
 from __future__ import annotations
 
@@ -42,10 +54,12 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from .boundary import Rejected, Watchdog, odometry_position, read_mission_text
+from .boundary import (Rejected, Watchdog, mission_digest, odometry_position, parse_start_record,
+                       read_mission_text, resumed_start, start_record)
 from .mission import Mission, MissionError, mission_from_yaml
 from .online import OnlineReplanner
 from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
+from .timing import TIMINGS
 from .ros_main import LastLine, Spec, check_set, declare, run_node
 from .ros_messages import markers_msg, path_msg, reference_msg, to_seconds, to_time
 
@@ -58,9 +72,11 @@ PARAMETERS = {
     "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (settable while flying)"),
     "spline": Spec("catmull_rom", "spline kind", choices=SPLINE_KINDS),
     "mode": Spec("robust", "robust or boolean encoding", choices=MODES),
+    "timing": Spec("", "Catmull-Rom time stamps: free or centripetal; '': the mission's planner.timing "
+                       "hint, else free", choices=("",) + TIMINGS),
     "N": Spec(0, "control points; 0: the mission's planner.N hint, else automatic", low=0),
-    "k": Spec(50.0, "log-sum-exp sharpness", low=1.0),
-    "gamma": Spec(0.0, "Catmull-Rom time scale (4.2); 0: from the mission's limits", low=0.0),
+    "k": Spec(0.0, "log-sum-exp sharpness; 0: the mission's planner.k hint, else 50", low=1.0, unset=0.0),
+    "gamma": Spec(0.0, "Catmull-Rom time scale (4.2); 0: the mission's planner.gamma hint, else from its limits", low=0.0),
     "replan_period_s": Spec(0.2, "seconds between replans", positive=True),
     "solve_deadline_s": Spec(0.1, "a replan slower than this is dropped", positive=True),
     "altitude_2d": Spec(0.5, "2D missions fly at this height [m]"),
@@ -69,6 +85,8 @@ PARAMETERS = {
     "sample_period_s": Spec(0.02, "reference_trajectory point spacing [s]", positive=True),
     "clock_timeout_s": Spec(1.0, "use_sim_time: report a /clock stopped this long (wall) [s]", positive=True),
     "odometry_margin_m": Spec(1.0, "odometry further than this outside the workspace is rejected [m]", low=0.0),
+    "resume_wait_s": Spec(1.0, "before the first plan, wait this long for a recorded start of the same "
+                               "mission to resume [s] (0: do not wait)", low=0.0),
 }
 RUNTIME_PARAMETERS = frozenset({"mission"})
 WATCHDOG_PERIOD_S = 0.25
@@ -82,6 +100,8 @@ class ActiveMission:
     online: OnlineReplanner
     seq: int                      # 1 for the first mission accepted, +1 for every switch
     start: float | None = None    # ROS time of mission time 0 (the first replan)
+    digest: str = ""              # boundary.mission_digest of its YAML text
+    resumed: bool = False         # start taken from a recorded start (a restarted planner)
 
 
 class PlannerNode(Node):
@@ -96,6 +116,7 @@ class PlannerNode(Node):
         self.path_pub = self.create_publisher(Path, f"{ns}/stl_plan/path", 10)
         self.marker_pub = self.create_publisher(MarkerArray, f"{ns}/stl_plan/markers", 10)
         self.mission_pub = self.create_publisher(String, f"{ns}/stl_plan/mission_active", LATCHED)
+        self.start_pub = self.create_publisher(String, f"{ns}/stl_plan/mission_start", LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Odometry, f"{ns}/odom", self.guard.wrap("odometry callback")(self.on_odometry), 10)
         self.create_subscription(String, f"{ns}/stl_plan/mission",
@@ -109,6 +130,10 @@ class PlannerNode(Node):
         self._lock = threading.Lock()
         self._active: ActiveMission | None = None
         self._seq = 0
+        self._start_records: list[dict] = []     # recorded mission starts heard (the last few)
+        self._ready_since: float | None = None   # when the first plan could have been made
+        self.create_subscription(String, f"{ns}/stl_plan/mission_start",
+                                 self.guard.wrap("mission start callback")(self.on_mission_start), LATCHED)
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_watchdog = Watchdog(self.p["clock_timeout_s"])
         self._clock_reported_at = -math.inf
@@ -137,12 +162,18 @@ class PlannerNode(Node):
         active = self._active
         return None if active is None else active.start
 
+    @property
+    def resumed(self) -> bool:
+        active = self._active
+        return active is not None and active.resumed
+
     # ------------------------------------------------------------------ missions
     def options(self, mission) -> PlannerOptions:
         p = self.p
         return options_for(mission, spline=p["spline"], mode=p["mode"], N=p["N"] or None,
-                           k=p["k"], gamma=p["gamma"] or None, safety_margin=p["safety_margin"],
-                           deadline_margin_s=p["deadline_margin_s"])
+                           k=p["k"] or None, gamma=p["gamma"] or None, safety_margin=p["safety_margin"],
+                           deadline_margin_s=p["deadline_margin_s"], timing=p["timing"] or None,
+                           max_wall_time_s=p["solve_deadline_s"])
 
     def _reject_mission(self, reason: str) -> bool:
         self.last_reject = reason.splitlines()[0]
@@ -162,7 +193,7 @@ class PlannerNode(Node):
             return self._reject_mission(f"{source}: the planner cannot be built for it: {err}")
         with self._lock:
             self._seq += 1
-            self._active = ActiveMission(mission, online, self._seq)
+            self._active = ActiveMission(mission, online, self._seq, digest=mission_digest(text))
         self.mission_pub.publish(String(data=text))
         self.get_logger().info(f"mission '{mission.name}' ({mission.dim}D, T = {mission.horizon:g} s): "
                                f"{mission.spec_text}  [NLP built in {online.build_time * 1e3:.0f} ms]")
@@ -187,6 +218,28 @@ class PlannerNode(Node):
                 if not self.load(text, str(path)):
                     return SetParametersResult(successful=False, reason=self.last_reject)
         return SetParametersResult(successful=True)
+
+    def on_mission_start(self, msg: String):
+        try:
+            record = parse_start_record(msg.data)
+        except Rejected as err:
+            self.get_logger().warn(f"ignored on mission_start: {err}", throttle_duration_sec=5.0)
+            return
+        self._start_records = (self._start_records + [record])[-16:]
+
+    def time_zero(self, active: ActiveMission, now: float) -> tuple[float | None, bool]:
+        """(mission time 0 for a mission not yet started, resumed?); (None, False) while waiting
+        for a recorded start (the start-up mission only, at most resume_wait_s)."""
+        if active.seq != 1:
+            return now, False
+        recorded = resumed_start(self._start_records, active.digest, now, active.mission.horizon)
+        if recorded is not None:
+            return recorded, True
+        if self._ready_since is None:
+            self._ready_since = now
+        if now - self._ready_since < self.p["resume_wait_s"]:
+            return None, False
+        return now, False
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
@@ -226,10 +279,17 @@ class PlannerNode(Node):
             return
         now = self.now()
         if active.start is None:              # mission time 0: the first replan of this mission
+            start, resumed = self.time_zero(active, now)
+            if start is None:
+                return
             with self._lock:
                 if self._active is not active:
                     return
-                active = self._active = replace(active, start=now)
+                active = self._active = replace(active, start=start, resumed=resumed)
+            self.start_pub.publish(String(data=start_record(active.mission.name, active.digest, active.seq, start)))
+            if resumed:
+                self.get_logger().info(f"resuming mission '{active.mission.name}' at mission time "
+                                       f"{now - start:.2f} s (its recorded start, {start:.3f} s)")
         t = now - active.start
         if t > active.mission.horizon:
             return
@@ -282,6 +342,7 @@ class PlannerNode(Node):
                   ("replans", self.replans), ("dropped", self.dropped),
                   ("mission_seq", active.seq if active else 0),
                   ("mission_start_s", repr(active.start) if active and active.start is not None else ""),
+                  ("mission_resumed", bool(active and active.resumed)),
                   ("odometry_rejected", self.odometry_rejected),
                   ("last_odometry_rejection", self.last_odometry_rejection),
                   ("internal_errors", self.guard.count)]

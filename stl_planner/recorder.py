@@ -26,8 +26,9 @@ RECORDED_TOPICS = {
     "/{name}/stl_plan/markers": "visualization_msgs/msg/MarkerArray",
     "/{name}/stl_plan/mission": "std_msgs/msg/String",
     "/{name}/stl_plan/mission_active": "std_msgs/msg/String",
+    "/{name}/stl_plan/mission_start": "std_msgs/msg/String",
 }
-LATCHED_TOPICS = {"/{name}/stl_plan/mission_active"}
+LATCHED_TOPICS = {"/{name}/stl_plan/mission_active", "/{name}/stl_plan/mission_start"}
 
 
 def is_latched(topic: str) -> bool:

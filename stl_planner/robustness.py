@@ -52,37 +52,51 @@ def _window(x: np.ndarray, lo: int, hi: int, running_filter) -> np.ndarray:
     return out[lo:lo + n]
 
 
-def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict,
-           unknown_from: int | None = None, unknown_value: float = -np.inf) -> np.ndarray:
-    """Robustness rho^phi(x, t_j) at every grid time t_j = t0 + j dt.
+class SampledSignals(stl.Semantics):
+    """The exact robustness signal of every operator on a trajectory sampled every dt.
 
     unknown_from: grid index from which the trajectory is not known yet; every atom is then taken
     as `unknown_value` there: with -inf a positive result means "satisfied whatever happens
     next", with +inf a negative one means "violated whatever happens next".
     """
-    if isinstance(phi, stl.Atom):
-        box = regions[phi.region]
-        rho = box_robustness(positions, box.lo, box.hi)
-        rho = -rho if phi.negated else rho
-        if unknown_from is not None:
-            rho[unknown_from:] = unknown_value
+
+    def __init__(self, positions: np.ndarray, dt: float, regions: dict,
+                 unknown_from: int | None = None, unknown_value: float = -np.inf):
+        self.positions, self.dt, self.regions = positions, dt, regions
+        self.unknown_from, self.unknown_value = unknown_from, unknown_value
+
+    def atom(self, atom: stl.Atom) -> np.ndarray:
+        box = self.regions[atom.region]
+        rho = box_robustness(self.positions, box.lo, box.hi)
+        rho = -rho if atom.negated else rho
+        if self.unknown_from is not None:
+            rho[self.unknown_from:] = self.unknown_value
         return rho
-    if isinstance(phi, (stl.And, stl.Or)):
-        kids = np.stack([signal(c, positions, dt, regions, unknown_from, unknown_value)
-                         for c in phi.children])
-        return kids.min(axis=0) if isinstance(phi, stl.And) else kids.max(axis=0)
-    if isinstance(phi, stl.Until):
-        left = signal(phi.left, positions, dt, regions, unknown_from, unknown_value)
-        right = signal(phi.right, positions, dt, regions, unknown_from, unknown_value)
-        return _until(left, right, _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False))
-    child = signal(phi.child, positions, dt, regions, unknown_from, unknown_value)
-    if isinstance(phi, stl.Eventually):   # inward: [ceil(a), floor(b)]
-        lo, hi = _grid_index(phi.a, dt, True), _grid_index(phi.b, dt, False)
+
+    def conjunction(self, values: list) -> np.ndarray:
+        return np.min(values, axis=0)
+
+    def disjunction(self, values: list) -> np.ndarray:
+        return np.max(values, axis=0)
+
+    def eventually(self, a, b, value) -> np.ndarray:     # inward: [ceil(a), floor(b)]
+        lo, hi = _grid_index(a, self.dt, True), _grid_index(b, self.dt, False)
         if hi < lo:      # a window narrower than the grid step holds no sample: never optimistic
-            return np.full(len(child), -np.inf)
-        return _window(child, lo, hi, maximum_filter1d)
-    lo, hi = _grid_index(phi.a, dt, False), _grid_index(phi.b, dt, True)   # outward
-    return _window(child, lo, hi, minimum_filter1d)
+            return np.full(len(value), -np.inf)
+        return _window(value, lo, hi, maximum_filter1d)
+
+    def always(self, a, b, value) -> np.ndarray:          # outward
+        lo, hi = _grid_index(a, self.dt, False), _grid_index(b, self.dt, True)
+        return _window(value, lo, hi, minimum_filter1d)
+
+    def until(self, a, b, left, right) -> np.ndarray:
+        return _until(left, right, _grid_index(a, self.dt, True), _grid_index(b, self.dt, False))
+
+
+def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict,
+           unknown_from: int | None = None, unknown_value: float = -np.inf) -> np.ndarray:
+    """Robustness rho^phi(x, t_j) at every grid time t_j = t0 + j dt (see SampledSignals)."""
+    return phi.evaluate(SampledSignals(positions, dt, regions, unknown_from, unknown_value))
 
 
 def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:

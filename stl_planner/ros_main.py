@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import signal
 import sys
 import traceback
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ class Spec:
     low: float | None = None          # inclusive lower bound (numbers, every list element)
     positive: bool = False            # > 0
     choices: tuple = ()
+    unset: object = None              # a value meaning "not set" (e.g. 0: the mission's hint), exempt from the range
 
 
 def _type_name(value) -> str:
@@ -90,11 +92,14 @@ def coerce(name: str, value, spec: Spec):
         numbers = [out]
     else:
         numbers = []
+    if spec.unset is not None and out == spec.unset:
+        numbers = []
     for x in numbers:
         if spec.positive and not x > 0:
             raise ParameterError(f"parameter {name}: must be > 0, got {value!r}")
         if spec.low is not None and x < spec.low:
-            raise ParameterError(f"parameter {name}: must be >= {spec.low:g}, got {value!r}")
+            unset = "" if spec.unset is None else f" (or {spec.unset!r}: not set)"
+            raise ParameterError(f"parameter {name}: must be >= {spec.low:g}{unset}, got {value!r}")
     return out
 
 
@@ -144,7 +149,8 @@ def check_set(specs: dict, params, runtime: frozenset = frozenset()) -> SetParam
 class LastLine:
     """A node's last line of defence around its callbacks: an unexpected exception is logged
     with its traceback once (later ones as one throttled line) and counted, instead of taking
-    the node down. Input errors are rejected where they arrive; this is for bugs."""
+    the node down. Input errors are rejected where they arrive; this is for bugs. A callback
+    that fails once the node's context is shut down (Ctrl-C while it ran) ends quietly."""
 
     def __init__(self, node, report=None):
         self.node = node
@@ -160,6 +166,10 @@ class LastLine:
                 try:
                     return fn(*args, **kwargs)
                 except Exception as err:        # last line of defence: see the class docstring
+                    if not self.node.context.ok():
+                        # shutting down (Ctrl-C inside a solve): the callback's publish failed on
+                        # the closed context; that ends the node, it is no bug to log or publish
+                        return on_error("shutting down") if on_error is not None else None
                     self.count += 1
                     self.last = f"{name}: {type(err).__name__}: {err}".splitlines()[0]
                     log = self.node.get_logger()
@@ -189,7 +199,26 @@ def shutdown(context=None) -> None:
 
 
 def run_node(node_class, args=None) -> None:
-    """Spin one node until Ctrl-C or shutdown; a bad configuration is one line on stderr, exit 2."""
+    """Spin one node until Ctrl-C or shutdown; a bad configuration is one line on stderr, exit 2.
+
+    A Ctrl-C that lands while rclpy converts a received message into a Python object comes out
+    of spin() as rclpy's RuntimeError ("Unable to convert call argument ...") instead of
+    KeyboardInterrupt; it is an interrupt all the same (the SIGINT was seen), and ends the node
+    like one. A RuntimeError without a SIGINT is raised."""
+    interrupted = []
+
+    def on_sigint(signum, frame):      # Python's handler, which rclpy's own handler chains to
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)   # before rclpy.init: it chains to this
+    try:
+        _run_node(node_class, args, interrupted)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _run_node(node_class, args, interrupted: list) -> None:
     rclpy.init(args=args)
     try:
         node = node_class()
@@ -204,6 +233,12 @@ def run_node(node_class, args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if not interrupted:
+            raise
     finally:
-        node.destroy_node()
-        shutdown()
+        try:
+            node.destroy_node()
+            shutdown()
+        except KeyboardInterrupt:       # a second Ctrl-C while shutting down: it is ending already
+            pass

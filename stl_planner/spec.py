@@ -18,6 +18,10 @@ Grammar of the text form (temporal operators bind tighter than `&`, which binds 
 
 `F`, `G` and `U` are operators only when followed by `[`, so regions may be called `F`, `G`
 or `U` (the two-target benchmark's goal is `G`). `a U[..] b U[..] c` must be parenthesised.
+
+Input size is bounded (`SpecError` with the position where a limit is crossed): at most
+`MAX_NESTING` (100) levels of parentheses and `F`/`G` operators, at most `MAX_ATOMS` (1000) atom
+occurrences; every function on the tree recurses no deeper than the nesting.
 """
 from __future__ import annotations
 
@@ -49,6 +53,36 @@ class SpecError(ValueError):
 
 
 # --------------------------------------------------------------------------- syntax tree
+#
+# Each node type knows its own structure: its atoms, its time bound (Definition 2.1.2), its
+# temporal depth, and how to combine its children's values under a `Semantics` (an algebra with
+# one method per operator). The exact monitor (robustness.py), the smooth encodings of state
+# formulas (encoding.py) and the first stage's target boxes (initial_guess.py) are semantics;
+# the recursion over the tree lives here, once.
+
+
+class Semantics:
+    """Values of formulas, operator by operator; `Formula.evaluate` does the recursion. A
+    semantics for state formulas only (no time) leaves the temporal methods unimplemented."""
+
+    def atom(self, atom: "Atom"):
+        raise NotImplementedError
+
+    def conjunction(self, values: list):
+        raise NotImplementedError
+
+    def disjunction(self, values: list):
+        raise NotImplementedError
+
+    def eventually(self, a: float, b: float, value):
+        raise NotImplementedError(f"{type(self).__name__} has no time operators")
+
+    def always(self, a: float, b: float, value):
+        raise NotImplementedError(f"{type(self).__name__} has no time operators")
+
+    def until(self, a: float, b: float, left, right):
+        raise NotImplementedError(f"{type(self).__name__} has no time operators")
+
 
 @dataclass(frozen=True)
 class Atom:
@@ -60,45 +94,90 @@ class Atom:
     def __str__(self) -> str:
         return ("!" if self.negated else "") + self.region
 
+    def atoms(self) -> Iterator["Atom"]:
+        yield self
+
+    def time_bound(self) -> float:
+        return 0.0
+
+    def depth(self) -> int:
+        return 0
+
+    def evaluate(self, semantics: Semantics):
+        return semantics.atom(self)
+
 
 @dataclass(frozen=True)
-class And:
+class _Junction:
     children: tuple
     pos: int | None = None
+    symbol = ""
 
     def __str__(self) -> str:
-        return "(" + " & ".join(map(str, self.children)) + ")"
+        return "(" + f" {self.symbol} ".join(map(str, self.children)) + ")"
+
+    def atoms(self) -> Iterator[Atom]:
+        for child in self.children:
+            yield from child.atoms()
+
+    def time_bound(self) -> float:
+        return max(child.time_bound() for child in self.children)
+
+    def depth(self) -> int:
+        return max(child.depth() for child in self.children)
 
 
 @dataclass(frozen=True)
-class Or:
-    children: tuple
-    pos: int | None = None
+class And(_Junction):
+    symbol = "&"
 
-    def __str__(self) -> str:
-        return "(" + " | ".join(map(str, self.children)) + ")"
+    def evaluate(self, semantics: Semantics):
+        return semantics.conjunction([child.evaluate(semantics) for child in self.children])
 
 
 @dataclass(frozen=True)
-class Eventually:
+class Or(_Junction):
+    symbol = "|"
+
+    def evaluate(self, semantics: Semantics):
+        return semantics.disjunction([child.evaluate(semantics) for child in self.children])
+
+
+@dataclass(frozen=True)
+class _Temporal:
     a: float
     b: float
     child: "Formula"
     pos: int | None = None
+    symbol = ""
 
     def __str__(self) -> str:
-        return f"F[{_num(self.a)},{_num(self.b)}] {self.child}"
+        return f"{self.symbol}[{_num(self.a)},{_num(self.b)}] {self.child}"
+
+    def atoms(self) -> Iterator[Atom]:
+        yield from self.child.atoms()
+
+    def time_bound(self) -> float:
+        return self.b + self.child.time_bound()
+
+    def depth(self) -> int:
+        return 1 + self.child.depth()
 
 
 @dataclass(frozen=True)
-class Always:
-    a: float
-    b: float
-    child: "Formula"
-    pos: int | None = None
+class Eventually(_Temporal):
+    symbol = "F"
 
-    def __str__(self) -> str:
-        return f"G[{_num(self.a)},{_num(self.b)}] {self.child}"
+    def evaluate(self, semantics: Semantics):
+        return semantics.eventually(self.a, self.b, self.child.evaluate(semantics))
+
+
+@dataclass(frozen=True)
+class Always(_Temporal):
+    symbol = "G"
+
+    def evaluate(self, semantics: Semantics):
+        return semantics.always(self.a, self.b, self.child.evaluate(semantics))
 
 
 @dataclass(frozen=True)
@@ -114,6 +193,19 @@ class Until:
     def __str__(self) -> str:
         return f"({self.left} U[{_num(self.a)},{_num(self.b)}] {self.right})"
 
+    def atoms(self) -> Iterator[Atom]:
+        yield from self.left.atoms()
+        yield from self.right.atoms()
+
+    def time_bound(self) -> float:
+        return self.b + max(self.left.time_bound(), self.right.time_bound())
+
+    def depth(self) -> int:
+        return 1 + max(self.left.depth(), self.right.depth())
+
+    def evaluate(self, semantics: Semantics):
+        return semantics.until(self.a, self.b, self.left.evaluate(semantics), self.right.evaluate(semantics))
+
 
 Formula = Union[Atom, And, Or, Eventually, Always, Until]
 
@@ -124,43 +216,26 @@ def _num(x: float) -> str:
 
 def atoms(phi: Formula) -> Iterator[Atom]:
     """Every atom occurrence in a formula, left to right."""
-    if isinstance(phi, Atom):
-        yield phi
-    elif isinstance(phi, (And, Or)):
-        for c in phi.children:
-            yield from atoms(c)
-    elif isinstance(phi, Until):
-        yield from atoms(phi.left)
-        yield from atoms(phi.right)
-    else:
-        yield from atoms(phi.child)
+    return phi.atoms()
 
 
 def time_bound(phi: Formula) -> float:
     """Definition 2.1.2: the largest sum of nested upper bounds."""
-    if isinstance(phi, Atom):
-        return 0.0
-    if isinstance(phi, (And, Or)):
-        return max(time_bound(c) for c in phi.children)
-    if isinstance(phi, Until):
-        return phi.b + max(time_bound(phi.left), time_bound(phi.right))
-    return phi.b + time_bound(phi.child)
+    return phi.time_bound()
 
 
 def temporal_depth(phi: Formula) -> int:
-    if isinstance(phi, Atom):
-        return 0
-    if isinstance(phi, (And, Or)):
-        return max(temporal_depth(c) for c in phi.children)
-    if isinstance(phi, Until):
-        return 1 + max(temporal_depth(phi.left), temporal_depth(phi.right))
-    return 1 + temporal_depth(phi.child)
+    return phi.depth()
 
 
 # --------------------------------------------------------------------------- parser
 
+MAX_NESTING = 100   # parentheses and F/G operators inside one another
+MAX_ATOMS = 1000    # atom occurrences in one formula
+NAME_PATTERN = r"[A-Za-z_][A-Za-z0-9_]*"   # a region name the tokenizer reads as one name
+
 _TOKEN = re.compile(
-    r"\s*(?:(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
+    r"\s*(?:(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>" + NAME_PATTERN + r")"
     r"|(?P<op>[!&|()\[\],]))")
 
 
@@ -186,6 +261,8 @@ class _Parser:
         self.text = text
         self.tokens = _tokenize(text)
         self.i = 0
+        self.depth = 0      # parentheses and F/G operators open around the current token
+        self.n_atoms = 0
 
     def peek(self, k: int = 0):
         return self.tokens[min(self.i + k, len(self.tokens) - 1)]
@@ -244,6 +321,20 @@ class _Parser:
             raise self.error("chained 'U': parenthesise, e.g. (a U[0,5] b) U[0,5] c")
         return Until(a, b, left, right, pos)
 
+    def atom(self, name: str, negated: bool, pos: int) -> Atom:
+        self.n_atoms += 1
+        if self.n_atoms > MAX_ATOMS:
+            raise SpecError(f"formula too large: more than {MAX_ATOMS} atoms", pos, self.text)
+        return Atom(name, negated, pos)
+
+    def enter(self, pos: int):
+        """One level deeper (a '(' or an F/G operator), refused beyond MAX_NESTING: the parser
+        and every function on the tree recurse once per level (Python's recursion limit)."""
+        if self.depth >= MAX_NESTING:
+            raise SpecError(f"spec nesting deeper than {MAX_NESTING} (parentheses and F/G operators)",
+                            pos, self.text)
+        self.depth += 1
+
     def unary(self) -> Formula:
         kind, val, pos = self.peek()
         if val == "!" and kind == "op":
@@ -252,22 +343,26 @@ class _Parser:
             if nkind != "name" or self._is_temporal():
                 raise self.error("'!' must be followed by a region name (positive normal form)")
             self.take()
-            return Atom(nval, True, npos)
+            return self.atom(nval, True, npos)
         if val == "(" and kind == "op":
+            self.enter(pos)
             self.take()
             phi = self.disjunction()
             if self.peek()[1] != ")":
                 raise SpecError("unbalanced parenthesis: '(' is never closed", pos, self.text)
             self.take()
+            self.depth -= 1
             return phi
         if kind == "name" and self._is_temporal():
+            self.enter(pos)
             self.take()
             a, b = self.interval()
             child = self.unary()
+            self.depth -= 1
             return (Eventually if val == "F" else Always)(a, b, child, pos)
         if kind == "name":
             self.take()
-            return Atom(val, False, pos)
+            return self.atom(val, False, pos)
         if kind == "end":
             raise self.error("formula ends where a region, '!', '(' , 'F[' or 'G[' was expected")
         raise self.error(f"unexpected {val!r}; expected a region, '!', '(', 'F[' or 'G['")

@@ -97,6 +97,29 @@ def test_watchdog_reports_a_stall_only_after_the_value_moved():
         Watchdog(0.0)
 
 
+def test_mission_start_records_and_which_one_resumes():
+    from stl_planner.boundary import Rejected, mission_digest, parse_start_record, resumed_start, start_record
+
+    text = SHORT.read_text()
+    digest = mission_digest(text)
+    assert digest == mission_digest(text) != mission_digest(text + " ")
+    rec = parse_start_record(start_record("short_mission", digest, 1, 100.25))
+    assert rec == {"mission": "short_mission", "mission_sha256": digest, "seq": 1, "start_s": 100.25}
+    other = parse_start_record(start_record("other", mission_digest(text + "#"), 1, 50.0))
+    later = parse_start_record(start_record("short_mission", digest, 3, 140.0))
+    assert resumed_start([rec, other, later], digest, now=150.0) == 140.0     # the latest start of this text
+    assert resumed_start([rec, other, later], digest, now=120.0) == 100.25    # a start after now is not ours
+    assert resumed_start([other], digest, now=150.0) is None
+    assert resumed_start([rec, later], digest, now=150.0, horizon=24.0) == 140.0
+    assert resumed_start([rec, later], digest, now=170.0, horizon=24.0) is None      # both runs are over
+    assert resumed_start([rec], digest, now=1.8e9, horizon=24.0) is None             # another clock's
+    assert resumed_start([], digest, now=150.0) is None
+    for bad in ["", "not json", "[]", '{"mission_sha256": "x", "start_s": 1, "seq": 1, "mission": "m"}',
+                start_record("m", digest, 1, 1.0).replace("1.0", "NaN"), '{"start_s": 1.0}']:
+        with pytest.raises(Rejected):
+            parse_start_record(bad)
+
+
 def test_verdict_from_the_bounds_over_continuations():
     from stl_planner.boundary import verdict
 
@@ -235,6 +258,12 @@ class SyntheticBag:
                                                                points=pts)
         self._write("/cf1/reference_trajectory", "trajectory_msgs/msg/MultiDOFJointTrajectory", msg, t)
 
+    def command(self, t):
+        T = self.t
+        zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        self._write("/cf1/cmd_vel_legacy", "geometry_msgs/msg/Twist",
+                    T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), t)
+
     def fly(self, t0, t1, path):
         """Poses at 50 Hz from t0 to t1 along `path(t)`."""
         for t in np.arange(t0, t1 + 1e-9, 0.02):
@@ -338,6 +367,83 @@ def test_after_a_mission_switch_each_mission_is_judged_from_its_own_start(tmp_pa
     assert last["start_s"] == 110.2 and last["end_s"] is None and last["replans"] == 34
 
 
+def test_mpc_tick_intervals_come_from_the_command_stamps(tmp_path):
+    """Commands every 20 ms from the mission start, one of them 100 ms late; commands before
+    the start (holding position before the first plan) do not count."""
+    bag = SyntheticBag(tmp_path / "bag")
+    bag.mission(99.9, SHORT.read_text())
+    bag.planner_diag(100.0, "plan accepted", mission="short_mission", mission_seq=1, mission_start_s=100.0,
+                     accepted=True, solve_time_ms=1.0)
+    bag.reference(100.0, [(-1, -1, 0.5), (0, -1, 0.5)])
+    stamps = [95.0, 99.0] + [100.0 + 0.02 * k for k in range(200)]
+    stamps = stamps[:120] + [s + 0.08 for s in stamps[120:]]      # the 119th interval is 100 ms
+    for t in stamps:
+        bag.command(t)
+    bag.fly(100.0, 104.0, lambda t: (-1.0, -1.0, 0.5))
+    bag.close()
+    r = _metrics(tmp_path / "bag")
+    assert r["mpc_tick_interval_max_s"] == pytest.approx(0.1)
+    assert r["mpc_tick_interval_p99_s"] == pytest.approx(float(np.percentile([0.02] * 198 + [0.1], 99)))
+    empty = SyntheticBag(tmp_path / "empty")
+    empty.mission(0.0, SHORT.read_text())
+    empty.close()
+    r = _metrics(tmp_path / "empty")
+    assert r["mpc_tick_interval_p99_s"] is None and r["mpc_tick_interval_max_s"] is None
+
+
+def _truncated_copy(bag, dest, fraction=0.9):
+    import shutil
+
+    shutil.copytree(bag, dest)
+    mcap = next(dest.glob("*.mcap"))
+    size = mcap.stat().st_size
+    with open(mcap, "r+b") as handle:
+        handle.truncate(int(size * fraction))
+    return dest
+
+
+def test_a_truncated_bag_gives_what_its_readable_chunks_hold(short_flight, tmp_path, capsys):
+    """The 24 s flight's bag cut to 90% (its summary and last chunks gone): read what the
+    complete chunks hold, say where the data stops, and judge only that (undecided)."""
+    from stl_planner import analyze as cli
+    from stl_planner.analysis import read_bag
+
+    bag, _, full = short_flight
+    cut = _truncated_copy(bag, tmp_path / "cut")
+    data = read_bag(cut)
+    whole = read_bag(bag)
+    t = data.truncated
+    assert t is not None and whole.truncated is None
+    poses, all_poses = data.get("/cf1/pose"), whole.get("/cf1/pose")
+    assert 0 < len(poses) < len(all_poses)
+    assert [s for s, _ in poses] == [s for s, _ in all_poses[:len(poses)]]     # what was read is right
+    assert t["after_s"] == pytest.approx(max(s for msgs in data.messages.values() for s, _ in msgs) * 1e-9)
+    assert t["after_s"] < all_poses[-1][0] * 1e-9
+    r = _metrics(cut)
+    assert r["bag_truncated_after_s"] == t["after_s"] and full["bag_truncated_after_s"] is None
+    assert r["verdict"] == "undecided" and not r["satisfied"]
+    assert 0 < r["flight_time_s"] < full["flight_time_s"]
+    assert cli.main([str(cut), "--out", str(tmp_path / "figs")]) == 0
+    out = capsys.readouterr()
+    assert f"warning: {cut} is truncated after t = {t['after_s']:.3f} s" in out.err
+    assert "short_mission: undecided" in out.out
+    assert (tmp_path / "figs" / "metrics.json").is_file()
+    (cut / "metadata.yaml").unlink()                    # a recorder killed before it wrote it
+    assert len(read_bag(cut).get("/cf1/pose")) == len(poses)
+    assert len(read_bag(next(cut.glob("*.mcap"))).get("/cf1/pose")) == len(poses)
+
+
+def test_a_bag_cut_before_its_first_chunk_is_still_an_error(short_flight, tmp_path, capsys):
+    from stl_planner import analyze as cli
+    from stl_planner.analysis import BagError, read_bag
+
+    cut = _truncated_copy(short_flight[0], tmp_path / "cut", fraction=0.001)
+    with pytest.raises(BagError, match="cannot read the bag"):
+        read_bag(cut)
+    assert cli.main([str(cut)]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------------------- nodes over DDS
 class Probe(Node):
     def __init__(self, context):
@@ -395,7 +501,9 @@ def test_planner_survives_nan_odometry_and_keeps_its_plan():
         wait_for(lambda: len(probe.refs) > n, 10, "planning to go on")
         assert planner.odometry_rejected == 2 and planner.guard.count == 0
         assert np.all(np.isfinite(planner.position))
-        assert int(probe.status("planner_node")[2]["odometry_rejected"]) == 2
+        # the replan's diagnostic may arrive after its reference: wait for it, do not race it
+        wait_for(lambda: probe.status("planner_node")[2].get("odometry_rejected") == "2", 10,
+                 "the count on /diagnostics")
 
 
 @pytest.mark.timeout(60)
@@ -409,7 +517,8 @@ def test_a_mission_switch_during_a_replan_never_breaks_it(tmp_path):
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id())
     try:
-        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT))])
+        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)),
+                                                                Parameter("resume_wait_s", value=0.0)])
         planner.position = np.array([-1.0, -1.0, 0.5])
         first = planner.online
         second = SHORT.read_text().replace("name: short_mission", "name: second")
@@ -441,7 +550,8 @@ def test_the_replan_timer_never_raises_and_logs_a_bug_once(capfd):
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id())
     try:
-        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT))])
+        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)),
+                                                                Parameter("resume_wait_s", value=0.0)])
         planner.position = np.array([-1.0, -1.0, 0.5])
 
         def bug(t, position):
@@ -630,6 +740,144 @@ def test_a_stopped_clock_is_an_error_in_planner_and_mpc():
         assert mpc.guard.count == 0
 
 
+@pytest.mark.timeout(60)
+def test_a_restarted_planner_resumes_the_mission_time(tmp_path):
+    """Planner A flies SHORT from its start; it is killed (its latched messages go with it) and
+    planner B, started with the same mission while the MPC keeps A's recorded start latched,
+    resumes that mission time instead of starting again at 0. A planner with another mission
+    starts its own at 0."""
+    import threading
+
+    from mpc_tracker.mpc_node import MPCNode
+    from stl_planner.planner_node import PlannerNode
+
+    def planner(mission=SHORT, wait=10.0):
+        return PlannerNode(context=ros.context, parameter_overrides=[
+            Parameter("mission", value=str(mission)), Parameter("replan_period_s", value=0.1),
+            Parameter("resume_wait_s", value=wait)])
+
+    with Spinner() as ros:
+        mpc = ros.add(MPCNode(context=ros.context, parameter_overrides=[Parameter("mission", value=str(SHORT))]))
+        probe = ros.add(Probe(ros.context))
+        a = ros.add(planner(wait=0.0))
+        stop = threading.Event()
+
+        def stream():
+            while not stop.is_set():
+                probe.send_odom((-1.0, -1.0, 0.5))
+                time.sleep(0.02)
+
+        feeder = threading.Thread(target=stream, daemon=True)
+        feeder.start()
+        try:
+            wait_for(lambda: a.mission_start is not None and a.replans > 0, 20, "planner A's first plan")
+            start = a.mission_start
+            wait_for(lambda: mpc.kept_mission_start, 10, "the MPC keeping the mission start")
+            ros.executor.remove_node(a)
+            a.destroy_node()                                # killed: A's latched samples are gone
+            b = ros.add(planner())
+            wait_for(lambda: b.mission_start is not None and b.replans > 0, 20, "planner B's first plan")
+            assert b.mission_start == start and b.resumed
+            wait_for(lambda: probe.status("planner_node")[2].get("mission_resumed") == "True", 10,
+                     "B saying so on /diagnostics")
+            assert probe.status("planner_node")[2]["mission_start_s"] == repr(start)
+            ros.executor.remove_node(b)
+            b.destroy_node()
+            another = tmp_path / "another.yaml"
+            another.write_text(SHORT.read_text().replace("name: short_mission", "name: another"))
+            c = ros.add(planner(another, wait=0.5))
+            wait_for(lambda: c.mission_start is not None and c.replans > 0, 20, "planner C's first plan")
+            assert c.mission_start > start and not c.resumed
+        finally:
+            stop.set()
+            feeder.join(2)
+
+
+def test_a_callback_cut_short_by_shutdown_is_not_reported_as_a_bug():
+    """Ctrl-C shuts the context down while a replan is solving; its publish then fails. That is
+    the end of the node, not an internal error to log and publish (publishing fails too)."""
+    import rclpy
+
+    from stl_planner.ros_main import RCLError, LastLine
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id())
+    node = Node("guarded", context=ctx)
+    reports = []
+    guard = LastLine(node, reports.append)
+
+    @guard.wrap("replan timer")
+    def publish_after_shutdown():
+        rclpy.try_shutdown(context=ctx)
+        raise RCLError("Failed to publish: publisher's context is invalid")
+
+    assert publish_after_shutdown() is None
+    assert guard.count == 0 and reports == []
+    node.destroy_node()
+
+
+DRIVER = """
+import os, signal, sys, threading, atexit
+from stl_planner.planner import SplinePlanner
+solve, calls, sent = SplinePlanner.solve, [0], []
+
+def solve_interrupted(self, *args, **kwargs):
+    calls[0] += 1
+    if calls[0] == 2:
+        entered = threading.Event()
+        def send():
+            entered.wait()
+            os.kill(os.getpid(), signal.SIGINT)
+            sent.append(True)
+        threading.Thread(target=send, daemon=True).start()
+        entered.set()
+    return solve(self, *args, **kwargs)
+
+SplinePlanner.solve = solve_interrupted
+atexit.register(lambda: print("SENT", sent, flush=True))
+from stl_planner.planner_node import main
+main(sys.argv[1:])
+"""
+
+
+@pytest.mark.timeout(90)
+def test_ctrl_c_inside_a_replan_ends_planner_node_cleanly():
+    import os
+
+    domain = (domain_id() + 53) % 200 + 20
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, "--ros-args", "-p", f"mission:={SHORT}",
+                             "-p", "resume_wait_s:=0.0", "-p", "replan_period_s:=0.1"],
+                            env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        probe = Node("odometry_source", context=ctx)
+        pub = probe.create_publisher(Odometry, "/cf1/odom", 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(probe)
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            msg = Odometry()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = -1.0, -1.0, 0.5
+            pub.publish(msg)
+            ex.spin_once(timeout_sec=0.02)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate(timeout=30)
+        ex.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert "SENT [True]" in out, out + err
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "internal error" not in err, err
+
+
 def test_run_node_exits_cleanly_when_rclpy_already_shut_the_context_down(monkeypatch):
     """Ctrl-C right after start: rclpy's signal handler may shut the context down between
     try_shutdown's check and its call; run_node must still return (exit 0), not raise."""
@@ -649,3 +897,38 @@ def test_run_node_exits_cleanly_when_rclpy_already_shut_the_context_down(monkeyp
 
     monkeypatch.setattr(rclpy, "try_shutdown", racing)
     ros_main.run_node(Interrupted, args=[])
+
+
+def test_run_node_takes_an_interrupt_inside_rclpys_message_conversion_for_one(monkeypatch):
+    """A SIGINT landing while rclpy turns a received message into Python objects leaves spin()
+    as RuntimeError ("Unable to convert call argument '0' to Python object"; seen on Ctrl-C of
+    a running mpc_node): that is the interrupt, and the node ends cleanly. Without a SIGINT a
+    RuntimeError is a bug and is raised."""
+    import signal
+
+    import rclpy
+
+    from stl_planner import ros_main
+
+    class Quiet(Node):
+        def __init__(self):
+            super().__init__("quiet")
+
+    def spin_interrupted(node):
+        try:
+            signal.raise_signal(signal.SIGINT)       # rclpy's handler, then run_node's
+        except KeyboardInterrupt:
+            raise RuntimeError("Unable to convert call argument '0' to Python object") from None
+        raise AssertionError("the SIGINT did not raise")
+
+    def spin_broken(node):
+        raise RuntimeError("a real bug")
+
+    before = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(rclpy, "spin", spin_interrupted)
+    ros_main.run_node(Quiet, args=[])
+    assert signal.getsignal(signal.SIGINT) is before
+    monkeypatch.setattr(rclpy, "spin", spin_broken)
+    with pytest.raises(RuntimeError, match="a real bug"):
+        ros_main.run_node(Quiet, args=[])
+    assert signal.getsignal(signal.SIGINT) is before

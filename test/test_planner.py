@@ -175,3 +175,12 @@ def test_automatic_N_grows_with_the_tour():
     small = SplinePlanner(mission("two_target_25"), PlannerOptions())
     large = SplinePlanner(mission("many_target_50"), PlannerOptions())
     assert 4 <= small.N <= large.N
+
+
+def test_the_missions_timing_hint_is_used_unless_overridden():
+    from stl_planner.planner import options_for
+
+    m = mission_from_dict({**mission("timed_delivery").to_dict(), "planner": {"N": 8, "timing": "centripetal"}})
+    assert options_for(m).timing == "centripetal"
+    assert options_for(m, timing="free").timing == "free"
+    assert options_for(m, timing=None).timing == "centripetal"

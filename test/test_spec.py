@@ -82,3 +82,32 @@ def test_split_avoidance():
     # under a disjunction safety is not mandatory, so nothing is split off
     rest, avoid = stl.split_avoidance(stl.normalize(stl.parse("F[0,1] A | G[0,40] !O")))
     assert avoid == []
+
+
+@pytest.mark.parametrize("text, pos", [
+    ("(" * 5000 + "A" + ")" * 5000, 100),
+    ("F[0,1] " * 5000 + "A", 700),
+    ("(F[0,1] " * 60 + "A" + ")" * 60, 8 * 50),
+])
+def test_nesting_deeper_than_the_limit_is_an_error_not_a_recursion_error(text, pos):
+    with pytest.raises(stl.SpecError) as err:
+        stl.parse(text)
+    assert err.value.position == pos
+    assert "nesting deeper than 100" in str(err.value)
+
+
+def test_nesting_up_to_the_limit_parses():
+    assert stl.MAX_NESTING == 100
+    assert stl.parse("(" * 100 + "A" + ")" * 100) == stl.Atom("A", False, 100)
+    phi = stl.parse("F[0,1] " * 100 + "A")
+    assert stl.time_bound(phi) == 100
+    assert stl.temporal_depth(stl.parse("F[0,1] " * 99 + "(A)")) == 99
+
+
+def test_a_formula_of_more_than_1000_atoms_is_an_error():
+    assert stl.MAX_ATOMS == 1000
+    ok = " & ".join(["F[0,1] A"] * 1000)
+    assert len(list(stl.atoms(stl.parse(ok)))) == 1000
+    with pytest.raises(stl.SpecError) as err:
+        stl.parse(ok + " | !B")
+    assert err.value.position == len(ok) + 4 and "more than 1000 atoms" in str(err.value)

@@ -1,0 +1,154 @@
+"""stl-mission's planner executors (issue 10, "deadlines that hold"): the planner in a thread of
+its own or in a process of its own, so its solves never delay an MPC tick or a simulator step.
+Real time at 2x (the point of these modes); the assertions are about behaviour (the run ends,
+plans arrive, the thread or process is gone, the report says which mode ran), never timing."""
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from rosutil import domain_id
+
+SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
+
+
+def _fly(tmp_path, mode, **kwargs):
+    from stl_planner.mission_runner import run_mission
+
+    bag, report = tmp_path / "bag", tmp_path / "report.json"
+    r = run_mission(SHORT, bag=bag, lockstep=False, realtime_factor=2.0, report=report, domain_id=domain_id(),
+                    wall_timeout=90, quiet=True, planner_executor=mode, **kwargs)
+    assert json.loads(report.read_text()) == r
+    return r, bag
+
+
+def _recorded(bag):
+    from stl_planner.analysis import read_bag
+
+    data = read_bag(bag)
+    return {topic: len(msgs) for topic, msgs in data.messages.items()}
+
+
+@pytest.mark.timeout(120)
+def test_the_planner_in_a_thread_of_its_own(tmp_path, monkeypatch):
+    from stl_planner import mission_runner
+
+    made = []
+    real = mission_runner.PlannerThread.start
+
+    def start(self):
+        made.append(self)
+        return real(self)
+
+    monkeypatch.setattr(mission_runner.PlannerThread, "start", start)
+    r, bag = _fly(tmp_path, "thread")
+    (thread,) = made
+    assert not thread.thread.is_alive() and thread.failure is None
+    assert r["planner_executor"] == "thread" and r["planned"] and r["replans"] > 0
+    assert r["flight_time_s"] >= 24.0 - 1e-6 and r["interrupted"] is False
+    assert r["verdict"] in ("satisfied", "violated")      # flown to the time bound: settled
+    assert r["mpc_tick_interval_p99_s"] > 0 and r["mpc_tick_interval_max_s"] >= r["mpc_tick_interval_p99_s"]
+    n = _recorded(bag)
+    assert n["/cf1/reference_trajectory"] == r["replans"] and n["/cf1/stl_plan/mission_active"] == 1
+
+
+@pytest.mark.timeout(120)
+def test_the_planner_in_a_process_of_its_own(tmp_path, monkeypatch):
+    from stl_planner import mission_runner
+
+    made = []
+    real = mission_runner.PlannerProcess.__init__
+
+    def init(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    r, bag = _fly(tmp_path, "process", planner_params={"safety_margin": 0.05})
+    (child,) = made
+    assert child.proc.poll() == 0                       # ended by its SIGINT, cleanly
+    assert not child.workdir.exists()
+    assert r["planner_executor"] == "process" and r["planned"] and r["replans"] > 0
+    assert r["flight_time_s"] >= 24.0 - 1e-6 and r["verdict"] in ("satisfied", "violated")
+    n = _recorded(bag)
+    assert n["/cf1/reference_trajectory"] == r["replans"] and n["/cf1/stl_plan/mission_active"] == 1
+    assert n["/cf1/stl_plan/mission_start"] >= 1        # the planner's record (and the MPC's copy)
+
+
+@pytest.mark.timeout(120)
+def test_an_interrupt_stops_the_planner_process_too(tmp_path, monkeypatch):
+    from mpc_tracker.tracker import Tracker
+    from stl_planner import mission_runner
+
+    made, stray = [], []
+    real = mission_runner.PlannerProcess.__init__
+
+    def init(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        made.append(self)
+
+    tick, calls = Tracker.tick, [0]
+
+    def tick_then_interrupt(self, *args, **kwargs):
+        result = tick(self, *args, **kwargs)
+        calls[0] += 1
+        if calls[0] == 150:
+            signal.raise_signal(signal.SIGINT)
+        return result
+
+    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    monkeypatch.setattr(Tracker, "tick", tick_then_interrupt)
+    previous = signal.signal(signal.SIGINT, lambda *_: stray.append(time.monotonic()))
+    try:
+        r, bag = _fly(tmp_path, "process")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert not stray and r["interrupted"] and r["verdict"] == "undecided"
+    (child,) = made
+    assert child.proc.poll() is not None
+    assert (bag / "metadata.yaml").is_file()
+
+
+def test_unknown_planner_executors_are_refused(capsys):
+    from stl_planner.mission_runner import main, run_mission
+
+    with pytest.raises(ValueError, match="planner_executor must be one of"):
+        run_mission(SHORT, planner_executor="fibre")
+    with pytest.raises(SystemExit) as exit_:
+        main([str(SHORT), "--planner-executor", "fibre"])
+    assert exit_.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_from_a_terminal_ends_runner_and_planner_process(tmp_path):
+    """A terminal's Ctrl-C goes to the whole process group: the runner and its planner process
+    both get it. The run still ends by its verdict, with the report and the bag."""
+    import os
+    import subprocess
+    import sys
+
+    from stl_planner.mission_runner import EXIT_CODES
+
+    bag, report = tmp_path / "bag", tmp_path / "report.json"
+    env = dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + 61) % 200 + 20), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.mission_runner", str(SHORT), "--realtime", "2",
+                             "--planner-executor", "process", "--bag", str(bag), "--report", str(report)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        for line in proc.stderr:                        # the planner process is up and planning
+            if "[planner_node]: mission 'short_mission'" in line:
+                break
+        time.sleep(1.0)                                 # any moment will do; this one is mid-flight
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    r = json.loads(report.read_text())
+    assert r["interrupted"] and r["planner_executor"] == "process"
+    assert proc.returncode == EXIT_CODES[r["verdict"]], err
+    assert "Traceback" not in err and "exited with status" not in err, err
+    assert (bag / "metadata.yaml").is_file()
