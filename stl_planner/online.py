@@ -11,7 +11,8 @@
   reported.
 * When the warm plan and the current one both stop satisfying the formula, the first stage
   (the planner's tours from the current position) is tried once more within the deadline.
-* A new plan is accepted only if the solver converged within the deadline and the exact
+* A new plan is accepted only if the solver returned a feasible, uninterrupted iterate
+  (planner.INTERRUPTED; any other IPOPT status is judged by what follows) within the deadline and the exact
   robustness of the full mission formula over (flown history + new plan) is positive, or at
   least better than the current plan's; otherwise it is dropped and the current plan stays.
 """

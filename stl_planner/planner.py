@@ -44,6 +44,10 @@ N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, aut
 AUTO_N_SPARE = 2
 N_GROWTH = 3    # a cold solve whose automatic N fails every candidate retries with this many more
 DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
+# IPOPT statuses: any return with a feasible iterate is judged by the exact monitor (so
+# Maximum_Iterations_Exceeded or Maximum_WallTime_Exceeded can still give an ok plan, reported
+# with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
+INTERRUPTED = ("User_Requested_Stop",)
 SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
 MODES = ("robust", "boolean")
 
@@ -457,8 +461,9 @@ class SplinePlanner:
             plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, lam_x0=warm._warm["lam_x"],
                                                       lam_g0=warm._warm["lam_g"]), verify)
             plan.warm_started = True
-            if plan.ok:
-                return plan
+            budget = self.opt.max_wall_time_s
+            if plan.ok or (budget and plan.solve_time > 0.5 * budget):
+                return plan        # (no time left for a cold solve within the same deadline)
             spent = plan.solve_time
         else:
             spent = 0.0
@@ -534,7 +539,7 @@ class SplinePlanner:
             rho, relaxed = -math.inf, None
         feasible = success or self._violation(x, p) < 1e-6
         unsafe = float(x[self._unsafe_index()]) if self._n_unsafe else 0.0
-        if not feasible:
+        if not feasible or solver_status in INTERRUPTED:
             status = solver_status
         elif unsafe > 1e-6 and not (verify and rho > self.opt.safety_margin):
             # the hulls do not certify the clearance; the exact monitor of the dense spline

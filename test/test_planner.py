@@ -184,3 +184,34 @@ def test_the_missions_timing_hint_is_used_unless_overridden():
     assert options_for(m).timing == "centripetal"
     assert options_for(m, timing="free").timing == "free"
     assert options_for(m, timing=None).timing == "centripetal"
+
+
+def test_an_interrupted_solve_is_never_ok_even_with_a_feasible_iterate():
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, PlannerOptions(N=9))
+    good = planner.solve()
+    assert good.ok
+    p = planner._params(m.start, 0.0)
+    x = good._warm["x"]
+    interrupted = planner._plan_from(x, p, "User_Requested_Stop", 3, 0.01, False)
+    assert not interrupted.ok and interrupted.status == "User_Requested_Stop"
+    assert planner._plan_from(x, p, "Maximum_Iterations_Exceeded", 300, 0.01, False).ok
+
+
+def test_no_cold_fallback_once_the_warm_solve_used_half_the_wall_time(monkeypatch):
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, PlannerOptions(N=9, max_wall_time_s=0.1))
+    first = planner.solve()
+    calls = []
+    real = planner._run
+
+    def slow_failing_warm(solver, *args, **kwargs):
+        calls.append("cold" if solver is planner._cold else "warm")
+        plan = real(solver, *args, **kwargs)
+        if solver is planner._warm:          # a warm solve that failed after 80 ms of 100
+            plan.status, plan.solve_time = "Maximum_WallTime_Exceeded", 0.08
+        return plan
+
+    monkeypatch.setattr(planner, "_run", slow_failing_warm)
+    plan = planner.solve(start=m.start + 0.05, warm=first)
+    assert calls == ["warm"] and not plan.ok
