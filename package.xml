@@ -31,9 +31,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- casadi (with IPOPT and OSQP): python.yaml names it casadi-pip; test/test_layout.py checks
-       for this key, keep both in step -->
-  <exec_depend>casadi</exec_depend>
+  <!-- casadi (with IPOPT and OSQP): rosdistro's rosdep/python.yaml key -->
+  <exec_depend>casadi-pip</exec_depend>
   <!-- pip-only, no rosdep key upstream yet: the conventional python3-NAME-pip names (PyPI rosbags,
        mcap); a rosdep source with them is needed until they are added to python.yaml -->
   <exec_depend>python3-rosbags-pip</exec_depend>

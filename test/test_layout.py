@@ -28,8 +28,13 @@ def test_package_xml_format_3_with_its_dependencies():
     assert root.tag == "package" and root.get("format") == "3"
     assert root.findtext("name") == "stl_planner"
     deps = {e.text for e in root if e.tag.endswith("depend")}
-    for dep in ("rclpy", "geometry_msgs", "nav_msgs", "trajectory_msgs", "visualization_msgs",
-                "diagnostic_msgs", "rosgraph_msgs", "python3-numpy", "casadi"):
+    # everything the code imports, under its rosdep key (issue 11: rosdep would not install
+    # scipy, matplotlib, rosbags, rcl_interfaces, builtin_interfaces before)
+    for dep in ("rclpy", "rcl_interfaces", "builtin_interfaces", "geometry_msgs", "nav_msgs",
+                "trajectory_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs",
+                "std_msgs", "launch", "launch_ros", "ament_index_python", "python3-numpy",
+                "python3-scipy", "python3-matplotlib", "python3-yaml", "casadi-pip",
+                "python3-rosbags-pip", "python3-mcap-pip"):
         assert dep in deps, dep
     assert root.find("export/build_type").text == "ament_python"
 
