@@ -519,7 +519,6 @@ class SplinePlanner:
     def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True) -> Plan:
         nq = (self.N - 1) * self.d
         points = np.vstack([p[:self.d], x[:nq].reshape(self.N - 1, self.d)])
-        t0 = float(p[self.d])
         times = np.asarray(self._times(x, p)).ravel()
         aux = x[nq:nq + len(self._aux_tasks)]
         smooth = float(self._rho(x, p))

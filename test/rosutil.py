@@ -56,3 +56,29 @@ def wait_for(predicate, timeout: float, what: str):
             return
         time.sleep(0.002)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def straight_reference(stamp, start, end, duration=4.0, transforms=True):
+    """A trajectory_msgs/MultiDOFJointTrajectory from start to end at constant speed, 20 ms points
+    (what the planner publishes, in shape); transforms=False leaves the points without poses."""
+    import numpy as np
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp, msg.header.frame_id = stamp, "world"
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    for t in np.arange(0.0, duration + 1e-9, 0.02):
+        s = min(t / duration, 1.0)
+        pt = MultiDOFJointTrajectoryPoint()
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = map(float, start + s * (end - start))
+        tf.rotation.w = 1.0
+        vel = Twist()
+        vel.linear.x, vel.linear.y, vel.linear.z = map(float, (end - start) / duration)
+        pt.transforms = [tf] if transforms else []
+        pt.velocities, pt.accelerations = [vel], [Twist()]
+        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
+        msg.points.append(pt)
+    return msg

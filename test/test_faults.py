@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from rosutil import Spinner, domain_id, wait_for
+from rosutil import Spinner, domain_id, straight_reference, wait_for
 from stl_planner.mission import MissionError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -638,22 +638,7 @@ def test_parameters_of_the_wrong_type(tmp_path):
 
 
 def _trajectory_msg(stamp, start, end, duration=4.0, transforms=True):
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp, msg.header.frame_id = stamp, "world"
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    for t in np.arange(0.0, duration + 1e-9, 0.02):
-        s = min(t / duration, 1.0)
-        pt = MultiDOFJointTrajectoryPoint()
-        tf = Transform()
-        tf.translation.x, tf.translation.y, tf.translation.z = map(float, start + s * (end - start))
-        tf.rotation.w = 1.0
-        vel = Twist()
-        vel.linear.x, vel.linear.y, vel.linear.z = map(float, (end - start) / duration)
-        pt.transforms = [tf] if transforms else []
-        pt.velocities, pt.accelerations = [vel], [Twist()]
-        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
-        msg.points.append(pt)
-    return msg
+    return straight_reference(stamp, start, end, duration, transforms)
 
 
 @pytest.mark.timeout(60)

@@ -5,37 +5,22 @@ import time
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Transform, Twist
+from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from crazyflie_sim.params import hover_pwm
 from crazyflie_sim.sim_node import SimNode
 from mpc_tracker.mpc_node import MPCNode
-from rosutil import Spinner, wait_for
+from rosutil import Spinner, straight_reference, wait_for
 
 
 def reference_msg(stamp_node: Node, start, end, duration=4.0, stamp=None):
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = stamp if stamp is not None else stamp_node.get_clock().now().to_msg()
-    msg.header.frame_id = "world"
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    for t in np.arange(0.0, duration + 1e-9, 0.02):
-        s = min(t / duration, 1.0)
-        pt = MultiDOFJointTrajectoryPoint()
-        tf = Transform()
-        tf.translation.x, tf.translation.y, tf.translation.z = map(float, start + s * (end - start))
-        tf.rotation.w = 1.0
-        vel = Twist()
-        vel.linear.x, vel.linear.y, vel.linear.z = map(float, (end - start) / duration)
-        pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [Twist()]
-        pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
-        msg.points.append(pt)
-    return msg
+    return straight_reference(stamp if stamp is not None else stamp_node.get_clock().now().to_msg(),
+                              start, end, duration)
 
 
 class Probe(Node):
