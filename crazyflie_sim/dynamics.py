@@ -59,9 +59,11 @@ def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> list:
 
 
 class RigidBody:
-    def __init__(self, params: VehicleParams = VehicleParams()):
+    def __init__(self, params: VehicleParams = VehicleParams(), thrust_factors=None):
+        """thrust_factors: per-motor (M1..M4) thrust multipliers, None for nominal motors."""
         self.params = params
         self.Jx, self.Jy, self.Jz = params.inertia
+        self.thrust_factors = None if thrust_factors is None else tuple(map(float, thrust_factors))
 
     def motor_forces(self, state: RigidBodyState, pwm, dt: float) -> list:
         """Advance the motors one step toward the commanded PWM; their thrusts in newtons."""
@@ -70,10 +72,14 @@ class RigidBody:
         rpm = state.rpm
         for i in range(4):
             rpm[i] += alpha * (pwm_to_rpm(pwm[i]) - rpm[i])
+        if self.thrust_factors is not None:
+            return [rpm_to_force(r) * k for r, k in zip(rpm, self.thrust_factors)]
         return [rpm_to_force(r) for r in rpm]
 
-    def step(self, state: RigidBodyState, pwm, dt: float) -> None:
-        """Advance `state` in place by dt with the motors at `pwm` (four values, 0..65535)."""
+    def step(self, state: RigidBodyState, pwm, dt: float, force=None) -> None:
+        """Advance `state` in place by dt with the motors at `pwm` (four values, 0..65535).
+
+        force: an extra world-frame force in newtons (e.g. wind drag) held over the step, or None."""
         P = self.params
         f1, f2, f3, f4 = self.motor_forces(state, pwm, dt)
         thrust = f1 + f2 + f3 + f4
@@ -107,6 +113,11 @@ class RigidBody:
         v[0] += dt * (a_t * bx - drag * v[0])
         v[1] += dt * (a_t * by - drag * v[1])
         v[2] += dt * (a_t * bz - GRAVITY - drag * v[2])
+        if force is not None:
+            k = dt / P.mass
+            v[0] += k * force[0]
+            v[1] += k * force[1]
+            v[2] += k * force[2]
         # (2.24) p' = v
         x_before, y_before = p[0], p[1]
         p[0] += dt * v[0]

@@ -33,6 +33,14 @@ ATTITUDE_RATE_HZ = 500.0                    # firmware ATTITUDE_RATE (stabilizer
 WATCHDOG_LEVEL_S = 0.5                      # COMMANDER_WDT_TIMEOUT_STABILIZE
 WATCHDOG_SHUTDOWN_S = 2.0                   # COMMANDER_WDT_TIMEOUT_SHUTDOWN
 
+# Aerodynamic (rotor) drag, for the wind model: F = c_d (v_wind - v). Förster, "System
+# Identification of the Crazyflie 2.0 Nano Quadrocopter" (ETH Zurich, 2015), identified
+# F_drag = K * (sum of rotor speeds [rad/s]) * v_rel with K_xy = 9.1785e-7 kg/rad (K_z = 10.311e-7).
+# At hover on this motor map (4 x 19,408 rpm = 4 x 2,032 rad/s): c_d = 9.1785e-7 * 8,129 =
+# 7.46e-3 N per m/s, i.e. 1 m/s of wind accelerates the 34 g vehicle at ~0.22 m/s^2. Held constant
+# (linearised at hover) and isotropic (the z value is 12% larger; neglected).
+WIND_DRAG_COEFFICIENT = 7.46e-3             # N per m/s
+
 # Accepted legacy setpoints (Crazyswarm2 cmd_vel_legacy); out of range is rejected, not clipped.
 MAX_ANGLE_DEG = 90.0
 MAX_YAW_RATE_DEG = 720.0

@@ -34,11 +34,11 @@ from rosgraph_msgs.msg import Clock
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from stl_planner.ros_main import Spec, check_set, declare, run_node
+from stl_planner.ros_main import Spec, check_set, declare, robot_scope, run_node
 from stl_planner.ros_messages import to_time
 
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics /<robot_name>/cmd_vel_legacy, /pose, /odom"),
+    "robot_name": Spec("cf1", "topics <robot_name>/cmd_vel_legacy, pose, odom (relative; in a namespace with the default: the namespace's own)"),
     "world_frame": Spec("world", "frame_id of pose and odometry"),
     "initial_position": Spec([0.0, 0.0, 0.0], "[m]"),
     "start_hovering": Spec(False, "false: resting on the ground at initial_position"),
@@ -63,7 +63,8 @@ class SimNode(Node):
         super().__init__("sim_node", **kwargs)
         val = declare(self, PARAMETERS)
         self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
-        self.name, self.frame = val["robot_name"], val["world_frame"]
+        self.name, prefix = robot_scope(self, val["robot_name"])
+        self.frame = val["world_frame"]
         self.lockstep, self.period = val["lockstep"], val["control_period_s"]
         self.rtf, self.timeout = val["real_time_factor"], val["lockstep_timeout_s"]
         self.wait_first = val["wait_for_first_command"]
@@ -74,11 +75,11 @@ class SimNode(Node):
             vehicle=VehicleParams(motor_time_constant=val["motor_time_constant"],
                                   linear_drag=val["linear_drag"])))
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pose_pub = self.create_publisher(PoseStamped, f"/{self.name}/pose", qos)
-        self.odom_pub = self.create_publisher(Odometry, f"/{self.name}/odom", qos)
+        self.pose_pub = self.create_publisher(PoseStamped, f"{prefix}pose", qos)
+        self.odom_pub = self.create_publisher(Odometry, f"{prefix}odom", qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Twist, f"/{self.name}/cmd_vel_legacy", self.on_command, qos)
+        self.create_subscription(Twist, f"{prefix}cmd_vel_legacy", self.on_command, qos)
         self.commands = 0
         self.rejected_logged_at = -math.inf
         self.wall_start: float | None = None
@@ -87,7 +88,7 @@ class SimNode(Node):
         self.publish_period = 1.0 / val["publish_rate_hz"]
         self.started = False
         mode = "lockstep" if self.lockstep else f"real time x{self.rtf:g}"
-        self.get_logger().info(f"simulating /{self.name} ({mode})")
+        self.get_logger().info(f"simulating {self.name} on {self.pose_pub.topic_name} ({mode})")
         if val["autostart"]:
             self.start()
 

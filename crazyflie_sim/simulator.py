@@ -6,6 +6,7 @@ import random
 from dataclasses import dataclass
 
 from . import params as P
+from .disturbances import DisturbanceConfig, Disturbances
 from .dynamics import RigidBody, RigidBodyState, euler_from_quaternion
 from .firmware import LegacySetpoint, OnboardController
 
@@ -21,6 +22,7 @@ class SimConfig:
     velocity_noise: float = 0.0        # m/s, std of the measured velocity
     seed: int = 0
     vehicle: P.VehicleParams = P.VehicleParams()
+    disturbances: DisturbanceConfig = DisturbanceConfig()   # all off: the undisturbed path
 
     def __post_init__(self):
         if self.physics_rate_hz < 500:
@@ -28,6 +30,9 @@ class SimConfig:
         ratio = self.physics_rate_hz / self.controller_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError("physics_rate_hz must be a whole multiple of controller_rate_hz")
+        if self.disturbances.pose_on and (self.position_noise > 0 or self.velocity_noise > 0):
+            raise ValueError("use either position_noise/velocity_noise or the disturbances' "
+                             "pose_* settings, not both")
 
 
 @dataclass
@@ -43,9 +48,11 @@ class Measurement:
 class Simulator:
     def __init__(self, config: SimConfig = SimConfig()):
         self.config = config
-        self.body = RigidBody(config.vehicle)
-        self.controller = OnboardController(config.controller_rate_hz)
         self.dt = 1.0 / config.physics_rate_hz
+        # the true vehicle (payload, motor factors); the controller and hover trim stay nominal
+        self.disturbances = Disturbances(config.disturbances, config.vehicle, self.dt)
+        self.body = RigidBody(self.disturbances.vehicle, self.disturbances.thrust_factors)
+        self.controller = OnboardController(config.controller_rate_hz)
         self.substeps = int(round(config.physics_rate_hz / config.controller_rate_hz))
         self.state = RigidBodyState(p=list(map(float, config.initial_position)))
         if config.start_hovering:
@@ -59,6 +66,10 @@ class Simulator:
         self.time = 0.0
         self._rng = random.Random(config.seed)
         self.nonfinite_resets = 0
+        self.pose_sensor = None        # measured pose/odometry (noise, latency), if configured
+        if config.disturbances.pose_on:
+            self.pose_sensor = self.disturbances.pose_sensor()
+            self.pose_sensor.record(0.0, self.state)
 
     def command(self, roll_deg, pitch_deg, yaw_rate_deg, thrust) -> bool:
         """A legacy setpoint at the current simulated time; False if it was rejected."""
@@ -69,20 +80,40 @@ class Simulator:
         """Simulate `duration` seconds (rounded to whole physics steps)."""
         n = int(round(duration / self.dt))
         body, ctrl, state, dt = self.body, self.controller, self.state, self.dt
-        for _ in range(n):
-            if self.steps % self.substeps == 0:
-                roll, pitch, _ = euler_from_quaternion(state.q)
-                ctrl.update(roll, pitch, state.omega, self.time)
-            body.step(state, ctrl.pwm, dt)
-            self.steps += 1
-            self.time = self.steps * dt
+        dist, sensor = self.disturbances, self.pose_sensor
+        if not dist.wind_on and sensor is None:
+            for _ in range(n):          # the undisturbed path (payload/motors live in the body)
+                if self.steps % self.substeps == 0:
+                    roll, pitch, _ = euler_from_quaternion(state.q)
+                    ctrl.update(roll, pitch, state.omega, self.time)
+                body.step(state, ctrl.pwm, dt)
+                self.steps += 1
+                self.time = self.steps * dt
+        else:
+            record_each = sensor is not None and sensor.latency > 0
+            for _ in range(n):
+                if self.steps % self.substeps == 0:
+                    roll, pitch, _ = euler_from_quaternion(state.q)
+                    ctrl.update(roll, pitch, state.omega, self.time)
+                body.step(state, ctrl.pwm, dt, dist.force(state.v))
+                self.steps += 1
+                self.time = self.steps * dt
+                if record_each:
+                    sensor.record(self.time, state)
         if not all(math.isfinite(x) for x in (*state.p, *state.v, *state.q, *state.omega)):
             # cannot happen with valid inputs; never let NaN reach a subscriber
             self.nonfinite_resets += 1
             self.state = RigidBodyState(p=[state.p[0] if math.isfinite(state.p[0]) else 0.0,
                                            state.p[1] if math.isfinite(state.p[1]) else 0.0, 0.0])
+            if sensor is not None:
+                sensor.clear()
+        if sensor is not None and not (record_each and n > 0 and self.state is state):
+            sensor.record(self.time, self.state)
 
     def measure(self) -> Measurement:
+        """What the node publishes: through the pose sensor (noise, latency) if configured."""
+        if self.pose_sensor is not None:
+            return self.pose_sensor.measure(self.time)
         s, c = self.state, self.config
         pos, vel = tuple(s.p), tuple(s.v)
         if c.position_noise > 0:

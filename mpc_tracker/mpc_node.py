@@ -47,11 +47,11 @@ from .mpc import Limits, MPCConfig
 from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
 from stl_planner.boundary import MAX_START_RECORD_CHARS, Watchdog
-from stl_planner.ros_main import LastLine, Spec, check_set, declare, run_node
+from stl_planner.ros_main import LastLine, Spec, check_set, declare, reference_qos, robot_scope, run_node
 from stl_planner.ros_messages import to_seconds, to_time
 
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics are /<robot_name>/..."),
+    "robot_name": Spec("cf1", "topics <robot_name>/... (relative; in a namespace with the default: the namespace's own)"),
     "world_frame": Spec("world", "frame_id of the predicted path"),
     "rate_hz": Spec(50.0, "control rate of the timer (not with run_on_odometry)", positive=True),
     "run_on_odometry": Spec(False, "one tick per odometry message (simulator lockstep)"),
@@ -135,7 +135,8 @@ class MPCNode(Node):
         self.guard = LastLine(self, lambda why: self.publish_status(
             DiagnosticStatus.ERROR, f"internal error: {why}", "internal_error"))
         v = self.p = declare(self, PARAMETERS)
-        self.name, self.frame = v["robot_name"], v["world_frame"]
+        self.name, self.prefix = robot_scope(self, v["robot_name"])
+        self.frame = v["world_frame"]
         self.tracker = Tracker(TrackerConfig(
             mpc=MPCConfig(dt=v["dt"], horizon=v["horizon_steps"], q_position=v["q_position"],
                           q_velocity=v["q_velocity"], r_input=v["r_input"], r_rate=v["r_rate"],
@@ -151,25 +152,27 @@ class MPCNode(Node):
         if v["mission"]:
             self.tracker.set_limits(limits_from_mission(v["mission"], self.tracker.limits))
         self.state: VehicleState | None = None
-        self.cmd_pub = self.create_publisher(Twist, f"/{self.name}/cmd_vel_legacy", 10)
-        self.path_pub = self.create_publisher(Path, f"/{self.name}/mpc/predicted_path", 10)
+        self.cmd_pub = self.create_publisher(Twist, f"{self.prefix}cmd_vel_legacy", 10)
+        self.path_pub = self.create_publisher(Path, f"{self.prefix}mpc/predicted_path", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Odometry, f"/{self.name}/odom",
+        self.create_subscription(Odometry, f"{self.prefix}odom",
                                  self.guard.wrap("odometry callback")(self.on_odometry), 10)
         # raw: read by reference_from_cdr, not deserialised into a Python object per point
-        self.create_subscription(MultiDOFJointTrajectory, f"/{self.name}/reference_trajectory",
-                                 self.guard.wrap("reference callback")(self.on_reference), 10, raw=True)
+        self.create_subscription(MultiDOFJointTrajectory, f"{self.prefix}reference_trajectory",
+                                 self.guard.wrap("reference callback")(self.on_reference), reference_qos(10),
+                                 raw=True)    # TRANSIENT_LOCAL: the plan published before we started
         # the keeper of the planner's mission start (stl_planner.boundary): re-latched here so a
         # restarted planner finds it (a killed planner's latched messages die with it)
         self.kept_mission_start = ""
         self._start_pub = None
-        self.create_subscription(String, f"/{self.name}/stl_plan/mission_start",
+        self.create_subscription(String, f"{self.prefix}stl_plan/mission_start",
                                  self.guard.wrap("mission start callback")(self.keep_mission_start), LATCHED)
         self.run_on_odometry = v["run_on_odometry"]
         self.path_every = max(1, int(v["path_every_ticks"]))
         if not self.run_on_odometry:
             self.create_timer(1.0 / v["rate_hz"], self.guard.wrap("control timer")(self.control_tick))
         self.ticks = 0
+        self._ended_reference = None     # the reference whose end was logged
         self.odometry_count = 0
         self.rejected_references = self.rejected_odometry = 0
         self.last_rejection = ""
@@ -182,7 +185,7 @@ class MPCNode(Node):
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
         timing = "on odometry" if self.run_on_odometry else f"{v['rate_hz']:g} Hz"
-        self.get_logger().info(f"MPC tracking /{self.name} with {v['solver']} ({timing})")
+        self.get_logger().info(f"MPC tracking {self.cmd_pub.topic_name} with {v['solver']} ({timing})")
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -229,7 +232,7 @@ class MPCNode(Node):
             return
         self.kept_mission_start = msg.data
         if self._start_pub is None:        # created only once there is something to keep
-            self._start_pub = self.create_publisher(String, f"/{self.name}/stl_plan/mission_start", LATCHED)
+            self._start_pub = self.create_publisher(String, f"{self.prefix}stl_plan/mission_start", LATCHED)
         self._start_pub.publish(String(data=msg.data))
 
     def reject(self, what: str, reason: str):
@@ -281,6 +284,11 @@ class MPCNode(Node):
         cmd.linear.y, cmd.linear.x, cmd.angular.z, cmd.linear.z = c.roll_deg, c.pitch_deg, c.yaw_rate_deg, c.thrust
         self.cmd_pub.publish(cmd)
         self.ticks += 1
+        ref = self.tracker.reference
+        if result.mode == "reference_ended" and ref is not None and ref is not self._ended_reference:
+            self._ended_reference = ref          # the terminal line, once per reference
+            self.get_logger().info(f"reference ended at {ref.end_time:.2f} s: holding its last point "
+                                   f"({', '.join(f'{x:.2f}' for x in ref.positions[-1])})")
         if result.predicted is not None and self.ticks % self.path_every == 0:
             self.publish_path(now, result.predicted)      # for RViz; 10 Hz is plenty
         self.publish_diagnostics(now, result)

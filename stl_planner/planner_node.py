@@ -5,6 +5,7 @@ Subscribes  /<name>/odom                      nav_msgs/Odometry (position in wor
 Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTrajectory, the spline
                                               every 20 ms with velocities and accelerations;
                                               header.stamp = the time the plan starts
+                                              (latched: TRANSIENT_LOCAL, depth 1)
             /<name>/stl_plan/path             nav_msgs/Path (the same spline, for RViz)
             /<name>/stl_plan/markers          visualization_msgs/MarkerArray: regions by role,
                                               control points, the hull bound of each segment
@@ -60,14 +61,14 @@ from .mission import Mission, MissionError, mission_from_yaml
 from .online import OnlineReplanner
 from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
 from .timing import TIMINGS
-from .ros_main import LastLine, Spec, check_set, declare, run_node
+from .ros_main import LastLine, Spec, check_set, declare, reference_qos, robot_scope, run_node
 from .ros_messages import markers_msg, path_msg, reference_msg, to_seconds, to_time
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics are /<robot_name>/..."),
+    "robot_name": Spec("cf1", "topics <robot_name>/... (relative; in a namespace with the default: the namespace's own)"),
     "world_frame": Spec("world", "frame_id of every published pose"),
     "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (settable while flying)"),
     "spline": Spec("catmull_rom", "spline kind", choices=SPLINE_KINDS),
@@ -93,6 +94,15 @@ WATCHDOG_PERIOD_S = 0.25
 REJECTION_REPORT_PERIOD_S = 1.0
 
 
+def settled_line(mission: str, t: float, verdicts: dict) -> str:
+    """The INFO line when every conjunct of a mission is decided."""
+    violated = [c for c, v in verdicts.items() if v == "violated"]
+    verdict = "violated" if violated else "satisfied"
+    detail = f" ({len(violated)} of {len(verdicts)} conjuncts violated: {'; '.join(violated)})" if violated \
+        else f" (all {len(verdicts)} conjuncts)"
+    return f"mission settled: {verdict} '{mission}' at mission time {t:.2f} s{detail}"
+
+
 @dataclass(frozen=True)
 class ActiveMission:
     """The mission being flown, swapped as a whole: a replan works on the one it started with."""
@@ -110,16 +120,17 @@ class PlannerNode(Node):
         self.guard = LastLine(self, lambda why: self.publish_diagnostics(
             None, f"internal error: {why}", DiagnosticStatus.ERROR))
         self.p = declare(self, PARAMETERS)
-        self.name, self.frame = self.p["robot_name"], self.p["world_frame"]
-        ns = f"/{self.name}"
-        self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, f"{ns}/reference_trajectory", 10)
-        self.path_pub = self.create_publisher(Path, f"{ns}/stl_plan/path", 10)
-        self.marker_pub = self.create_publisher(MarkerArray, f"{ns}/stl_plan/markers", 10)
-        self.mission_pub = self.create_publisher(String, f"{ns}/stl_plan/mission_active", LATCHED)
-        self.start_pub = self.create_publisher(String, f"{ns}/stl_plan/mission_start", LATCHED)
+        self.name, ns = robot_scope(self, self.p["robot_name"])
+        self.frame = self.p["world_frame"]
+        self._ns = ns
+        self.ref_pub = self.create_publisher(MultiDOFJointTrajectory, f"{ns}reference_trajectory", reference_qos())
+        self.path_pub = self.create_publisher(Path, f"{ns}stl_plan/path", 10)
+        self.marker_pub = self.create_publisher(MarkerArray, f"{ns}stl_plan/markers", 10)
+        self.mission_pub = self.create_publisher(String, f"{ns}stl_plan/mission_active", LATCHED)
+        self.start_pub = self.create_publisher(String, f"{ns}stl_plan/mission_start", LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Odometry, f"{ns}/odom", self.guard.wrap("odometry callback")(self.on_odometry), 10)
-        self.create_subscription(String, f"{ns}/stl_plan/mission",
+        self.create_subscription(Odometry, f"{ns}odom", self.guard.wrap("odometry callback")(self.on_odometry), 10)
+        self.create_subscription(String, f"{ns}stl_plan/mission",
                                  self.guard.wrap("mission callback")(self.on_mission), 10)
         self.position: np.ndarray | None = None
         self.replans = self.dropped = 0
@@ -132,7 +143,8 @@ class PlannerNode(Node):
         self._seq = 0
         self._start_records: list[dict] = []     # recorded mission starts heard (the last few)
         self._ready_since: float | None = None   # when the first plan could have been made
-        self.create_subscription(String, f"{ns}/stl_plan/mission_start",
+        self._settled_seq = 0                    # the mission whose settling was logged
+        self.create_subscription(String, f"{ns}stl_plan/mission_start",
                                  self.guard.wrap("mission start callback")(self.on_mission_start), LATCHED)
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_watchdog = Watchdog(self.p["clock_timeout_s"])
@@ -201,7 +213,7 @@ class PlannerNode(Node):
         return True
 
     def on_mission(self, msg: String):
-        self.load(msg.data, f"/{self.name}/stl_plan/mission")
+        self.load(msg.data, self.resolve_topic_name(f"{self._ns}stl_plan/mission"))
 
     def on_parameters(self, params) -> SetParametersResult:
         """`ros2 param set /planner_node mission <file or name>` switches missions too."""
@@ -298,6 +310,9 @@ class PlannerNode(Node):
             self.get_logger().info("a new mission arrived during the replan: its result is dropped")
             return
         if result.complete:
+            if self._settled_seq != active.seq:      # the terminal line, once per mission
+                self._settled_seq = active.seq
+                self.get_logger().info(settled_line(active.mission.name, t, result.settled))
             self.publish_diagnostics(result, result.reason)
             return
         if result.accepted:

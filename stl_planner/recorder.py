@@ -10,6 +10,7 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -29,6 +30,23 @@ RECORDED_TOPICS = {
     "/{name}/stl_plan/mission_start": "std_msgs/msg/String",
 }
 LATCHED_TOPICS = {"/{name}/stl_plan/mission_active", "/{name}/stl_plan/mission_start"}
+
+
+# what the package's publishers of each topic offer (depth, durability); every one is reliable
+# and keep-last. Written as the bag's offered_qos_profiles, so `ros2 bag play` latches again
+# what was latched (mission_active, mission_start, reference_trajectory).
+OFFERED_QOS = {pattern: (10, "volatile") for pattern in RECORDED_TOPICS}
+OFFERED_QOS.update({pattern: (1, "transient_local") for pattern in LATCHED_TOPICS})
+OFFERED_QOS["/{name}/reference_trajectory"] = (1, "transient_local")   # ros_main.reference_qos
+_INFINITE = QosTime(sec=9223372036, nsec=854775807)    # RMW_DURATION_INFINITE, as rosbag2 writes it
+
+
+def offered_qos(pattern: str) -> Qos:
+    depth, durability = OFFERED_QOS[pattern]
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth, reliability=QosReliability.RELIABLE,
+               durability=QosDurability[durability.upper()], deadline=_INFINITE, lifespan=_INFINITE,
+               liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=_INFINITE,
+               avoid_ros_namespace_conventions=False)
 
 
 def is_latched(topic: str) -> bool:
@@ -58,7 +76,8 @@ class Recorder(Node):
         self.closed = False
         for pattern, msgtype in RECORDED_TOPICS.items():
             topic = pattern.format(name=robot_name)
-            conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+            conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                              offered_qos_profiles=[offered_qos(pattern)])
             latched = pattern in LATCHED_TOPICS
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

@@ -146,6 +146,34 @@ def check_set(specs: dict, params, runtime: frozenset = frozenset()) -> SetParam
     return SetParametersResult(successful=True)
 
 
+DEFAULT_ROBOT_NAME = "cf1"
+
+
+def reference_qos(depth: int = 1):
+    """<name>/reference_trajectory: reliable and TRANSIENT_LOCAL (latched), so an MPC started
+    after the planner published (or settled) still gets the last plan. A publisher of references
+    must offer TRANSIENT_LOCAL too: the MPC's subscription requests it."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def robot_scope(node, robot_name: str) -> tuple[str, str]:
+    """(the vehicle's name, the prefix of its topics), relative to the node's namespace.
+
+    In the root namespace the topics are `<robot_name>/...` (the default cf1: /cf1/pose, as
+    always). In another namespace with robot_name at its default the topics are the namespace's
+    own (`__ns:=/cf2`: /cf2/pose) and the vehicle is named after the namespace's last part (cf2:
+    odometry child_frame_id, diagnostics names); a robot_name set to anything else is a
+    sub-namespace there (`__ns:=/swarm -p robot_name:=cf3`: /swarm/cf3/pose). The names stay
+    relative, so `-r pose:=...` style remapping applies; /clock and /diagnostics are absolute."""
+    namespace = node.get_namespace()
+    if namespace != "/" and robot_name == DEFAULT_ROBOT_NAME:
+        return namespace.rstrip("/").rsplit("/", 1)[-1], ""
+    return robot_name, f"{robot_name}/"
+
+
 class LastLine:
     """A node's last line of defence around its callbacks: an unexpected exception is logged
     with its traceback once (later ones as one throttled line) and counted, instead of taking
@@ -198,13 +226,44 @@ def shutdown(context=None) -> None:
             raise
 
 
+def wants_help(argv) -> bool:
+    """--help or -h among the program's own arguments (those before --ros-args)."""
+    own = list(argv[1:])
+    if "--ros-args" in own:
+        own = own[:own.index("--ros-args")]
+    return "--help" in own or "-h" in own
+
+
+def usage(node_class, specs: dict) -> str:
+    """The node's parameters, their defaults and what they mean (its PARAMETERS)."""
+    doc = (sys.modules[node_class.__module__].__doc__ or "").strip().splitlines()
+    prog = doc[0].split(":")[0] if doc and ":" in doc[0] else node_class.__name__
+    lines = [f"usage: ros2 run stl_planner {prog} [-h] [--ros-args [-p NAME:=VALUE] "
+             f"[--params-file FILE] [-r __ns:=/NS] ...]", ""]
+    if doc:
+        lines += [doc[0], ""]
+    lines.append("parameters (name, type, default: description):")
+    width = max(map(len, specs), default=0)
+    for name, spec in specs.items():
+        lines.append(f"  {name:<{width}}  {_type_name(spec.default).split()[-1]}, "
+                     f"{spec.default!r}: {spec.description}")
+    return "\n".join(lines)
+
+
 def run_node(node_class, args=None) -> None:
     """Spin one node until Ctrl-C or shutdown; a bad configuration is one line on stderr, exit 2.
+    `--help`/`-h` (before any --ros-args) prints the usage and the parameters and exits 0
+    without starting ROS.
 
     A Ctrl-C that lands while rclpy converts a received message into a Python object comes out
     of spin() as rclpy's RuntimeError ("Unable to convert call argument ...") instead of
     KeyboardInterrupt; it is an interrupt all the same (the SIGINT was seen), and ends the node
     like one. A RuntimeError without a SIGINT is raised."""
+    argv = sys.argv if args is None else args
+    if wants_help(argv):
+        specs = getattr(sys.modules[node_class.__module__], "PARAMETERS", {})
+        print(usage(node_class, specs))
+        raise SystemExit(0)
     interrupted = []
 
     def on_sigint(signum, frame):      # Python's handler, which rclpy's own handler chains to

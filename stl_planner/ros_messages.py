@@ -108,9 +108,13 @@ def _point(xyz) -> Point:
 
 
 def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
-    """Regions coloured by role (obstacles red, one colour per target group), control points,
-    and the hull bound (4.1)/(2.48) of each spline segment."""
+    """A DELETEALL first (so a mission switch, or a plan with fewer segments, leaves nothing old
+    in RViz), then regions coloured by role (obstacles red, one colour per target group),
+    control points, and the hull bound (4.1)/(2.48) of each spline segment."""
     out = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.frame_id = frame
+    out.markers.append(clear)
     roles = region_roles(mission)
     groups = max([g for role, g in roles.values() if role == "target"] + [0]) + 1
     for i, (name, box) in enumerate(mission.regions.items()):

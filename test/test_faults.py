@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from stl_planner.ros_main import reference_qos
 from rosutil import Spinner, domain_id, straight_reference, wait_for
 from stl_planner.mission import MissionError
 
@@ -454,7 +455,7 @@ class Probe(Node):
         self.create_subscription(Twist, "/cf1/cmd_vel_legacy", self.cmds.append, 100)
         self.odom = self.create_publisher(Odometry, "/cf1/odom", 10)
         self.mission = self.create_publisher(String, "/cf1/stl_plan/mission", 10)
-        self.ref = self.create_publisher(MultiDOFJointTrajectory, "/cf1/reference_trajectory", 10)
+        self.ref = self.create_publisher(MultiDOFJointTrajectory, "/cf1/reference_trajectory", reference_qos(10))
         self.clock = self.create_publisher(Clock, "/clock", 10)
 
     def status(self, node):

@@ -15,6 +15,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from crazyflie_sim.params import hover_pwm
 from crazyflie_sim.sim_node import SimNode
 from mpc_tracker.mpc_node import MPCNode
+from stl_planner.ros_main import reference_qos
 from rosutil import Spinner, straight_reference, wait_for
 
 
@@ -32,7 +33,7 @@ class Probe(Node):
         self.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
         self.create_subscription(PoseStamped, "/cf1/pose", self.poses.append, 50)
         self.odom = self.create_publisher(Odometry, "/cf1/odom", 10)
-        self.ref = self.create_publisher(MultiDOFJointTrajectory, "/cf1/reference_trajectory", 10)
+        self.ref = self.create_publisher(MultiDOFJointTrajectory, "/cf1/reference_trajectory", reference_qos(10))
 
 
 def mpc_diag(probe):
