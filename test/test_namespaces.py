@@ -18,6 +18,7 @@ def endpoints(node: Node, topic: str, kind: str) -> set:
     return {(i.node_namespace, i.node_name) for i in infos}
 
 
+@pytest.mark.timeout(120)
 def test_two_vehicles_in_two_namespaces():
     with Spinner() as sp:
         ctx = sp.context

@@ -1,4 +1,5 @@
 """The bag's metadata.yaml names the QoS the publishers offer: latched topics transient_local."""
+import pytest
 import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -8,6 +9,7 @@ from rosutil import Spinner, wait_for
 from stl_planner.recorder import Recorder
 
 
+@pytest.mark.timeout(60)
 def test_bag_metadata_has_the_offered_qos(tmp_path):
     with Spinner() as ros:
         rec = ros.add(Recorder(tmp_path / "bag", context=ros.context))
