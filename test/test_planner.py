@@ -215,3 +215,13 @@ def test_no_cold_fallback_once_the_warm_solve_used_half_the_wall_time(monkeypatc
     monkeypatch.setattr(planner, "_run", slow_failing_warm)
     plan = planner.solve(start=m.start + 0.05, warm=first)
     assert calls == ["warm"] and not plan.ok
+
+
+def test_a_plan_from_a_later_time_is_judged_in_absolute_mission_time():
+    """solve(t0 > 0, verify=True) judged the formula from t0 while the NLP encodes absolute
+    mission time: every deadline was shifted by t0."""
+    m = mission("timed_delivery")
+    plan = SplinePlanner(m, PlannerOptions(N=8, timing="centripetal")).solve(t0=15.0)
+    expected = robustness(m.formula, plan.make_spline(), m.regions, 0.0)
+    shifted = robustness(m.formula, plan.make_spline(), m.regions, 15.0)
+    assert plan.robustness == pytest.approx(expected) and expected != pytest.approx(shifted)
