@@ -17,3 +17,16 @@ sim_node:
     seed: 0
     motor_time_constant: 0.015      # s, first-order rpm lag (0: none)
     linear_drag: 0.0                # N per m/s
+    # seeded disturbances (crazyflie_sim/disturbances.py), all off; `seed` makes a disturbed run repeat
+    wind: [0.0, 0.0, 0.0]           # m/s, constant, world frame
+    gust_rms: 0.0                   # m/s per axis, first-order Gauss-Markov gusts
+    gust_time_constant: 1.0         # s
+    wind_drag_coefficient: 0.00746  # N s/m (Foerster 2015's drag factor at hover rotor speed)
+    motor_thrust_std: 0.0           # per-motor thrust factor drawn once from N(1, std)
+    motor_thrust_factors: [1.0, 1.0, 1.0, 1.0]   # explicit M1..M4 (all 1: none)
+    payload_mass: 0.0               # kg the controller is not told about
+    payload_offset: 0.0             # m below the centre of mass
+    pose_position_std: 0.0          # m, noise on the published position
+    pose_velocity_std: 0.0          # m/s
+    pose_yaw_std: 0.0               # rad
+    pose_latency: 0.0               # s, delay of pose and odometry

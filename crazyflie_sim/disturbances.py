@@ -59,6 +59,19 @@ class DisturbanceConfig:
     pose_yaw_std: float = 0.0          # rad (rotation about world z; roll/pitch exact)
     pose_latency: float = 0.0          # s, fixed delay of pose and odometry
 
+    def active(self) -> dict:
+        """The settings that differ from their defaults (what a report should say was on)."""
+        from dataclasses import fields
+
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name != "seed" and value != f.default:
+                out[f.name] = list(value) if isinstance(value, tuple) else value
+        if out:
+            out["seed"] = self.seed
+        return out
+
     def __post_init__(self):
         wind = tuple(float(w) for w in self.wind)
         object.__setattr__(self, "wind", wind)

@@ -31,6 +31,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from . import params as P
+from .disturbances import DisturbanceConfig
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
@@ -51,11 +53,37 @@ PARAMETERS = {
     "wait_for_first_command": Spec(True, "time stands still until the first setpoint"),
     "position_noise": Spec(0.0, "std [m]", low=0.0),
     "velocity_noise": Spec(0.0, "std [m/s]", low=0.0),
-    "seed": Spec(0, "noise seed"),
+    "seed": Spec(0, "seed of the noise and of every disturbance (the same seed repeats a run exactly)", low=0),
+    # seeded disturbances (disturbances.DisturbanceConfig), all off by default
+    "wind": Spec([0.0, 0.0, 0.0], "constant wind, world frame [m/s]"),
+    "gust_rms": Spec(0.0, "RMS of the first-order Gauss-Markov gusts per axis [m/s]", low=0.0),
+    "gust_time_constant": Spec(1.0, "gust correlation time [s]", positive=True),
+    "wind_drag_coefficient": Spec(P.WIND_DRAG_COEFFICIENT, "drag per m/s of relative air speed [N s/m]", low=0.0),
+    "motor_thrust_std": Spec(0.0, "std of each motor's thrust factor, drawn once from N(1, std)", low=0.0),
+    "motor_thrust_factors": Spec([1.0, 1.0, 1.0, 1.0], "explicit thrust factors M1..M4 (all 1: none)", low=0.0),
+    "payload_mass": Spec(0.0, "extra mass the controller is not told about [kg]", low=0.0),
+    "payload_offset": Spec(0.0, "payload below the centre of mass [m]", low=0.0),
+    "pose_position_std": Spec(0.0, "noise on the published position [m]", low=0.0),
+    "pose_velocity_std": Spec(0.0, "noise on the published velocity [m/s]", low=0.0),
+    "pose_yaw_std": Spec(0.0, "noise on the published yaw [rad]", low=0.0),
+    "pose_latency": Spec(0.0, "delay of pose and odometry [s]", low=0.0),
     "motor_time_constant": Spec(0.015, "first-order rpm lag [s] (0: none)", low=0.0),
     "linear_drag": Spec(0.0, "N per m/s", low=0.0),
     "autostart": Spec(True, "start publishing at once (a runner may start it later)"),
 }
+
+
+def disturbance_config(val: dict) -> DisturbanceConfig:
+    """The node's disturbance parameters as the simulator's settings."""
+    factors = tuple(val["motor_thrust_factors"])
+    return DisturbanceConfig(
+        seed=val["seed"], wind=tuple(val["wind"]), gust_rms=val["gust_rms"],
+        gust_time_constant=val["gust_time_constant"], drag_coefficient=val["wind_drag_coefficient"],
+        motor_thrust_std=val["motor_thrust_std"],
+        motor_thrust_factors=None if factors == (1.0, 1.0, 1.0, 1.0) else factors,
+        payload_mass=val["payload_mass"], payload_offset=val["payload_offset"],
+        pose_position_std=val["pose_position_std"], pose_velocity_std=val["pose_velocity_std"],
+        pose_yaw_std=val["pose_yaw_std"], pose_latency=val["pose_latency"])
 
 
 class SimNode(Node):
@@ -73,7 +101,8 @@ class SimNode(Node):
             physics_rate_hz=val["physics_rate_hz"], position_noise=val["position_noise"],
             velocity_noise=val["velocity_noise"], seed=val["seed"],
             vehicle=VehicleParams(motor_time_constant=val["motor_time_constant"],
-                                  linear_drag=val["linear_drag"])))
+                                  linear_drag=val["linear_drag"]),
+            disturbances=disturbance_config(val)))
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pose_pub = self.create_publisher(PoseStamped, f"{prefix}pose", qos)
         self.odom_pub = self.create_publisher(Odometry, f"{prefix}odom", qos)

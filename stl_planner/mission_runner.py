@@ -39,6 +39,7 @@ import time
 from pathlib import Path
 
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -46,6 +47,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
 from crazyflie_sim.sim_node import SimNode
 from mpc_tracker.mpc_node import MPCNode
 
@@ -239,44 +241,40 @@ def _drain(executor, recorder, others, idle_spins: int = 5, timeout: float = 1.0
         idle = idle + 1 if sum(recorder.counts.values()) == before else 0
 
 
-def parse_planner_params(items) -> dict:
-    """`NAME=VALUE` overrides of planner_node parameters, typed as the node declares them;
-    ValueError naming the bad one."""
+def parse_node_params(items, specs: dict, flag: str) -> dict:
+    """`NAME=VALUE` overrides of a node's parameters (`specs`: the node's PARAMETERS), typed as
+    the node declares them (VALUE in YAML: `0.1`, `true`, `[1.0, 0, 0]`); ValueError naming the
+    bad one."""
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
-        spec = PLANNER_PARAMETERS.get(key)
+        spec = specs.get(key)
         if not sep or spec is None:
-            raise ValueError(f"--planner-param {item}: expected NAME=VALUE with NAME one of "
-                             f"{', '.join(sorted(PLANNER_PARAMETERS))}")
-        default = spec.default
+            raise ValueError(f"{flag} {item}: expected NAME=VALUE with NAME one of {', '.join(sorted(specs))}")
         try:
-            if isinstance(default, bool):
-                if text.lower() not in ("true", "false"):
-                    raise ValueError(text)
-                value = text.lower() == "true"
-            elif isinstance(default, int):
-                value = int(text)
-            elif isinstance(default, float):
-                value = float(text)
-            else:
-                value = text
+            value = text if isinstance(spec.default, str) else yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"{flag} {item}: {text!r} is not a value") from None
+        try:
             out[key] = coerce(key, value, spec)
         except ParameterError as err:
-            raise ValueError(f"--planner-param {item}: {err}") from None
-        except ValueError:
-            raise ValueError(f"--planner-param {item}: expected {type(default).__name__} "
-                             f"(default {default!r})") from None
+            raise ValueError(f"{flag} {item}: {err}") from None
     return out
+
+
+def parse_planner_params(items) -> dict:
+    return parse_node_params(items, PLANNER_PARAMETERS, "--planner-param")
 
 
 def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: float = 1.0,
                 report=None, spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
                 domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
-                planner_params: dict | None = None, planner_executor: str = "auto") -> dict:
+                planner_params: dict | None = None, planner_executor: str = "auto",
+                sim_params: dict | None = None) -> dict:
     """Fly `mission_file` and return the report (also written to `report` if given).
 
     planner_params: planner_node parameters to override (e.g. {"safety_margin": 0.1}).
+    sim_params: sim_node parameters to override (e.g. {"wind": [0.5, 0, 0], "seed": 3}).
     planner_executor: "process", "thread", "shared" or "auto" (shared in lockstep, else process;
     see the module docstring).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
@@ -305,7 +303,8 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
         result = _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
                       altitude_2d, wall_timeout, planner_params, stop, planner_executor,
-                      domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+                      domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
+                      sim_params)
         result["bag"] = str(bag_dir) if keep_bag else None
         result["interrupted"] = stop["flag"]
         if report:
@@ -321,7 +320,8 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
 
 
 def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-         wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0) -> dict:
+         wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0,
+         sim_params=None) -> dict:
     sim_time = [Parameter("use_sim_time", value=True)]
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
     nodes, recorder, planner_thread, child = [], None, None, None
@@ -331,7 +331,8 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         sim = SimNode(context=ctx, parameter_overrides=[
             Parameter("lockstep", value=lockstep), Parameter("real_time_factor", value=float(realtime_factor)),
             Parameter("initial_position", value=[float(x) for x in start]),
-            Parameter("start_hovering", value=True), Parameter("autostart", value=False)])
+            Parameter("start_hovering", value=True), Parameter("autostart", value=False)]
+            + [Parameter(k, value=v) for k, v in (sim_params or {}).items()])
         nodes = [recorder, sim]
         mpc = MPCNode(context=ctx, parameter_overrides=sim_time + [
             Parameter("run_on_odometry", value=lockstep), Parameter("mission", value=str(path))])
@@ -393,7 +394,8 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         _drain(executor, recorder, [n for n in nodes if n is not recorder and n in executor.get_nodes()])
         flown = sim.sim.time - (first_start if first_start is not None else sim.sim.time)
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
-                "time_mode": mode, "planner_executor": planner_executor}
+                "time_mode": mode, "planner_executor": planner_executor,
+                "disturbances": sim.sim.config.disturbances.active()}
         conn = recorder.writer.add_connection(RUN_INFO_TOPIC.format(name="cf1"), "std_msgs/msg/String",
                                               typestore=recorder.typestore)
         raw = recorder.typestore.serialize_cdr(recorder.typestore.types["std_msgs/msg/String"](
@@ -455,6 +457,9 @@ def main(argv=None) -> int:
     ap.add_argument("--altitude", type=float, default=0.5, help="flight altitude of 2D missions [m]")
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE",
                     help="override a planner_node parameter (repeatable), e.g. safety_margin=0.1")
+    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a sim_node parameter (repeatable), e.g. wind=[0.5,0,0] seed=3 "
+                         "(disturbances: see `sim_node --help`)")
     ap.add_argument("--planner-executor", choices=PLANNER_EXECUTORS, default="auto",
                     help="process: planner_node in a process of its own, so nothing it does delays an "
                          "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
@@ -464,13 +469,14 @@ def main(argv=None) -> int:
         ap.error(f"--realtime {args.realtime}: expected a positive factor")
     try:
         overrides = parse_planner_params(args.planner_param)
+        sim_overrides = parse_node_params(args.sim_param, SIM_PARAMETERS, "--sim-param")
     except ValueError as err:
         ap.error(str(err))
     try:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
                              N=args.N, altitude_2d=args.altitude, planner_params=overrides,
-                             planner_executor=args.planner_executor)
+                             planner_executor=args.planner_executor, sim_params=sim_overrides)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR

@@ -181,7 +181,7 @@ def test_planner_params_on_the_command_line_are_typed_as_declared():
     assert parse_planner_params(["N=9", "safety_margin=0.1", "spline=rest_to_rest", "k=50"]) == {
         "N": 9, "safety_margin": 0.1, "spline": "rest_to_rest", "k": 50.0}
     assert isinstance(parse_planner_params(["N=9"])["N"], int)
-    for bad, words in [("N=abc", "expected int"), ("N=9.5", "expected int"), ("nope=1", "NAME one of"),
+    for bad, words in [("N=abc", "expected an integer"), ("N=9.5", "expected an integer"), ("nope=1", "NAME one of"),
                        ("k=0.5", ">= 1"), ("spline=bogus", "one of")]:
         with pytest.raises(ValueError, match=words):
             parse_planner_params([bad])
