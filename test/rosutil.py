@@ -82,3 +82,34 @@ def straight_reference(stamp, start, end, duration=4.0, transforms=True):
         pt.time_from_start = Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
         msg.points.append(pt)
     return msg
+
+
+def odometry_msg(stamp, xyz):
+    """A nav_msgs/Odometry in `world` for vehicle cf1 at position xyz, level, at rest."""
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id, msg.child_frame_id = "world", "cf1"
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, xyz)
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def interrupt_after_mpc_ticks(monkeypatch, ticks: int):
+    """SIGINT to this process right after the MPC's `ticks`-th control tick: an interrupt at a
+    chosen moment of a run, never at a lucky one."""
+    import signal
+
+    from mpc_tracker.tracker import Tracker
+
+    tick, calls = Tracker.tick, [0]
+
+    def tick_then_interrupt(self, *args, **kwargs):
+        result = tick(self, *args, **kwargs)
+        calls[0] += 1
+        if calls[0] == ticks:
+            signal.raise_signal(signal.SIGINT)
+        return result
+
+    monkeypatch.setattr(Tracker, "tick", tick_then_interrupt)

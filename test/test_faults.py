@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from stl_planner.ros_main import reference_qos
-from rosutil import Spinner, domain_id, straight_reference, wait_for
+from rosutil import Spinner, domain_id, odometry_msg, straight_reference, wait_for
 from stl_planner.mission import MissionError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -470,12 +470,7 @@ class Probe(Node):
         return [st.message for msg in list(self.diags) for st in msg.status if st.name == f"cf1/{node}"]
 
     def send_odom(self, xyz, stamp=None):
-        msg = Odometry()
-        msg.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
-        msg.header.frame_id, msg.child_frame_id = "world", "cf1"
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, xyz)
-        msg.pose.pose.orientation.w = 1.0
-        self.odom.publish(msg)
+        self.odom.publish(odometry_msg(stamp if stamp is not None else self.get_clock().now().to_msg(), xyz))
 
 
 @pytest.mark.timeout(60)

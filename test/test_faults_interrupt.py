@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from mpc_tracker.mpc import DoubleIntegratorMPC, Limits, MPCConfig
+from rosutil import interrupt_after_mpc_ticks
 
 SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
 # the MPC's QP with OSQP iterating for seconds (no termination checks): a window no interrupt misses
@@ -157,18 +158,7 @@ def test_interrupt_before_the_first_plan(tmp_path, monkeypatch, stray_sigints, c
 
 @pytest.mark.timeout(90)
 def test_interrupt_between_two_control_ticks(tmp_path, monkeypatch, stray_sigints, capfd):
-    from mpc_tracker.tracker import Tracker
-
-    tick, calls = Tracker.tick, [0]
-
-    def tick_then_interrupt(self, *args, **kwargs):
-        result = tick(self, *args, **kwargs)
-        calls[0] += 1
-        if calls[0] == 150:
-            signal.raise_signal(signal.SIGINT)
-        return result
-
-    monkeypatch.setattr(Tracker, "tick", tick_then_interrupt)
+    interrupt_after_mpc_ticks(monkeypatch, 150)
     r, bag, report = _fly(tmp_path)
     _ended_cleanly(r, bag, report, stray_sigints, capfd)
     assert r["planned"] and 0 < r["flight_time_s"] < 4 and r["verdict"] == "undecided"

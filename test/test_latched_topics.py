@@ -10,7 +10,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from mpc_tracker.mpc_node import MPCNode
-from rosutil import Spinner, wait_for
+from rosutil import Spinner, odometry_msg, wait_for
 from stl_planner.planner_node import PlannerNode
 
 SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
@@ -25,12 +25,7 @@ class Probe(Node):
         self.odom = self.create_publisher(Odometry, "/cf1/odom", 10)
 
     def send_odom(self, xyz):
-        msg = Odometry()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id, msg.child_frame_id = "world", "cf1"
-        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, xyz)
-        msg.pose.pose.orientation.w = 1.0
-        self.odom.publish(msg)
+        self.odom.publish(odometry_msg(self.get_clock().now().to_msg(), xyz))
 
 
 @pytest.mark.timeout(60)

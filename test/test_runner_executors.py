@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from rosutil import domain_id
+from rosutil import domain_id, interrupt_after_mpc_ticks
 
 SHORT = Path(__file__).parent / "data" / "short_mission.yaml"
 
@@ -79,7 +79,6 @@ def test_the_planner_in_a_process_of_its_own(tmp_path, monkeypatch):
 
 @pytest.mark.timeout(120)
 def test_an_interrupt_stops_the_planner_process_too(tmp_path, monkeypatch):
-    from mpc_tracker.tracker import Tracker
     from stl_planner import mission_runner
 
     made, stray = [], []
@@ -89,17 +88,8 @@ def test_an_interrupt_stops_the_planner_process_too(tmp_path, monkeypatch):
         real(self, *args, **kwargs)
         made.append(self)
 
-    tick, calls = Tracker.tick, [0]
-
-    def tick_then_interrupt(self, *args, **kwargs):
-        result = tick(self, *args, **kwargs)
-        calls[0] += 1
-        if calls[0] == 150:
-            signal.raise_signal(signal.SIGINT)
-        return result
-
     monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
-    monkeypatch.setattr(Tracker, "tick", tick_then_interrupt)
+    interrupt_after_mpc_ticks(monkeypatch, 150)
     previous = signal.signal(signal.SIGINT, lambda *_: stray.append(time.monotonic()))
     try:
         r, bag = _fly(tmp_path, "process")
