@@ -60,6 +60,16 @@ class OnlineReplanner:
         self.positions: list[np.ndarray] = []
         self.current: Plan | None = None
         self.current_robustness = -math.inf
+        self.peers: tuple = ()
+
+    def set_peers(self, peers) -> None:
+        """Other vehicles' plans (separation.PeerPlan, in this mission's time): the next replans
+        keep options.separation_m from them, and a plan that does not is never accepted."""
+        peers = tuple(peers)
+        if len(peers) > self.planner.opt.max_peers:
+            raise ValueError(f"{len(peers)} peers, but the planner was built for at most "
+                             f"{self.planner.opt.max_peers} (PlannerOptions.max_peers)")
+        self.peers = peers
 
     @property
     def done(self) -> np.ndarray:
@@ -153,7 +163,8 @@ class OnlineReplanner:
         start_velocity = (None if self.current is None
                           else self.current.make_spline().evaluate([now])[1][0])
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
-                                  verify=False, first_duration=first_dt, start_velocity=start_velocity)
+                                  verify=False, first_duration=first_dt, start_velocity=start_velocity,
+                                  peers=self.peers)
         solve_time = time.perf_counter() - start
         verdicts = self.verdicts()
         if not plan.ok:
@@ -169,7 +180,7 @@ class OnlineReplanner:
                 # the warm plan stopped satisfying the formula, and so did the current one: back
                 # to the first stage (its tours from here), within what is left of the deadline
                 fresh = self.planner.solve(start=position, t0=now, done=self.done, verify=False,
-                                           start_velocity=start_velocity)
+                                           start_velocity=start_velocity, peers=self.peers)
                 solve_time = time.perf_counter() - start
                 if fresh.ok and solve_time <= self.deadline:
                     fresh_rho = self.predicted_robustness(fresh, now)

@@ -35,6 +35,7 @@ from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
 from .robustness import DEFAULT_DT, robustness
+from .separation import DEFAULT_SEPARATION_M, PeerGrid, min_distance
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, RestToRestTiming,
                      Timing)
@@ -49,6 +50,8 @@ DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above an
 # with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
 INTERRUPTED = ("User_Requested_Stop",)
 SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
+PEER_CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
+SEPARATION_TOLERANCE_M = 1e-3
 MODES = ("robust", "boolean")
 
 
@@ -100,6 +103,10 @@ class PlannerOptions:
     # a flown trajectory lags its plan, and with temporal predicates weighted by M a plan that
     # maximises spatial robustness otherwise arrives with only rho/M seconds to spare.
     deadline_margin_s: float = 0.0
+    # fleets (separation.py): keep separation_m from each of up to max_peers other vehicles'
+    # plans at the same moment (0: no peers, nothing built)
+    max_peers: int = 0
+    separation_m: float = DEFAULT_SEPARATION_M
 
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
@@ -112,6 +119,8 @@ class PlannerOptions:
             raise ValueError(f"N must be in [{N_MIN_USER}, {N_MAX}], got {self.N}")
         if self.k < 1 or self.M <= 0:
             raise ValueError("need k >= 1 and M > 0")
+        if self.max_peers < 0 or not self.separation_m > 0:
+            raise ValueError("need max_peers >= 0 and separation_m > 0")
 
 
 @dataclass
@@ -135,6 +144,7 @@ class Plan:
     timing: str = "centripetal"
     start_velocity: np.ndarray | None = None   # free timing: the spline's first tangent
     end_velocity: np.ndarray | None = None     # free timing: zero (at rest at the last point)
+    peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -177,6 +187,7 @@ class SplinePlanner:
                                   free_timing=self.timing.has_duration_variables and options.spline == "catmull_rom")
         self.N = int(options.N) if options.N else self.automatic_N()
         self._grown: SplinePlanner | None = None   # the same planner with more points (solve())
+        self._peers: tuple = ()                       # the other vehicles' plans (solve(peers=))
         self._build()
         self.build_time = time.perf_counter() - t_build
 
@@ -269,6 +280,7 @@ class SplinePlanner:
                 lbg.append(max(term.hi, 0.0) + opt.safety_margin)
                 ubg.append(ca.inf)
             clearance_terms += terms
+        crowd = self._build_separation(q, t, durations, v0, g, lbg, ubg)
         rho = enc.smin(parts + (clearance_terms if timing.tight_hulls else []))
         self.epsilon = max(abs(rho.lo), abs(rho.hi))
         if opt.mode == "boolean":
@@ -285,9 +297,11 @@ class SplinePlanner:
 
         if unsafe.numel():
             objective = objective + SAFETY_PENALTY * unsafe[0]
-        x = ca.vertcat(ca.vec(Q), A, Tdur, unsafe, slack)
-        self._n_unsafe = unsafe.numel()
-        p = ca.vertcat(q0, t0, done, first_dt, fix_first, v0, T_ref)
+        if crowd.numel():
+            objective = objective + SAFETY_PENALTY * crowd[0]
+        x = ca.vertcat(ca.vec(Q), A, Tdur, unsafe, crowd, slack)
+        self._n_unsafe, self._n_crowd = unsafe.numel(), crowd.numel()
+        p = ca.vertcat(q0, t0, done, first_dt, fix_first, v0, T_ref, self._peer_values)
         self._n_T = Tdur.numel()
         self.n_g = len(g)
         nlp = {"x": x, "p": p, "f": objective, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
@@ -319,13 +333,47 @@ class SplinePlanner:
             lo, hi = timing.variable_bounds(N - 1, m.horizon)
             lbx.append(lo)
             ubx.append(hi)
-        if unsafe.numel():
+        for _ in range(unsafe.numel() + crowd.numel()):
             lbx.append([0.0])
             ubx.append([ca.inf])
         if opt.mode == "boolean":
             lbx.append([0.0])
             ubx.append([ca.inf])
         self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
+
+    def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
+        """Fleets: the distance from each peer's plan (a parameter: its positions on a fixed time
+        grid, linearly interpolated) at PeerGrid.FRACTIONS of every segment and over the final
+        hover, plus one shared elastic slack, >= separation_m. Two vehicles passing each other
+        at relative speed w between samples Delta apart come closest between them, by
+        sqrt(d^2 - (w Delta/2)^2) on straight lines: each sample asks for
+        sqrt(separation^2 + (w Delta/2)^2), w the largest relative speed the limits allow.
+        Returns the slack (empty without peers); the exact check in _plan_from judges."""
+        opt, d = self.opt, self.d
+        self._peer_grid = PeerGrid(self.mission.horizon, d, opt.max_peers)
+        self._peer_values = ca.SX.sym("peers", self._peer_grid.size)
+        self._separation_rows = []
+        if not opt.max_peers:
+            return ca.SX.sym("crowd", 0)
+        crowd = ca.SX.sym("crowd")
+        fractions = PeerGrid.FRACTIONS
+        w = 2.0 * self.mission.limits.velocity * math.sqrt(d)
+        samples = [(when, where, durations[k // len(fractions)] / len(fractions))
+                   for k, (when, where) in enumerate(self.timing.positions(q, t, durations, v0, fractions))]
+        H = self.mission.horizon
+        hover = (H - t[-1]) / 4
+        samples += [(t[-1] + s * (H - t[-1]), q[-1], hover) for s in (0.0, 0.25, 0.5, 0.75, 1.0)]
+        interpolate = ca.interpolant("peer", "linear", [self._peer_grid.times], d)
+        for j in range(opt.max_peers):
+            values = self._peer_values[self._peer_grid.slice(j)]
+            for when, where, spacing in samples:
+                other = interpolate(ca.fmin(ca.fmax(when, 0.0), H), values)
+                self._separation_rows.append(len(lbg))
+                g.append(ca.sqrt(ca.sumsqr(where - other) + 1e-6) + crowd
+                         - ca.sqrt(opt.separation_m ** 2 + (w * spacing / 2) ** 2))
+                lbg.append(0.0)
+                ubg.append(ca.inf)
+        return crowd
 
     # ------------------------------------------------------------------ guesses
     def _params(self, start, t0: float, done=None, first_duration: float | None = None,
@@ -336,13 +384,18 @@ class SplinePlanner:
         fixed = first_duration is not None and self.timing.keeps_first_arrival
         v0 = np.zeros(self.d) if start_velocity is None else np.asarray(start_velocity, float)
         return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)], v0,
-                               np.ones(self._n_T)])
+                               np.ones(self._n_T), self._peer_grid.values(self._peers)])
 
     def _unsafe_index(self) -> int:
         return (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
 
     def _start_velocity(self, p) -> np.ndarray:
-        return p[len(p) - self._n_T - self.d:len(p) - self._n_T]
+        k = self.d + 1 + len(self.conjuncts) + 2
+        return p[k:k + self.d]
+
+    def _T_ref_slice(self) -> slice:
+        k = self.d + 1 + len(self.conjuncts) + 2 + self.d
+        return slice(k, k + self._n_T)
 
     def _with_reference(self, p, x, first_duration: float | None = None):
         """(p, x) with the durations' reference set to the durations of the primal point x, the
@@ -355,7 +408,7 @@ class SplinePlanner:
         p, x = p.copy(), np.array(x, float)
         if first_duration is not None:
             x[nq + na] = np.clip(first_duration, self._lbx[nq + na], self._ubx[nq + na])
-        p[len(p) - self._n_T:] = x[nq + na:nq + na + self._n_T]
+        p[self._T_ref_slice()] = x[nq + na:nq + na + self._n_T]
         return p, x
 
     def _pack(self, points, durations, aux, p) -> np.ndarray:
@@ -366,16 +419,18 @@ class SplinePlanner:
         if self.timing.has_duration_variables:
             durations = self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
             parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
-        if self._n_unsafe:
-            parts.append([0.0])
+        parts.append(np.zeros(self._n_unsafe + self._n_crowd))
         if self.opt.mode == "boolean":
             parts.append([0.0])
         x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
-        if self._n_unsafe:                 # just enough slack to make the guess's hulls feasible
-            k = self._unsafe_index()
-            rows = np.array(self._safety_rows)
-            gv = np.asarray(self._g(x, p)).ravel()[rows]
-            x[k] = max(0.0, float(np.max(self._lbg[rows] - gv)))
+        # just enough elastic slack to make the guess's hulls (and separations) feasible
+        k = self._unsafe_index()
+        for n, rows in ((self._n_unsafe, self._safety_rows), (self._n_crowd, self._separation_rows)):
+            if n:
+                rows = np.array(rows)
+                gv = np.asarray(self._g(x, p)).ravel()[rows]
+                x[k] = max(0.0, float(np.max(self._lbg[rows] - gv)))
+                k += 1
         if self.opt.mode == "boolean":     # start with the slack that makes the guess feasible
             x[-1] = max(0.0, self._lbg[-1] - float(self._rho(x, p)))
         return x
@@ -433,7 +488,7 @@ class SplinePlanner:
     # ------------------------------------------------------------------ solving
     def solve(self, start=None, t0: float = 0.0, warm: Plan | None = None,
               x0: np.ndarray | None = None, done=None, verify: bool = True,
-              first_duration: float | None = None, start_velocity=None) -> Plan:
+              first_duration: float | None = None, start_velocity=None, peers=()) -> Plan:
         """Plan from `start` at mission time `t0`.
 
         warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
@@ -446,6 +501,8 @@ class SplinePlanner:
         previous plan's arrival time there): fixed for centripetal timing, instead of (4.2);
         the start and reference of the first duration for free timing.
         start_velocity: free timing only: the spline's velocity at `start` (default: at rest).
+        peers: other vehicles' plans (separation.PeerPlan, at most options.max_peers) to keep
+        options.separation_m from; a plan that comes closer is never ok.
         """
         start = np.asarray(self.mission.start if start is None else start, float)
         if start.shape != (self.d,) or not np.all(np.isfinite(start)):
@@ -454,6 +511,7 @@ class SplinePlanner:
             reason = refusal(self.mission, start)
             if reason is not None:
                 return self._failed(start, t0, f"infeasible: {reason}")
+        self._peers = tuple(peers)
         p = self._params(start, t0, done, first_duration, start_velocity)
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         if warm is not None and warm._warm is not None:
@@ -492,7 +550,7 @@ class SplinePlanner:
                 self._grown = SplinePlanner(self.mission, replace(self.opt, N=self.N + N_GROWTH))
             built = time.perf_counter() - t_build
             retry = self._grown.solve(start, t0, done=done, verify=True, first_duration=first_duration,
-                                      start_velocity=start_velocity)
+                                      start_velocity=start_velocity, peers=self._peers)
             retry.guess_time += best.guess_time
             retry.solve_time += best.solve_time + built
             if retry.ok or retry.robustness > best.robustness:
@@ -538,8 +596,11 @@ class SplinePlanner:
             rho, relaxed = -math.inf, None
         feasible = success or self._violation(x, p) < 1e-6
         unsafe = float(x[self._unsafe_index()]) if self._n_unsafe else 0.0
+        peer_distance = self._peer_distance(points, times, boundary)
         if not feasible or solver_status in INTERRUPTED:
             status = solver_status
+        elif peer_distance < self.opt.separation_m - SEPARATION_TOLERANCE_M:
+            status = f"separation_violated: {peer_distance:.3f} m from a peer"
         elif unsafe > 1e-6 and not (verify and rho > self.opt.safety_margin):
             # the hulls do not certify the clearance; the exact monitor of the dense spline
             # still may (then the plan is ok, as every plan is, by the monitor's verdict)
@@ -550,7 +611,17 @@ class SplinePlanner:
             status = "ok" if rho > 0 else "not_satisfying"
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
-                    timing=self.timing.name, **boundary)
+                    timing=self.timing.name, peer_distance=peer_distance, **boundary)
+
+    def _peer_distance(self, points, times, boundary) -> float:
+        """The dense spline's smallest distance to the peers' plans, from its start to the
+        horizon (it hovers at its last point after its last time)."""
+        if not self._peers or not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
+            return math.inf if not self._peers else -math.inf
+        spline = make_spline(self.timing.spline, points, times, **boundary)
+        when = np.arange(times[0], max(self.mission.horizon, times[-1]) + PEER_CHECK_DT, PEER_CHECK_DT)
+        where = spline(np.minimum(when, times[-1]))
+        return min_distance(when, where, self._peers)
 
     def _failed(self, start, t0, reason) -> Plan:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,

@@ -96,6 +96,19 @@ def hermite_bezier(p1, p2, m1, m2, h):
     return [p1, p1 + m1 * (h / 3.0), p2 - m2 * (h / 3.0), p2]
 
 
+def hermite_point(p1, p2, m1, m2, h, s):
+    """The cubic Hermite segment (p1, p2, tangents m1, m2 per second, duration h) at fraction s
+    of its duration. Works on numpy arrays and CasADi symbols."""
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * h * m1 + (3 * s2 - 2 * s3) * p2
+            + (s3 - s2) * h * m2)
+
+
+def minimum_jerk_point(p1, p2, s):
+    """A rest-to-rest minimum-jerk segment from p1 to p2 at fraction s of its duration."""
+    return p1 + (p2 - p1) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+
+
 def catmull_rom_tangents(P, t, start_velocity=None, end_velocity=None):
     """Tangent at every control point (velocity, m/s): the Barry-Goldman form of (2.41)-(2.46)
     with mirrored virtual end points, or the given end velocities. P: list of points, t: times;
@@ -143,8 +156,8 @@ class CatmullRomSpline(_PiecewiseSpline):
     def _segment(self, seg, s, h):
         P1, P2 = self.points[seg], self.points[seg + 1]
         M1, M2 = self.tangents[seg] * h, self.tangents[seg + 1] * h
-        s2, s3 = s * s, s * s * s
-        p = (2 * s3 - 3 * s2 + 1) * P1 + (s3 - 2 * s2 + s) * M1 + (3 * s2 - 2 * s3) * P2 + (s3 - s2) * M2
+        s2 = s * s
+        p = hermite_point(P1, P2, self.tangents[seg], self.tangents[seg + 1], h, s)
         v = ((6 * s2 - 6 * s) * P1 + (3 * s2 - 4 * s + 1) * M1 + (6 * s - 6 * s2) * P2
              + (3 * s2 - 2 * s) * M2) / h
         a = ((12 * s - 6) * P1 + (6 * s - 4) * M1 + (6 - 12 * s) * P2 + (6 * s - 2) * M2) / (h * h)
@@ -160,7 +173,7 @@ class RestToRestSpline(_PiecewiseSpline):
 
     def _segment(self, seg, s, h):
         dp = self.points[seg + 1] - self.points[seg]
-        p = self.points[seg] + dp * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+        p = minimum_jerk_point(self.points[seg], self.points[seg + 1], s)
         v = dp * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / h
         a = dp * (60 * s - 180 * s ** 2 + 120 * s ** 3) / (h * h)
         return p, v, a

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .splines import CENTRIPETAL_BETA, catmull_rom_tangents, hermite_bezier
+from .splines import CENTRIPETAL_BETA, catmull_rom_tangents, hermite_bezier, hermite_point, minimum_jerk_point
 
 MIN_DURATION_S = 0.1    # (3.30d): the shortest segment a plan may have
 
@@ -76,6 +76,15 @@ class Timing:
     def scale_guess(self, points, durations, v0) -> np.ndarray:
         return durations
 
+    def positions(self, q, times, durations, v0, fractions) -> list:
+        """[(time, position)] of the spline at each fraction of every segment (symbolic): where
+        fleets check their separation from other vehicles' plans (separation.py)."""
+        return [(times[i] + s * durations[i], self._point(q, times, durations, v0, i, s))
+                for i in range(len(q) - 1) for s in fractions]
+
+    def _point(self, q, times, durations, v0, i, s):
+        raise NotImplementedError
+
 
 class CentripetalTiming(Timing):
     name, spline = "centripetal", "catmull_rom"
@@ -95,6 +104,11 @@ class CentripetalTiming(Timing):
 
     def hulls(self, q, times, durations, lengths, v0) -> list[SegmentHull]:
         return [SegmentHull([q[i], q[i + 1]], lengths[i] / 4.0) for i in range(len(q) - 1)]   # (2.48)
+
+    def _point(self, q, times, durations, v0, i, s):
+        m = catmull_rom_tangents(q[max(i - 1, 0):i + 3], times[max(i - 1, 0):i + 3])
+        j = 1 if i > 0 else 0          # (mirrored end points, as the numeric spline)
+        return hermite_point(q[i], q[i + 1], m[j], m[j + 1], durations[i], s)
 
 
 class FreeTiming(Timing):
@@ -120,6 +134,11 @@ class FreeTiming(Timing):
         m = self._tangents(q, durations, v0)
         return [SegmentHull(hermite_bezier(q[i], q[i + 1], m[i], m[i + 1], durations[i]))
                 for i in range(len(q) - 1)]
+
+    def positions(self, q, times, durations, v0, fractions) -> list:
+        m = self._tangents(q, durations, v0)
+        return [(times[i] + s * durations[i], hermite_point(q[i], q[i + 1], m[i], m[i + 1], durations[i], s))
+                for i in range(len(q) - 1) for s in fractions]
 
     def limit_constraints(self, q, durations, v0) -> list[Constraint]:
         v, a = self.limits.velocity, self.limits.acceleration
@@ -179,6 +198,9 @@ class RestToRestTiming(Timing):
 
     def hulls(self, q, times, durations, lengths, v0) -> list[SegmentHull]:
         return [SegmentHull([q[i], q[i + 1]]) for i in range(len(q) - 1)]   # Proposition 2.3.1
+
+    def _point(self, q, times, durations, v0, i, s):
+        return minimum_jerk_point(q[i], q[i + 1], s)
 
     def limit_constraints(self, q, durations, v0) -> list[Constraint]:
         cv = 8.0 / 15.0 * self.limits.velocity                                 # (2.34): |dp| <= 8/15 v T

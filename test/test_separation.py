@@ -1,0 +1,92 @@
+"""Fleets in the planner core: other vehicles' plans as moving obstacles (separation.py)."""
+import numpy as np
+import pytest
+
+from stl_planner.mission import mission_from_yaml
+from stl_planner.online import OnlineReplanner
+from stl_planner.planner import PlannerOptions, SplinePlanner
+from stl_planner.separation import PeerGrid, PeerPlan, min_distance
+
+SWAP = """
+name: swap
+horizon: 15
+start: [-1.0, 0.0]
+workspace: {min: [-1.5, -1.5], max: [1.5, 1.5]}
+limits: {velocity: 0.5, acceleration: 0.25}
+regions:
+  G: {min: [0.8, -0.2], max: [1.2, 0.2]}
+spec: "F[0,15] G"
+"""
+
+
+def head_on(plan, horizon=15.0):
+    """A peer flying the mirror image of `plan` (x -> -x): straight into it, at the same time."""
+    times = np.linspace(0.0, horizon, 151)
+    flown = plan.make_spline()(np.minimum(times, plan.times[-1]))
+    return PeerPlan("cf2", times, flown * np.array([-1.0, 1.0]))
+
+
+def dense_distance(plan, peers, horizon=15.0):
+    times = np.arange(0.0, horizon, 0.01)
+    return min_distance(times, plan.make_spline()(np.minimum(times, plan.times[-1])), peers)
+
+
+def test_peer_plan_interpolates_and_holds_its_ends():
+    peer = PeerPlan("cf2", [1.0, 3.0], [[0.0, 0.0], [2.0, 4.0]])
+    np.testing.assert_allclose(peer.position_at([0.0, 2.0, 9.0]), [[0, 0], [1, 2], [2, 4]])
+
+
+@pytest.mark.parametrize("times, positions", [([0.0, 0.0], [[0, 0], [1, 1]]),
+                                              ([0.0, 1.0], [[0, 0]]),
+                                              ([0.0, 1.0], [[0, np.nan], [1, 1]])])
+def test_peer_plan_rejects_bad_input(times, positions):
+    with pytest.raises(ValueError, match="peer cf2"):
+        PeerPlan("cf2", times, positions)
+
+
+def test_grid_refuses_more_peers_than_slots_and_fewer_dimensions():
+    grid = PeerGrid(10.0, 3, 1)
+    peer = PeerPlan("cf2", [0.0, 1.0], [[0, 0, 1], [1, 1, 1]])
+    assert grid.values([peer]).size == grid.size
+    with pytest.raises(ValueError, match="at most 1"):
+        grid.values([peer, peer])
+    with pytest.raises(ValueError, match="2D plan beside a 3D"):
+        grid.values([PeerPlan("cf3", [0.0, 1.0], [[0, 0], [1, 1]])])
+
+
+@pytest.mark.parametrize("timing", ["free", "centripetal"])
+def test_head_on_peer_is_passed_at_the_separation(timing):
+    mission = mission_from_yaml(SWAP)
+    planner = SplinePlanner(mission, PlannerOptions(timing=timing, max_peers=1))
+    alone = planner.solve()
+    peer = head_on(alone)
+    assert dense_distance(alone, [peer]) < 0.3          # flying alone it would hit the peer
+    plan = planner.solve(peers=[peer])
+    assert plan.ok and plan.robustness > 0
+    assert plan.peer_distance >= 0.3
+    assert dense_distance(plan, [peer]) >= 0.3 - 1e-3   # judged on the dense spline, not the samples
+    again = planner.solve()                             # peers are per solve, not sticky
+    assert again.peer_distance == np.inf
+
+
+def test_plan_closer_than_the_separation_is_never_ok():
+    mission = mission_from_yaml(SWAP)
+    planner = SplinePlanner(mission, PlannerOptions(max_peers=1, separation_m=0.3))
+    alone = planner.solve()
+    # a peer parked on the goal for the whole horizon: no plan can be satisfied and separated
+    parked = PeerPlan("cf2", [0.0, 15.0], [[1.0, 0.0], [1.0, 0.0]])
+    plan = planner.solve(peers=[parked])
+    assert alone.ok and not plan.ok
+    assert plan.status.startswith("separation_violated") or plan.robustness <= 0
+
+
+def test_online_replans_keep_the_separation_and_refuse_extra_peers():
+    mission = mission_from_yaml(SWAP)
+    online = OnlineReplanner(mission, PlannerOptions(max_peers=1), solve_deadline_s=10.0)
+    alone = online.planner.solve()
+    peer = head_on(alone)
+    online.set_peers([peer])
+    first = online.replan(0.0, mission.start)
+    assert first.accepted and first.plan.peer_distance >= 0.3
+    with pytest.raises(ValueError, match="at most 1"):
+        online.set_peers([peer, peer])
