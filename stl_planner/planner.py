@@ -50,6 +50,12 @@ DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above an
 # with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
 INTERRUPTED = ("User_Requested_Stop",)
 SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
+# Cold solves try IPOPT's barrier-parameter oracles in turn, each with an iteration cap, until
+# a plan is ok: the default "quality-function" keeps the thesis missions' robustness but runs
+# into the 300-iteration limit on stlpy's either-or; "probing" (Mehrotra's affine step) solves
+# those in 3x fewer iterations but ends lower on many_target_50 (0.264 instead of 0.299).
+# Measured with stl-bench --random and --suite thesis|stlpy (README, "Planner benchmarks").
+COLD_ORACLES = (("quality-function", 60), ("probing", 300))
 PEER_CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
 SEPARATION_TOLERANCE_M = 1e-3
 MODES = ("robust", "boolean")
@@ -310,13 +316,16 @@ class SplinePlanner:
                 **({"ipopt.max_wall_time": float(opt.max_wall_time_s)} if opt.max_wall_time_s else {}),
                 "ipopt.hessian_approximation": "exact",
                 # adaptive barrier updates: 2-3x fewer iterations on two_target than monotone
-                "ipopt.mu_strategy": "adaptive",
-                **{f"ipopt.{key}": val for key, val in opt.ipopt.items()}}
-        self._cold = ca.nlpsol("stl_cold", "ipopt", nlp, base)
-        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {
-            **base, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": opt.warm_mu_init,
-            "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
-            "ipopt.warm_start_slack_bound_push": 1e-6})
+                "ipopt.mu_strategy": "adaptive"}
+        user = {f"ipopt.{key}": val for key, val in opt.ipopt.items()}
+        warm = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": opt.warm_mu_init,
+                "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                "ipopt.warm_start_slack_bound_push": 1e-6}
+        # cold solves: COLD_ORACLES in turn; warm ones: IPOPT's default barrier oracle
+        self._colds = [ca.nlpsol(f"stl_cold_{i}", "ipopt", nlp, {
+            **base, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user})
+            for i, (oracle, cap) in enumerate(COLD_ORACLES)]
+        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **warm, **user})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
@@ -535,8 +544,12 @@ class SplinePlanner:
         best = None
         for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
             p_cold, x_start = self._with_reference(p, x_start, first_duration if x0 is not None else None)
-            plan = self._run(self._cold, p_cold, dict(args, p=p_cold, x0=x_start), verify)
-            spent += plan.solve_time
+            for solver in self._colds:
+                plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
+                spent += plan.solve_time
+                # (unverified, an ok plan is only a feasible one: one that used up its cap goes on)
+                if plan.ok and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
+                    break
             if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
                 best = plan
             if plan.ok:

@@ -4,7 +4,7 @@ import pytest
 
 from stl_planner.bench import THESIS
 from stl_planner.mission import load_mission, mission_from_dict, missions_dir
-from stl_planner.planner import PlannerOptions, SplinePlanner
+from stl_planner.planner import PlannerOptions, SplinePlanner, options_for
 from stl_planner.robustness import robustness
 from stl_planner.splines import CatmullRomSpline, RestToRestSpline
 
@@ -206,7 +206,7 @@ def test_no_cold_fallback_once_the_warm_solve_used_half_the_wall_time(monkeypatc
     real = planner._run
 
     def slow_failing_warm(solver, *args, **kwargs):
-        calls.append("cold" if solver is planner._cold else "warm")
+        calls.append("warm" if solver is planner._warm else "cold")
         plan = real(solver, *args, **kwargs)
         if solver is planner._warm:          # a warm solve that failed after 80 ms of 100
             plan.status, plan.solve_time = "Maximum_WallTime_Exceeded", 0.08
@@ -225,3 +225,22 @@ def test_a_plan_from_a_later_time_is_judged_in_absolute_mission_time():
     expected = robustness(m.formula, plan.make_spline(), m.regions, 0.0)
     shifted = robustness(m.formula, plan.make_spline(), m.regions, 15.0)
     assert plan.robustness == pytest.approx(expected) and expected != pytest.approx(shifted)
+
+
+def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monkeypatch):
+    """Either-or (T = 20) ran into the 300-iteration limit with IPOPT's default barrier oracle;
+    a cold solve now tries COLD_ORACLES in turn until the plan is ok."""
+    m = mission("stlpy_either_or")
+    planner = SplinePlanner(m, options_for(m))
+    used = []
+    real = planner._run
+
+    def record(solver, *args, **kwargs):
+        plan = real(solver, *args, **kwargs)
+        used.append((planner._colds.index(solver), plan.ok))
+        return plan
+
+    monkeypatch.setattr(planner, "_run", record)
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0
+    assert used[0] == (0, False) and (1, True) in used
