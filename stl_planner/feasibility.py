@@ -57,7 +57,7 @@ def refusal(mission, start) -> str | None:
                     return (f"the start {start.tolist()} is inside {atom.region}, which {task} "
                             "forbids from t = 0")
     for stay in conjuncts:
-        if not (isinstance(stay, stl.TemporalTask) and stay.kind == "G" and stay.a <= 0.0):
+        if not (isinstance(stay, stl.HoldTask) and stay.a <= 0.0):
             continue
         names = _positive_atoms(stay.state)
         if names is None:
@@ -70,7 +70,7 @@ def refusal(mission, start) -> str | None:
             alternatives = list(task.children) if isinstance(task, stl.Junction) and task.op == "|" else [task]
             targets = []
             for alt in alternatives:
-                if not (isinstance(alt, stl.TemporalTask) and alt.kind == "F" and alt.a <= stay.b):
+                if not (isinstance(alt, stl.ReachTask) and alt.a <= stay.b):
                     break
                 wanted = _positive_atoms(alt.state)
                 if wanted is None:

@@ -78,17 +78,11 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
                 if box is None:
                     continue
                 idx = tasks.index(task)
-                if task.kind == "F":
-                    goals.append(Goal(box, task.a, task.b, 0.0, idx))
-                elif task.kind == "G":
-                    goals.append(Goal(box, task.a, task.a, task.b - task.a, idx))
-                elif task.kind == "FG":
-                    goals.append(Goal(box, task.a, task.b, task.tau, idx))
-                elif task.kind == "U":
-                    guards = tuple(regions[at.region] for at in stl.atoms(task.hold) if at.negated)
-                    goals.append(Goal(box, task.a, task.b, 0.0, idx, guards))
-                else:  # GF: repeated visits, scheduled by cycling (see _cycle)
-                    goals.append(Goal(box, task.a, task.b + task.tau, -task.tau / 2, idx))
+                earliest, latest, dwell = task.visit()
+                guards = (tuple(regions[at.region] for at in stl.atoms(task.hold) if at.negated)
+                          if task.hold is not None else ())
+                # (a negative dwell: repeated visits, scheduled by cycling, see _cycle)
+                goals.append(Goal(box, earliest, latest, dwell, idx, guards))
             if goals:
                 options.append(goals)
         groups.append(options)
@@ -371,7 +365,7 @@ class GuessBuilder:
         task = self.tasks[goal.task]
         wait = max(0.0, goal.a - now + 0.5)
         dwell = goal.dwell + (0.5 if goal.dwell > 0 else 0.0)
-        if task.kind in ("FG", "G"):
+        if task.has_start_variable:
             self.aux[goal.task] = float(np.clip(max(now, goal.a) + 0.25, task.a, task.b))
         if final:                      # the hover after the last point does the dwelling
             return now + dwell

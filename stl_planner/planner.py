@@ -217,9 +217,9 @@ class SplinePlanner:
         q0, t0, v0 = ca.SX.sym("q0", d), ca.SX.sym("t0"), ca.SX.sym("v0", d)
         Q = ca.SX.sym("Q", d, N - 1)
         q = [q0] + [Q[:, i] for i in range(N - 1)]
-        aux_kinds = [t for t in self.tasks if t.kind == "FG"]
-        A = ca.SX.sym("aux", len(aux_kinds))
-        aux_of = {task: A[i] for i, task in enumerate(aux_kinds)}
+        start_tasks = [t for t in self.tasks if t.has_start_variable]
+        A = ca.SX.sym("aux", len(start_tasks))
+        aux_of = {task: A[i] for i, task in enumerate(start_tasks)}
         lengths = [ca.sqrt(ca.sumsqr(q[i + 1] - q[i]) + opt.delta ** 2) for i in range(N - 1)]
         lbg, ubg, g = [], [], []
         # fix_first = 1: the first duration is first_dt (centripetal timing online, timing.py)
@@ -236,25 +236,7 @@ class SplinePlanner:
             t.append(t[-1] + dur)
         hulls = timing.hulls(q, t, durations, lengths, v0)
 
-        def early(a, b):
-            return tightened_deadline(a, b, opt.deadline_margin_s)
-
-        def encode(frag) -> Smooth:
-            if isinstance(frag, stl.Junction):
-                kids = [encode(c) for c in frag.children]
-                return enc.smin(kids) if frag.op == "&" else enc.smax(kids)
-            s = frag.state
-            if frag.kind == "F":
-                return enc.eventually(s, frag.a, early(frag.a, frag.b), q, t)
-            if frag.kind == "G":
-                return enc.always(s, frag.a, frag.b, q, t, hulls)
-            if frag.kind == "U":
-                return enc.until(frag.hold, s, frag.a, early(frag.a, frag.b), q, t, hulls)
-            if frag.kind == "FG":                  # (4.14): G[t', t'+tau] with a <= t' <= b
-                tp = aux_of[frag]
-                return enc.always(s, tp, tp + frag.tau, q, t, hulls)
-            windows = always_eventually_windows(frag.a, frag.b, frag.tau, opt.gf_divisions)   # (4.16)
-            return enc.smin([enc.eventually(s, lo, early(lo, hi), q, t) for lo, hi in windows])
+        tasks = _TaskEncoding(enc, q, t, hulls, aux_of, opt)
 
         # Top-level conjuncts can be switched off at run time (satisfied by the flown trajectory,
         # or past hope) without rebuilding: a parameter replaces their robustness by the constant
@@ -263,7 +245,7 @@ class SplinePlanner:
         self.conjuncts = list(self.rest.children) if (isinstance(self.rest, stl.Junction)
                                                        and self.rest.op == "&") else [self.rest]
         done = ca.SX.sym("done", len(self.conjuncts))
-        parts = [encode(c) for c in self.conjuncts]
+        parts = [c.encode(tasks) for c in self.conjuncts]
         parts = [Smooth((1 - done[i]) * part.expr + done[i] * DONE_VALUE, part.lo, part.hi)
                  for i, part in enumerate(parts)]
         # always-avoid conjuncts: one hard constraint per segment hull (and the final hover); with
@@ -334,8 +316,8 @@ class SplinePlanner:
         ws = m.workspace
         lbx = [np.tile(ws.lo, N - 1)]
         ubx = [np.tile(ws.hi, N - 1)]
-        self._aux_tasks = aux_kinds
-        for task in aux_kinds:
+        self._aux_tasks = start_tasks
+        for task in start_tasks:
             lbx.append([task.a])
             ubx.append([tightened_deadline(task.a, task.b, opt.deadline_margin_s)])
         if timing.has_duration_variables:
@@ -640,6 +622,42 @@ class SplinePlanner:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
                     None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k,
                     timing=self.timing.name)
+
+
+class _TaskEncoding:
+    """The smooth robustness of each kind of fragment task on the plan's control points q at
+    times t (spec.TemporalTask.encode calls the method of its kind)."""
+
+    def __init__(self, enc: Encoder, q, t, hulls, start_of: dict, opt: PlannerOptions):
+        self.enc, self.q, self.t, self.hulls, self.start_of, self.opt = enc, q, t, hulls, start_of, opt
+
+    def _early(self, a, b):
+        return tightened_deadline(a, b, self.opt.deadline_margin_s)
+
+    def conjunction(self, kids) -> Smooth:
+        return self.enc.smin(kids)
+
+    def disjunction(self, kids) -> Smooth:
+        return self.enc.smax(kids)
+
+    def eventually(self, task) -> Smooth:
+        return self.enc.eventually(task.state, task.a, self._early(task.a, task.b), self.q, self.t)
+
+    def always(self, task) -> Smooth:
+        return self.enc.always(task.state, task.a, task.b, self.q, self.t, self.hulls)
+
+    def until(self, task) -> Smooth:
+        return self.enc.until(task.hold, task.state, task.a, self._early(task.a, task.b), self.q, self.t,
+                              self.hulls)
+
+    def reach_hold(self, task) -> Smooth:          # (4.14): G[t', t'+tau] with a <= t' <= b
+        start = self.start_of[task]
+        return self.enc.always(task.state, start, start + task.tau, self.q, self.t, self.hulls)
+
+    def recur(self, task) -> Smooth:               # (4.16): F in every window of the relaxation
+        windows = always_eventually_windows(task.a, task.b, task.tau, self.opt.gf_divisions)
+        return self.enc.smin([self.enc.eventually(task.state, lo, self._early(lo, hi), self.q, self.t)
+                              for lo, hi in windows])
 
 
 def make_timing(mission: Mission, options: PlannerOptions) -> Timing:

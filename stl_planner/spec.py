@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from typing import Iterator, Union
+from typing import ClassVar, Iterator, Union
 
 
 class SpecError(ValueError):
@@ -410,32 +410,109 @@ def parse(text: str) -> Formula:
 
 @dataclass(frozen=True)
 class TemporalTask:
-    """One temporal operator of the fragment, over a state formula `state`.
-
-    kind: 'F' (eventually), 'G' (always), 'FG' (F[a,b] G[0,tau]), 'GF' (G[a,b] F[0,tau]),
-    'U' (hold U[a,b] state).
-    """
-    kind: str
+    """One temporal operator of the fragment, over a state formula `state`: one subclass per
+    kind, each knowing its formula, how the planner encodes it (`encode`, which calls the one
+    method of the planner's encoding for that kind) and what the first stage must do for it
+    (`visit`)."""
     a: float
     b: float
     state: Formula
     tau: float = 0.0
     pos: int | None = None
     hold: Formula | None = None
+    kind: ClassVar[str] = ""
+    has_start_variable: ClassVar[bool] = False   # a variable start time t' in [a, b] (4.14)
 
     def to_formula(self) -> Formula:
-        if self.kind == "U":
-            return Until(self.a, self.b, self.hold, self.state, self.pos)
-        if self.kind == "F":
-            return Eventually(self.a, self.b, self.state, self.pos)
-        if self.kind == "G":
-            return Always(self.a, self.b, self.state, self.pos)
-        if self.kind == "FG":
-            return Eventually(self.a, self.b, Always(0.0, self.tau, self.state), self.pos)
-        return Always(self.a, self.b, Eventually(0.0, self.tau, self.state), self.pos)
+        raise NotImplementedError
+
+    def encode(self, encoding):
+        """The smooth robustness of this task: `encoding` has one method per kind."""
+        raise NotImplementedError
+
+    def visit(self) -> tuple[float, float, float]:
+        """(earliest arrival, latest arrival, dwell) in the state's region for the first stage;
+        a negative dwell -tau/2 means repeated visits at most tau apart."""
+        raise NotImplementedError
 
     def __str__(self) -> str:
         return str(self.to_formula())
+
+
+@dataclass(frozen=True)
+class ReachTask(TemporalTask):
+    """F[a,b] s"""
+    kind: ClassVar[str] = "F"
+
+    def to_formula(self) -> Formula:
+        return Eventually(self.a, self.b, self.state, self.pos)
+
+    def encode(self, encoding):
+        return encoding.eventually(self)
+
+    def visit(self):
+        return self.a, self.b, 0.0
+
+
+@dataclass(frozen=True)
+class HoldTask(TemporalTask):
+    """G[a,b] s"""
+    kind: ClassVar[str] = "G"
+
+    def to_formula(self) -> Formula:
+        return Always(self.a, self.b, self.state, self.pos)
+
+    def encode(self, encoding):
+        return encoding.always(self)
+
+    def visit(self):
+        return self.a, self.a, self.b - self.a
+
+
+@dataclass(frozen=True)
+class ReachHoldTask(TemporalTask):
+    """F[a,b] G[0,tau] s"""
+    kind: ClassVar[str] = "FG"
+    has_start_variable: ClassVar[bool] = True
+
+    def to_formula(self) -> Formula:
+        return Eventually(self.a, self.b, Always(0.0, self.tau, self.state), self.pos)
+
+    def encode(self, encoding):
+        return encoding.reach_hold(self)
+
+    def visit(self):
+        return self.a, self.b, self.tau
+
+
+@dataclass(frozen=True)
+class RecurTask(TemporalTask):
+    """G[a,b] F[0,tau] s"""
+    kind: ClassVar[str] = "GF"
+
+    def to_formula(self) -> Formula:
+        return Always(self.a, self.b, Eventually(0.0, self.tau, self.state), self.pos)
+
+    def encode(self, encoding):
+        return encoding.recur(self)
+
+    def visit(self):
+        return self.a, self.b + self.tau, -self.tau / 2
+
+
+@dataclass(frozen=True)
+class UntilTask(TemporalTask):
+    """hold U[a,b] s"""
+    kind: ClassVar[str] = "U"
+
+    def to_formula(self) -> Formula:
+        return Until(self.a, self.b, self.hold, self.state, self.pos)
+
+    def encode(self, encoding):
+        return encoding.until(self)
+
+    def visit(self):
+        return self.a, self.b, 0.0
 
 
 @dataclass(frozen=True)
@@ -447,6 +524,10 @@ class Junction:
     def to_formula(self) -> Formula:
         kids = tuple(c.to_formula() for c in self.children)
         return And(kids) if self.op == "&" else Or(kids)
+
+    def encode(self, encoding):
+        kids = [c.encode(encoding) for c in self.children]
+        return encoding.conjunction(kids) if self.op == "&" else encoding.disjunction(kids)
 
     def __str__(self) -> str:
         return str(self.to_formula())
@@ -461,7 +542,7 @@ def is_state(phi: Formula) -> bool:
 
 def is_avoidance(task: Fragment) -> bool:
     """An 'always-safe' conjunct: G over negated atoms only (the thesis keeps these as constraints)."""
-    return (isinstance(task, TemporalTask) and task.kind == "G"
+    return (isinstance(task, HoldTask)
             and all(at.negated for at in atoms(task.state))
             and not _has_or(task.state))
 
@@ -490,7 +571,7 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
             kids.extend(n.children if isinstance(n, Junction) and n.op == op else [n])
         return kids[0] if len(kids) == 1 else Junction(op, tuple(kids))
     if isinstance(phi, Atom):
-        return TemporalTask("F", 0.0, 0.0, phi, pos=phi.pos)
+        return ReachTask(0.0, 0.0, phi, pos=phi.pos)
     if isinstance(phi, Until):
         for side in (phi.left, phi.right):
             if not is_state(side):
@@ -498,12 +579,12 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
                 raise SpecError("unsupported until: both sides of 'U' must be without time "
                                 "operators (regions, '!', '&', '|')",
                                 where if where is not None else phi.pos, text)
-        return TemporalTask("U", phi.a, phi.b, phi.right, pos=phi.pos, hold=phi.left)
+        return UntilTask(phi.a, phi.b, phi.right, pos=phi.pos, hold=phi.left)
     # temporal operator
     kind = "F" if isinstance(phi, Eventually) else "G"
     child = phi.child
     if is_state(child):
-        return TemporalTask(kind, phi.a, phi.b, child, pos=phi.pos)
+        return (ReachTask if kind == "F" else HoldTask)(phi.a, phi.b, child, pos=phi.pos)
     # distribute over the matching junction
     if kind == "F" and isinstance(child, Or):
         return normalize(Or(tuple(Eventually(phi.a, phi.b, c, phi.pos) for c in child.children),
@@ -515,9 +596,10 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
         inner = "F" if isinstance(child, Eventually) else "G"
         if inner == kind:
             # F[a,b] F[c,d] s = F[a+c, b+d] s ; G[a,b] G[c,d] s = G[a+c, b+d] s
-            return TemporalTask(kind, phi.a + child.a, phi.b + child.b, child.child, pos=phi.pos)
-        return TemporalTask(kind + inner, phi.a + child.a, phi.b + child.a, child.child,
-                            tau=child.b - child.a, pos=phi.pos)
+            return (ReachTask if kind == "F" else HoldTask)(phi.a + child.a, phi.b + child.b,
+                                                            child.child, pos=phi.pos)
+        return (ReachHoldTask if kind == "F" else RecurTask)(phi.a + child.a, phi.b + child.a, child.child,
+                                                             tau=child.b - child.a, pos=phi.pos)
     if isinstance(child, Until) or (isinstance(child, (Eventually, Always)) and not is_state(child.child)):
         where = child.pos if child.pos is not None else phi.pos
         what = "'U' under 'F'/'G'" if isinstance(child, Until) else "three nested time operators"
