@@ -304,10 +304,14 @@ class SplinePlanner:
                 "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                 "ipopt.warm_start_slack_bound_push": 1e-6}
         # cold solves: COLD_ORACLES in turn; warm ones: IPOPT's default barrier oracle
-        self._colds = [ca.nlpsol(f"stl_cold_{i}", "ipopt", nlp, {
-            **base, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user})
-            for i, (oracle, cap) in enumerate(COLD_ORACLES)]
-        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **warm, **user})
+        self._colds = []
+        shared = {}    # the first solver's derivatives, reused: each solver would rebuild them
+        for i, (oracle, cap) in enumerate(COLD_ORACLES):
+            self._colds.append(ca.nlpsol(f"stl_cold_{i}", "ipopt", nlp, {
+                **base, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user}))
+            shared = shared or {option: self._colds[0].get_function(name) for option, name in
+                                (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
