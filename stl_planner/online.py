@@ -15,6 +15,8 @@
   (planner.INTERRUPTED; any other IPOPT status is judged by what follows) within the deadline and the exact
   robustness of the full mission formula over (flown history + new plan) is positive, or at
   least better than the current plan's; otherwise it is dropped and the current plan stays.
+  With peers (fleets, `set_peers`), a current plan that comes closer than the separation to a
+  peer's newest plan counts as worse than any separated one.
 """
 from __future__ import annotations
 
@@ -25,8 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .mission import Mission
-from .planner import Plan, PlannerOptions, SplinePlanner
+from .planner import PEER_CHECK_DT, SEPARATION_TOLERANCE_M, Plan, PlannerOptions, SplinePlanner
 from .robustness import SampledTrajectory, robustness, robustness_bounds
+from .separation import min_distance
 
 
 @dataclass
@@ -129,6 +132,15 @@ class OnlineReplanner:
 
         return sample
 
+    def _crowded(self, plan: Plan, now: float) -> bool:
+        """Whether `plan` comes closer than the separation to a peer's plan from now on."""
+        if not self.peers:
+            return False
+        horizon = max(self.mission.horizon, plan.times[-1])
+        times = np.arange(now, horizon + PEER_CHECK_DT, PEER_CHECK_DT)
+        where = plan.make_spline()(np.minimum(times, plan.times[-1]))
+        return min_distance(times, where, self.peers) < self.planner.opt.separation_m - SEPARATION_TOLERANCE_M
+
     def predicted_robustness(self, plan: Plan, now: float) -> float:
         return robustness(self.mission.formula, self.combined(plan, now), self.mission.regions,
                           0.0, self.check_dt)
@@ -186,6 +198,11 @@ class OnlineReplanner:
                     fresh_rho = self.predicted_robustness(fresh, now)
                     if fresh_rho > rho:
                         plan, rho = fresh, fresh_rho
+        if self.current is not None and rho <= 0 and rho < self.current_robustness and self._crowded(self.current, now):
+            # the current plan comes too close to a peer's newest plan: a separated plan, even a
+            # less robust one, beats it (two vehicles each keeping a plan that the other's new
+            # plan has made unsafe held each other up until their deadlines passed)
+            self.current_robustness = -math.inf
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
             self.current, self.current_robustness = plan, rho

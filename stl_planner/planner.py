@@ -35,7 +35,7 @@ from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
 from .robustness import DEFAULT_DT, robustness
-from .separation import DEFAULT_SEPARATION_M, PeerGrid, min_distance
+from .separation import DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, linearised_peers, min_distance
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, RestToRestTiming,
                      Timing)
@@ -56,6 +56,7 @@ SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (pla
 # those in 3x fewer iterations but ends lower on many_target_50 (0.264 instead of 0.299).
 # Measured with stl-bench --random and --suite thesis|stlpy (README, "Planner benchmarks").
 COLD_ORACLES = (("quality-function", 60), ("probing", 300))
+PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 PEER_CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
 SEPARATION_TOLERANCE_M = 1e-3
 MODES = ("robust", "boolean")
@@ -316,6 +317,8 @@ class SplinePlanner:
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
         self._times = ca.Function("times", [x, p], [ca.vertcat(*t)])
+        if self._sample_times is not None:
+            self._sample_times = ca.Function("sample_times", [x, p], [ca.vertcat(*self._sample_times)])
         # bounds: control points in the workspace, aux windows, durations
         ws = m.workspace
         lbx = [np.tile(ws.lo, N - 1)]
@@ -337,37 +340,43 @@ class SplinePlanner:
         self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
-        """Fleets: the distance from each peer's plan (a parameter: its positions on a fixed time
-        grid, linearly interpolated) at PeerGrid.FRACTIONS of every segment and over the final
-        hover, plus one shared elastic slack, >= separation_m. Two vehicles passing each other
-        at relative speed w between samples Delta apart come closest between them, by
-        sqrt(d^2 - (w Delta/2)^2) on straight lines: each sample asks for
-        sqrt(separation^2 + (w Delta/2)^2), w the largest relative speed the limits allow.
-        Returns the slack (empty without peers); the exact check in _plan_from judges."""
+        """Fleets: at SAMPLE_FRACTIONS of every segment and over the final hover, the distance
+        to each peer at the same moment, plus one shared elastic slack, must be at least
+        sqrt(separation^2 + (w Delta/2)^2): two vehicles passing each other at relative speed w
+        between samples Delta apart come closest between them, by sqrt(d^2 - (w Delta/2)^2) on
+        straight lines (w: the largest relative speed the limits allow). Where a peer is at a
+        sample's time t is a parameter per sample, the peer's plan linearised about the time
+        t^ the sample has in the solve's start: p + v (t - t^) (a lookup in the peer's plan
+        inside the NLP made each IPOPT iteration 25x dearer). Returns the slack (empty without
+        peers); the exact check in _plan_from judges."""
         opt, d = self.opt, self.d
-        self._peer_grid = PeerGrid(self.mission.horizon, d, opt.max_peers)
-        self._peer_values = ca.SX.sym("peers", self._peer_grid.size)
         self._separation_rows = []
         if not opt.max_peers:
+            self._peer_values = ca.SX.sym("peers", 0)
+            self._sample_times = None
             return ca.SX.sym("crowd", 0)
         crowd = ca.SX.sym("crowd")
-        fractions = PeerGrid.FRACTIONS
+        fractions = SAMPLE_FRACTIONS
         w = 2.0 * self.mission.limits.velocity * math.sqrt(d)
         samples = [(when, where, durations[k // len(fractions)] / len(fractions))
                    for k, (when, where) in enumerate(self.timing.positions(q, t, durations, v0, fractions))]
         H = self.mission.horizon
         hover = (H - t[-1]) / 4
         samples += [(t[-1] + s * (H - t[-1]), q[-1], hover) for s in (0.0, 0.25, 0.5, 0.75, 1.0)]
-        interpolate = ca.interpolant("peer", "linear", [self._peer_grid.times], d)
+        self._n_samples = len(samples)
+        # per peer and sample: t^, position, velocity
+        self._peer_values = ca.SX.sym("peers", opt.max_peers * len(samples) * (2 * d + 1))
+        values = ca.reshape(self._peer_values, 2 * d + 1, opt.max_peers * len(samples))
         for j in range(opt.max_peers):
-            values = self._peer_values[self._peer_grid.slice(j)]
-            for when, where, spacing in samples:
-                other = interpolate(ca.fmin(ca.fmax(when, 0.0), H), values)
+            for k, (when, where, spacing) in enumerate(samples):
+                column = values[:, j * len(samples) + k]
+                other = column[1:1 + d] + column[1 + d:] * (when - column[0])
                 self._separation_rows.append(len(lbg))
                 g.append(ca.sqrt(ca.sumsqr(where - other) + 1e-6) + crowd
                          - ca.sqrt(opt.separation_m ** 2 + (w * spacing / 2) ** 2))
                 lbg.append(0.0)
                 ubg.append(ca.inf)
+        self._sample_times = [when for when, _, _ in samples]
         return crowd
 
     # ------------------------------------------------------------------ guesses
@@ -379,7 +388,17 @@ class SplinePlanner:
         fixed = first_duration is not None and self.timing.keeps_first_arrival
         v0 = np.zeros(self.d) if start_velocity is None else np.asarray(start_velocity, float)
         return np.concatenate([start, [t0], flags, [first_duration if fixed else 0.0, float(fixed)], v0,
-                               np.ones(self._n_T), self._peer_grid.values(self._peers)])
+                               np.ones(self._n_T), np.zeros(self._peer_values.numel())])
+
+    def _with_peers(self, p, x) -> np.ndarray:
+        """p with the peers' plans linearised about the sample times of the primal point x."""
+        if not self.opt.max_peers:
+            return p
+        p = p.copy()
+        times = np.asarray(self._sample_times(x, p)).ravel()
+        p[len(p) - self._peer_values.numel():] = linearised_peers(self._peers, times, self.d,
+                                                                   self.opt.max_peers)
+        return p
 
     def _unsafe_index(self) -> int:
         return (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
@@ -419,6 +438,7 @@ class SplinePlanner:
             parts.append([0.0])
         x = np.clip(np.concatenate(parts), self._lbx, self._ubx)
         # just enough elastic slack to make the guess's hulls (and separations) feasible
+        p = self._with_peers(p, x)
         k = self._unsafe_index()
         for n, rows in ((self._n_unsafe, self._safety_rows), (self._n_crowd, self._separation_rows)):
             if n:
@@ -454,7 +474,8 @@ class SplinePlanner:
         for order in orders:
             pts, durs, aux = self.guess.build(start, t0, self.N, skip=skip, order=order)
             x = self._pack(pts, durs, aux, p)
-            scored.append((float(self._rho(x, p)) - 10.0 * self._violation(x, p), len(scored), x))
+            scored.append((float(self._rho(x, p)) - 10.0 * self._violation(x, self._with_peers(p, x)),
+                           len(scored), x))
         scored.sort(key=lambda item: (-item[0], item[1]))
         return [x for _, _, x in scored]
 
@@ -511,6 +532,7 @@ class SplinePlanner:
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         if warm is not None and warm._warm is not None:
             p_warm, x_warm = self._with_reference(p, warm._warm["x"], first_duration)
+            p_warm = self._with_peers(p_warm, x_warm)
             plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, lam_x0=warm._warm["lam_x"],
                                                       lam_g0=warm._warm["lam_g"]), verify)
             plan.warm_started = True
@@ -530,6 +552,7 @@ class SplinePlanner:
         best = None
         for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
             p_cold, x_start = self._with_reference(p, x_start, first_duration if x0 is not None else None)
+            p_cold = self._with_peers(p_cold, x_start)
             for solver in self._colds:
                 plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
                 spent += plan.solve_time
@@ -557,7 +580,7 @@ class SplinePlanner:
             best.solve_time = retry.solve_time
         return best
 
-    def _run(self, solver, p, args, verify: bool = True) -> Plan:
+    def _run(self, solver, p, args, verify: bool = True, relinearise: bool = True) -> Plan:
         t_solve = time.perf_counter()
         try:
             sol = solver(**args)
@@ -571,6 +594,18 @@ class SplinePlanner:
                                verify)
         plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
                       "lam_g": np.asarray(sol["lam_g"]).ravel()}
+        if self._peers and relinearise and plan.status.startswith("separation_violated"):
+            # the peers were linearised about the start's sample times, and the plan moved
+            # them: linearise about the plan's own and go on from it (a few outer steps)
+            for _ in range(PEER_RELINEARISATIONS):
+                p = self._with_peers(p, x)
+                again = self._run(self._warm, p, dict(args, p=p, x0=x, lam_x0=plan._warm["lam_x"],
+                                                      lam_g0=plan._warm["lam_g"]), verify, relinearise=False)
+                again.solve_time += plan.solve_time
+                again.iterations += plan.iterations
+                plan, x = again, again._warm["x"]
+                if not plan.status.startswith("separation_violated"):
+                    break
         return plan
 
     def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True) -> Plan:

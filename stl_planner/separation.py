@@ -35,6 +35,19 @@ class PeerPlan:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
 
+    def velocity_at(self, t) -> np.ndarray:
+        """Velocities at times `t` (K, dim): the slope of the segment each time falls in, zero
+        before the first time and after the last."""
+        t = np.atleast_1d(np.asarray(t, float))
+        out = np.zeros((t.size, self.positions.shape[1]))
+        if self.times.size < 2:
+            return out
+        seg = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2)
+        slope = np.diff(self.positions, axis=0) / np.diff(self.times)[:, None]
+        inside = (t >= self.times[0]) & (t < self.times[-1])
+        out[inside] = slope[seg[inside]]
+        return out
+
     def position_at(self, t) -> np.ndarray:
         """Positions at times `t` (shape (K,) -> (K, dim)), linear between samples."""
         t = np.atleast_1d(np.asarray(t, float))
@@ -54,33 +67,23 @@ def min_distance(times: np.ndarray, positions: np.ndarray, peers) -> float:
     return best
 
 
-class PeerGrid:
-    """How the planner's NLP sees its peers: each peer's positions on one fixed grid of mission
-    times over [0, horizon], a parameter of the NLP (so a new peer plan needs no rebuild), and
-    linear interpolation between grid points. An empty peer slot sits FAR_M away."""
-    SPACING_S = 0.2              # a Crazyflie at 1 m/s moves 0.2 m between grid points
-    MAX_POINTS = 2001
-    FRACTIONS = tuple(np.arange(8) / 8)   # where each segment of a plan is checked
-    FAR_M = 1.0e3
+SAMPLE_FRACTIONS = tuple(np.arange(8) / 8)   # where the planner checks each segment of a plan
+FAR_M = 1.0e3                                # an empty peer slot sits this far away, at rest
 
-    def __init__(self, horizon: float, dim: int, slots: int):
-        count = int(min(self.MAX_POINTS, math.ceil(horizon / self.SPACING_S) + 1))
-        self.times = np.linspace(0.0, float(horizon), max(count, 2))
-        self.dim, self.slots = dim, slots
-        self.size = slots * self.times.size * dim
 
-    def slice(self, slot: int) -> slice:
-        n = self.times.size * self.dim
-        return slice(slot * n, (slot + 1) * n)
-
-    def values(self, peers) -> np.ndarray:
-        """The NLP parameter for `peers` (at most `slots`): positions interleaved per grid time."""
-        peers = list(peers)
-        if len(peers) > self.slots:
-            raise ValueError(f"{len(peers)} peers, but the planner was built for at most {self.slots}")
-        out = np.full((self.slots, self.times.size, self.dim), self.FAR_M)
-        for j, peer in enumerate(peers):
-            if peer.positions.shape[1] < self.dim:
-                raise ValueError(f"peer {peer.name}: {peer.positions.shape[1]}D plan beside a {self.dim}D one")
-            out[j] = peer.position_at(self.times)[:, :self.dim]
-        return out.reshape(-1)
+def linearised_peers(peers, times, dim: int, slots: int) -> np.ndarray:
+    """The planner's peer parameters: for each of `slots` peers and each sample time t^ in
+    `times`, (t^, position, velocity) of the peer's plan there (columns of 2 dim + 1); the
+    planner takes the peer at p + v (t - t^). Empty slots FAR_M away, at rest."""
+    peers = list(peers)
+    if len(peers) > slots:
+        raise ValueError(f"{len(peers)} peers, but the planner was built for at most {slots}")
+    out = np.zeros((slots, len(times), 2 * dim + 1))
+    out[:, :, 0] = times
+    out[:, :, 1:1 + dim] = FAR_M
+    for j, peer in enumerate(peers):
+        if peer.positions.shape[1] < dim:
+            raise ValueError(f"peer {peer.name}: {peer.positions.shape[1]}D plan beside a {dim}D one")
+        out[j, :, 1:1 + dim] = peer.position_at(times)[:, :dim]
+        out[j, :, 1 + dim:] = peer.velocity_at(times)[:, :dim]
+    return out.reshape(-1)

@@ -5,7 +5,7 @@ import pytest
 from stl_planner.mission import mission_from_yaml
 from stl_planner.online import OnlineReplanner
 from stl_planner.planner import PlannerOptions, SplinePlanner
-from stl_planner.separation import PeerGrid, PeerPlan, min_distance
+from stl_planner.separation import FAR_M, PeerPlan, linearised_peers, min_distance
 
 SWAP = """
 name: swap
@@ -44,14 +44,20 @@ def test_peer_plan_rejects_bad_input(times, positions):
         PeerPlan("cf2", times, positions)
 
 
-def test_grid_refuses_more_peers_than_slots_and_fewer_dimensions():
-    grid = PeerGrid(10.0, 3, 1)
+def test_peer_plan_velocity_is_its_segment_slope_and_zero_outside():
+    peer = PeerPlan("cf2", [1.0, 3.0, 4.0], [[0.0, 0.0], [2.0, 4.0], [2.0, 4.0]])
+    np.testing.assert_allclose(peer.velocity_at([0.0, 2.0, 3.5, 9.0]), [[0, 0], [1, 2], [0, 0], [0, 0]])
+
+
+def test_linearised_peers_refuse_more_peers_than_slots_and_fewer_dimensions():
     peer = PeerPlan("cf2", [0.0, 1.0], [[0, 0, 1], [1, 1, 1]])
-    assert grid.values([peer]).size == grid.size
-    with pytest.raises(ValueError, match="at most 1"):
-        grid.values([peer, peer])
+    values = linearised_peers([peer], [0.5], 3, 2).reshape(2, 1, 7)
+    np.testing.assert_allclose(values[0, 0], [0.5, 0.5, 0.5, 1.0, 1.0, 1.0, 0.0])
+    np.testing.assert_allclose(values[1, 0], [0.5, FAR_M, FAR_M, FAR_M, 0.0, 0.0, 0.0])   # empty slot
+    with pytest.raises(ValueError, match="at most 2"):
+        linearised_peers([peer, peer, peer], [0.5], 3, 2)
     with pytest.raises(ValueError, match="2D plan beside a 3D"):
-        grid.values([PeerPlan("cf3", [0.0, 1.0], [[0, 0], [1, 1]])])
+        linearised_peers([PeerPlan("cf3", [0.0, 1.0], [[0, 0], [1, 1]])], [0.5], 3, 1)
 
 
 @pytest.mark.parametrize("timing", ["free", "centripetal"])
@@ -90,3 +96,20 @@ def test_online_replans_keep_the_separation_and_refuse_extra_peers():
     assert first.accepted and first.plan.peer_distance >= 0.3
     with pytest.raises(ValueError, match="at most 1"):
         online.set_peers([peer, peer])
+
+
+def test_a_separated_plan_replaces_a_current_plan_that_a_peer_has_made_unsafe(monkeypatch):
+    """Two planners in real time each kept their current plan (more robust than the new,
+    separated one) after the other's new plan had made it unsafe, and held each other up past
+    their deadlines: a crowded current plan now loses to any separated plan."""
+    mission = mission_from_yaml(SWAP)
+    online = OnlineReplanner(mission, PlannerOptions(max_peers=1), solve_deadline_s=10.0)
+    first = online.replan(0.0, mission.start)
+    assert first.accepted and online.current_robustness > 0
+    monkeypatch.setattr(online, "predicted_robustness",                           # new plans worse
+                        lambda plan, now: 0.2 if plan is first.plan else -0.5)
+    online.set_peers([PeerPlan("cf2", [0.0, 15.0], [[5.0, 5.0], [5.0, 5.0]])])    # far away
+    assert not online.replan(0.2, mission.start).accepted                         # kept: as before
+    online.set_peers([head_on(first.plan)])                                       # now in the way
+    second = online.replan(0.4, mission.start)
+    assert second.accepted and second.plan.peer_distance >= 0.3
