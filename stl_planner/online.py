@@ -182,7 +182,8 @@ class OnlineReplanner:
         if not plan.ok:
             return ReplanResult(False, f"solver: {plan.status}", plan, solve_time, -math.inf,
                                 self.remaining(), verdicts)
-        if solve_time > self.deadline:
+        if solve_time > self.deadline and self.current is not None:
+            # (a first plan is taken late: there is no other, and the vehicle holds its start)
             return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
@@ -205,6 +206,8 @@ class OnlineReplanner:
             self.current_robustness = -math.inf
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
+            if solve_time > self.deadline:
+                reason += f" (late: {solve_time * 1e3:.0f} ms, the only plan there is)"
             self.current, self.current_robustness = plan, rho
             plan.robustness = rho
             return ReplanResult(True, reason, plan, solve_time, rho, self.remaining(), verdicts)

@@ -367,13 +367,20 @@ class SplinePlanner:
         # per peer and sample: t^, position, velocity
         self._peer_values = ca.SX.sym("peers", opt.max_peers * len(samples) * (2 * d + 1))
         values = ca.reshape(self._peer_values, 2 * d + 1, opt.max_peers * len(samples))
+        per_row = len(SAMPLE_FRACTIONS)
         for j in range(opt.max_peers):
+            margins = []
             for k, (when, where, spacing) in enumerate(samples):
                 column = values[:, j * len(samples) + k]
                 other = column[1:1 + d] + column[1 + d:] * (when - column[0])
+                margins.append(ca.sqrt(ca.sumsqr(where - other) + 1e-6)
+                               - ca.sqrt(opt.separation_m ** 2 + (w * spacing / 2) ** 2))
+            # one row per segment (and one for the hover): the smooth min of its samples' margins,
+            # which lies below their min (sound); 8x fewer rows made IPOPT's iterations 2x cheaper
+            for first in range(0, len(margins), per_row):
+                group = ca.vertcat(*margins[first:first + per_row])
                 self._separation_rows.append(len(lbg))
-                g.append(ca.sqrt(ca.sumsqr(where - other) + 1e-6) + crowd
-                         - ca.sqrt(opt.separation_m ** 2 + (w * spacing / 2) ** 2))
+                g.append(-ca.logsumexp(-opt.k * group) / opt.k + crowd)
                 lbg.append(0.0)
                 ubg.append(ca.inf)
         self._sample_times = [when for when, _, _ in samples]
@@ -556,12 +563,13 @@ class SplinePlanner:
             for solver in self._colds:
                 plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
                 spent += plan.solve_time
-                # (unverified, an ok plan is only a feasible one: one that used up its cap goes on)
+                if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
+                    best = plan
+                # (unverified, an ok plan is only a feasible one: one that used up its cap goes
+                # on, and is kept if the next one does worse)
                 if plan.ok and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
                     break
-            if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
-                best = plan
-            if plan.ok:
+            if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
         best.guess_time, best.solve_time = guess_time, spent
         if not best.ok and verify and x0 is None and self.opt.N is None and self.N + N_GROWTH <= N_MAX:
@@ -597,7 +605,10 @@ class SplinePlanner:
         if self._peers and relinearise and plan.status.startswith("separation_violated"):
             # the peers were linearised about the start's sample times, and the plan moved
             # them: linearise about the plan's own and go on from it (a few outer steps)
+            budget = self.opt.max_wall_time_s
             for _ in range(PEER_RELINEARISATIONS):
+                if budget and plan.solve_time > 0.5 * budget:
+                    break                      # (no time left for another step)
                 p = self._with_peers(p, x)
                 again = self._run(self._warm, p, dict(args, p=p, x0=x, lam_x0=plan._warm["lam_x"],
                                                       lam_g0=plan._warm["lam_g"]), verify, relinearise=False)

@@ -92,3 +92,15 @@ def test_a_warm_plan_that_stops_satisfying_falls_back_to_the_first_stage(monkeyp
     r = online.replan(0.2, m.start)
     assert calls == [False, True]
     assert r.accepted and r.plan.fresh and r.predicted_robustness == pytest.approx(0.2)
+
+
+def test_a_late_first_plan_is_taken_a_late_replan_is_not():
+    """With no plan yet the vehicle holds its start, and a plan that missed the deadline is
+    still the only one there is (three vehicles' first plans all missed 100 ms on a loaded
+    machine and none of them ever flew); once there is a plan, a late one is dropped."""
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=0.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and "late" in first.reason and online.current is first.plan
+    second = online.replan(0.2, m.start)
+    assert not second.accepted and "deadline" in second.reason and online.current is first.plan
