@@ -500,11 +500,6 @@ def test_ros2_run_nodes_exit_0_on_sigint(ws, observer, case):
 
 @pytest.mark.timeout(SETUP_S + 90)
 @pytest.mark.parametrize("node", NODES)
-@pytest.mark.xfail(strict=True, reason=(
-    "a second SIGINT while the node shuts down (Ctrl-C pressed again; ros2 launch without a terminal "
-    "sends every node its own SIGINT after the group's) kills it: exit -2, '[ros2run]: Interrupt' "
-    "(a SIGINT after ros_main.run_node returned, in the interpreter's exit, meets the default "
-    "disposition; before run_node caught KeyboardInterrupt around destroy_node: a traceback there)"))
 def test_a_second_sigint_while_a_node_shuts_down(ws, node):
     """SIGINT to the `ros2 run` group once the node is up, then to the node again every 10 ms
     until it is gone: later SIGINTs land all through its shutdown."""
@@ -520,6 +515,37 @@ def test_a_second_sigint_while_a_node_shuts_down(ws, node):
             except ProcessLookupError:
                 break
             time.sleep(0.01)
+        assert_clean_exit(g, g.wait())
+    finally:
+        g.kill()
+
+
+@pytest.mark.timeout(SETUP_S + 90)
+def test_ros2_param_describe_shows_ranges_and_a_read_only_set_is_refused(ws):
+    """`ros2 param describe` tells what a parameter means, its range and whether it is read-only;
+    `ros2 param set` of a read-only one fails with the reason, of a live one succeeds."""
+    d = domain(15)
+    g = Group(ws, "mpc_node params", ["run", "stl_planner", "mpc_node", "--ros-args", "-p",
+                                      "run_on_odometry:=true"], d)
+    try:
+        wait_for(lambda: g.logged("mpc_node"), 90, "mpc_node's first log line", [g])
+        flags = ["--no-daemon", "--spin-time", "2", "--timeout", "20"]
+        described = ws.poll(["param", "describe", *flags, "/mpc_node", "q_position", "horizon_steps"],
+                            lambda out: "horizon_steps" in out, d, 60, "two descriptions")
+        q, horizon = described.split("Parameter name: horizon_steps")
+        assert "Type: double" in q and "position tracking weight" in q and "Min value: 0.0" in q, described
+        assert "Read only: true" not in q and "Takes effect when set" in q, described
+        assert "Read only: true" in horizon and "Min value: 1" in horizon, described
+        assert "the QP's size" in horizon, described           # why it is read-only
+        refused = ws.ros2_cmd("param", "set", *flags, "/mpc_node", "horizon_steps", "50", domain_id=d)
+        assert "Setting parameter failed" in refused.stderr and "read-only" in refused.stderr, \
+            refused.stdout + refused.stderr
+        assert _param(ws, "/mpc_node", "horizon_steps", d) == "Integer value is: 100"
+        done = ws.ros2_cmd("param", "set", *flags, "/mpc_node", "q_position", "20.0", domain_id=d)
+        assert "Set parameter successful" in done.stdout, done.stdout + done.stderr
+        assert _param(ws, "/mpc_node", "q_position", d) == "Double value is: 20.0"
+        wait_for(lambda: "parameters set: q_position = 20.0" in g.output(), 30, "the node's log line", [g])
+        g.interrupt()
         assert_clean_exit(g, g.wait())
     finally:
         g.kill()
