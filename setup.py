@@ -16,16 +16,21 @@ CONSOLE_SCRIPTS = [
     "stl-replay = stl_planner.replay:main",
     "stl-bench = stl_planner.bench:main",
 ]
+# mpc_node's `mission` parameter reads a mission's workspace and limits through this entry point
+# (ros_common.boundary.mission_limits), so mpc_tracker does not import stl_planner
+MISSION_LIMITS = ["stl_planner = stl_planner.boundary:mission_limits"]
 
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, "crazyflie_sim", "mpc_tracker"],
+    # one way: ros_common <- crazyflie_sim <- mpc_tracker <- stl_planner (test/test_layout.py)
+    packages=[PACKAGE, "crazyflie_sim", "mpc_tracker", "ros_common"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", [f for f in glob("config/*") if os.path.isfile(f)]),
         (f"share/{PACKAGE}/config/missions", glob("config/missions/*.yaml")),
+        (f"share/{PACKAGE}/config/fleets", glob("config/fleets/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     python_requires=">=3.10",
@@ -52,5 +57,5 @@ setup(
     description="STL mission planning on splines for the Crazyflie 2.1 (ROS 2 Jazzy)",
     license="MIT",
     tests_require=["pytest"],
-    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+    entry_points={"console_scripts": CONSOLE_SCRIPTS, "ros_common.mission_limits": MISSION_LIMITS},
 )

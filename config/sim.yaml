@@ -1,32 +1,20 @@
-# ROS 2 parameter file for crazyflie_sim's sim_node (ros2 run stl_planner sim_node --ros-args --params-file ...)
+# sim_node's parameter file (ros2 run stl_planner sim_node --ros-args --params-file ...; the launch
+# file passes the installed one). It holds only what this configuration sets differently from the
+# node's defaults: the defaults live in one place, PARAMETERS in crazyflie_sim/sim_node.py, and
+# `ros2 param describe /sim_node <name>` (or `sim_node --help`) shows each one with its range and
+# whether it can change while running. test/test_parameters.py refuses a key here that the node
+# does not declare, a bad value, or one equal to the default.
 sim_node:
   ros__parameters:
-    robot_name: cf1                 # topics /cf1/cmd_vel_legacy, /cf1/pose, /cf1/odom
-    world_frame: world
-    initial_position: [-1.5, -1.5, 0.5]
-    start_hovering: true            # false: resting on the ground at initial_position (z = 0)
-    physics_rate_hz: 1000.0         # >= 500; a whole multiple of the 500 Hz onboard controller
-    publish_rate_hz: 100.0          # pose/odom in real-time mode (lockstep: once per control period)
-    real_time_factor: 1.0
-    lockstep: false
-    control_period_s: 0.02          # lockstep: simulated time per received command
-    lockstep_timeout_s: 0.5         # lockstep: wall time after which time advances without a command
-    wait_for_first_command: true    # time stands still until the first setpoint
-    position_noise: 0.0             # m, std (off by default)
-    velocity_noise: 0.0             # m/s, std
-    seed: 0
-    motor_time_constant: 0.015      # s, first-order rpm lag (0: none)
-    linear_drag: 0.0                # N per m/s
-    # seeded disturbances (crazyflie_sim/disturbances.py), all off; `seed` makes a disturbed run repeat
-    wind: [0.0, 0.0, 0.0]           # m/s, constant, world frame
-    gust_rms: 0.0                   # m/s per axis, first-order Gauss-Markov gusts
-    gust_time_constant: 1.0         # s
-    wind_drag_coefficient: 0.00746  # N s/m (Foerster 2015's drag factor at hover rotor speed)
-    motor_thrust_std: 0.0           # per-motor thrust factor drawn once from N(1, std)
-    motor_thrust_factors: [1.0, 1.0, 1.0, 1.0]   # explicit M1..M4 (all 1: none)
-    payload_mass: 0.0               # kg the controller is not told about
-    payload_offset: 0.0             # m below the centre of mass
-    pose_position_std: 0.0          # m, noise on the published position
-    pose_velocity_std: 0.0          # m/s
-    pose_yaw_std: 0.0               # rad
-    pose_latency: 0.0               # s, delay of pose and odometry
+    initial_position: [-1.5, -1.5, 0.5]   # the start of the shipped many_target missions, in the air
+    start_hovering: true                  # (default: resting on the ground, thrust locked)
+    # Disturbances, all off by default and seeded (`seed`): uncomment to fly against them, or
+    # pass them as `stl-mission MISSION --sim-param wind=[0.3,0,0] --sim-param seed=3`.
+    # wind: [0.3, 0.0, 0.0]        # constant wind, world frame [m/s]
+    # gust_rms: 0.2                # first-order Gauss-Markov gusts per axis [m/s]
+    # gust_time_constant: 2.0      # [s]
+    # motor_thrust_std: 0.03       # each motor's thrust factor drawn once around 1
+    # payload_mass: 0.005          # [kg] the controller is not told about
+    # pose_position_std: 0.002     # noise on the published position [m]
+    # pose_latency: 0.02           # delay of pose and odometry [s]
+    # seed: 3

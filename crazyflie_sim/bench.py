@@ -36,7 +36,7 @@ def node_rtf(seconds: float) -> float:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from stl_planner.ros_messages import to_seconds
+    from ros_common.stamps import to_seconds
 
     from .sim_node import SimNode
 

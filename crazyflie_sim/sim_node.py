@@ -36,40 +36,68 @@ from .disturbances import DisturbanceConfig
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from stl_planner.ros_main import Spec, check_set, declare, robot_scope, run_node
-from stl_planner.ros_messages import to_time
+from ros_common.node import DEFAULT_ROBOT_NAME, robot_scope, run_node
+from ros_common.params import Spec, changed, check_set, declare
+from ros_common.stamps import to_time
 
+# the defaults are the cores' (SimConfig, VehicleParams, DisturbanceConfig): one place
+_SIM, _VEHICLE, _DIST = SimConfig(), VehicleParams(), DisturbanceConfig()
+_TOPICS = "the node's topics and frames are created at start-up"
+_BUILT = "the simulated vehicle is built with it at start-up (restart the node)"
+_SEEDED = ("drawn into the seeded disturbance streams at start-up: a live change would break "
+           "`seed`'s promise that a run repeats exactly")
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics <robot_name>/cmd_vel_legacy, pose, odom (relative; in a namespace with the default: the namespace's own)"),
-    "world_frame": Spec("world", "frame_id of pose and odometry"),
-    "initial_position": Spec([0.0, 0.0, 0.0], "[m]"),
-    "start_hovering": Spec(False, "false: resting on the ground at initial_position"),
-    "physics_rate_hz": Spec(1000.0, ">= 500; a whole multiple of the 500 Hz onboard controller", positive=True),
-    "publish_rate_hz": Spec(100.0, "pose/odom rate in real-time mode", positive=True),
-    "real_time_factor": Spec(1.0, "simulated time per wall time", positive=True),
-    "lockstep": Spec(False, "advance control_period_s per received command"),
-    "control_period_s": Spec(0.02, "lockstep: simulated time per command [s]", positive=True),
-    "lockstep_timeout_s": Spec(0.5, "lockstep: advance anyway after this much wall time [s]", positive=True),
-    "wait_for_first_command": Spec(True, "time stands still until the first setpoint"),
-    "position_noise": Spec(0.0, "std [m]", low=0.0),
-    "velocity_noise": Spec(0.0, "std [m/s]", low=0.0),
-    "seed": Spec(0, "seed of the noise and of every disturbance (the same seed repeats a run exactly)", low=0),
+    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/cmd_vel_legacy, pose, odom (relative; in a "
+                       "namespace with the default: the namespace's own)", read_only=_TOPICS),
+    "world_frame": Spec("world", "frame_id of pose and odometry", read_only=_TOPICS),
+    "initial_position": Spec(list(_SIM.initial_position), "[m]", read_only="where the vehicle starts"),
+    "start_hovering": Spec(_SIM.start_hovering, "false: resting on the ground at initial_position",
+                           read_only="how the vehicle starts"),
+    "physics_rate_hz": Spec(_SIM.physics_rate_hz, ">= 500; a whole multiple of the 500 Hz onboard "
+                            "controller", low=500.0, read_only=_BUILT),
+    "publish_rate_hz": Spec(100.0, "pose/odom rate in real-time mode", positive=True, high=1000.0,
+                            read_only="the publishing timer is created at start-up"),
+    "real_time_factor": Spec(1.0, "simulated time per wall time, real-time mode (set live: the "
+                             "simulated clock goes on from where it is at the new rate)", positive=True),
+    "lockstep": Spec(False, "advance control_period_s per received command",
+                     read_only="the time mode is chosen at start-up"),
+    "control_period_s": Spec(0.02, "lockstep: simulated time per command [s] (the next command uses it)",
+                             positive=True, high=1.0),
+    "lockstep_timeout_s": Spec(0.5, "lockstep: advance anyway after this much wall time [s] (checked "
+                               "every 50 ms at most)", positive=True),
+    "wait_for_first_command": Spec(True, "time stands still until the first setpoint (once one came, "
+                                   "setting it changes nothing)"),
+    "position_noise": Spec(_SIM.position_noise, "std [m]", low=0.0, read_only=_SEEDED),
+    "velocity_noise": Spec(_SIM.velocity_noise, "std [m/s]", low=0.0, read_only=_SEEDED),
+    "seed": Spec(_SIM.seed, "seed of the noise and of every disturbance (the same seed repeats a run "
+                 "exactly)", low=0, high=2 ** 32 - 1, read_only=_SEEDED),
     # seeded disturbances (disturbances.DisturbanceConfig), all off by default
-    "wind": Spec([0.0, 0.0, 0.0], "constant wind, world frame [m/s]"),
-    "gust_rms": Spec(0.0, "RMS of the first-order Gauss-Markov gusts per axis [m/s]", low=0.0),
-    "gust_time_constant": Spec(1.0, "gust correlation time [s]", positive=True),
-    "wind_drag_coefficient": Spec(P.WIND_DRAG_COEFFICIENT, "drag per m/s of relative air speed [N s/m]", low=0.0),
-    "motor_thrust_std": Spec(0.0, "std of each motor's thrust factor, drawn once from N(1, std)", low=0.0),
-    "motor_thrust_factors": Spec([1.0, 1.0, 1.0, 1.0], "explicit thrust factors M1..M4 (all 1: none)", low=0.0),
-    "payload_mass": Spec(0.0, "extra mass the controller is not told about [kg]", low=0.0),
-    "payload_offset": Spec(0.0, "payload below the centre of mass [m]", low=0.0),
-    "pose_position_std": Spec(0.0, "noise on the published position [m]", low=0.0),
-    "pose_velocity_std": Spec(0.0, "noise on the published velocity [m/s]", low=0.0),
-    "pose_yaw_std": Spec(0.0, "noise on the published yaw [rad]", low=0.0),
-    "pose_latency": Spec(0.0, "delay of pose and odometry [s]", low=0.0),
-    "motor_time_constant": Spec(0.015, "first-order rpm lag [s] (0: none)", low=0.0),
-    "linear_drag": Spec(0.0, "N per m/s", low=0.0),
-    "autostart": Spec(True, "start publishing at once (a runner may start it later)"),
+    "wind": Spec(list(_DIST.wind), "constant wind, world frame [m/s]", read_only=_SEEDED),
+    "gust_rms": Spec(_DIST.gust_rms, "RMS of the first-order Gauss-Markov gusts per axis [m/s]", low=0.0,
+                     read_only=_SEEDED),
+    "gust_time_constant": Spec(_DIST.gust_time_constant, "gust correlation time [s]", positive=True,
+                               read_only=_SEEDED),
+    "wind_drag_coefficient": Spec(_DIST.drag_coefficient, "drag per m/s of relative air speed [N s/m]",
+                                  low=0.0, read_only=_SEEDED),
+    "motor_thrust_std": Spec(_DIST.motor_thrust_std, "std of each motor's thrust factor, drawn once from "
+                             "N(1, std)", low=0.0, read_only=_SEEDED),
+    "motor_thrust_factors": Spec([1.0, 1.0, 1.0, 1.0], "explicit thrust factors M1..M4 (all 1: none)",
+                                 low=0.0, read_only=_SEEDED),
+    "payload_mass": Spec(_DIST.payload_mass, "extra mass the controller is not told about [kg]", low=0.0,
+                         read_only=_BUILT),
+    "payload_offset": Spec(_DIST.payload_offset, "payload below the centre of mass [m]", low=0.0,
+                           read_only=_BUILT),
+    "pose_position_std": Spec(_DIST.pose_position_std, "noise on the published position [m]", low=0.0,
+                              read_only=_SEEDED),
+    "pose_velocity_std": Spec(_DIST.pose_velocity_std, "noise on the published velocity [m/s]", low=0.0,
+                              read_only=_SEEDED),
+    "pose_yaw_std": Spec(_DIST.pose_yaw_std, "noise on the published yaw [rad]", low=0.0, read_only=_SEEDED),
+    "pose_latency": Spec(_DIST.pose_latency, "delay of pose and odometry [s]", low=0.0, read_only=_BUILT),
+    "motor_time_constant": Spec(_VEHICLE.motor_time_constant, "first-order rpm lag [s] (0: none)", low=0.0,
+                                read_only=_BUILT),
+    "linear_drag": Spec(_VEHICLE.linear_drag, "N per m/s", low=0.0, read_only=_BUILT),
+    "autostart": Spec(True, "start publishing at once (a runner may start it later)",
+                      read_only="read once, when the node is constructed"),
 }
 
 
@@ -89,8 +117,8 @@ def disturbance_config(val: dict) -> DisturbanceConfig:
 class SimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("sim_node", **kwargs)
-        val = declare(self, PARAMETERS)
-        self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
+        val = self.p = declare(self, PARAMETERS)
+        self.add_on_set_parameters_callback(self.on_parameters)
         self.name, prefix = robot_scope(self, val["robot_name"])
         self.frame = val["world_frame"]
         self.lockstep, self.period = val["lockstep"], val["control_period_s"]
@@ -134,6 +162,28 @@ class SimNode(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         self.last_step_wall = time.monotonic()
         self.publish_state()
+
+    def on_parameters(self, params):
+        """real_time_factor, control_period_s, lockstep_timeout_s and wait_for_first_command
+        take effect at once; the others are read-only (their descriptors refuse a set)."""
+        checked = check_set(PARAMETERS, params)
+        if not checked.successful:
+            return checked
+        new = changed(PARAMETERS, params, self.p)
+        if "real_time_factor" in new:
+            self.set_real_time_factor(new["real_time_factor"])
+        self.period = self.p["control_period_s"]
+        self.timeout = self.p["lockstep_timeout_s"]
+        self.wait_first = self.p["wait_for_first_command"]
+        if new:
+            self.get_logger().info("parameters set: " + ", ".join(f"{k} = {x}" for k, x in new.items()))
+        return checked
+
+    def set_real_time_factor(self, rtf: float):
+        """From now on simulated time runs `rtf` times the wall clock, from where it is (no jump)."""
+        if self.wall_start is not None:
+            self.wall_start, self.sim_at_wall_start = time.monotonic(), self.sim.time
+        self.rtf = rtf
 
     # ------------------------------------------------------------------ inputs
     def on_command(self, msg: Twist):

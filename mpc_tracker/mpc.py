@@ -18,8 +18,12 @@ widening is zero whenever the vehicle can stay within its limits. This keeps the
 variables themselves; softening them with slacks coupled to every step (measured: 1.5 ms
 median) or per step (3.8 ms) costs the QP its banded structure or doubles its size.
 
-The QP is built once; the initial state, the reference and the previous input are parameters,
-the limits are bounds, and each tick warm-starts from the previous solution shifted one step.
+The QP is built once; the initial state, the reference, the previous input and the five cost
+weights are parameters, the limits are bounds, and each tick warm-starts from the previous
+solution shifted one step. The weights being parameters of the QP (not numbers baked into it)
+is what lets `set_weights` (mpc_node's q_position ... terminal_weight, `ros2 param set`) take
+effect on the very next solve without rebuilding anything: CasADi hands OSQP the Hessian
+evaluated at the parameters on every call anyway (see _SOLVER_DEFAULTS).
 
 Ctrl-C during a solve: OSQP installs its own SIGINT handler while it iterates, so an interrupt
 landing there never reaches the process's handler; OSQP stops with status "interrupted" and
@@ -32,7 +36,7 @@ import io
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -49,6 +53,9 @@ class MPCConfig:
     terminal_weight: float = 10.0     # times q_position/q_velocity on the last state
     solver: str = "osqp"
     solver_options: dict = field(default_factory=dict)
+
+
+WEIGHTS = ("q_position", "q_velocity", "r_input", "r_rate", "terminal_weight")   # QP parameters
 
 
 @dataclass(frozen=True)
@@ -98,6 +105,7 @@ class DoubleIntegratorMPC:
         v_ref = ca.SX.sym("v_ref", 3, N + 1)
         a_ref = ca.SX.sym("a_ref", 3, N)
         u_prev = ca.SX.sym("u_prev", 3)
+        q_p, q_v, r_u, r_d, w_N = (ca.SX.sym(name) for name in WEIGHTS)
         A = np.block([[np.eye(3), dt * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
         B = np.vstack([0.5 * dt * dt * np.eye(3), dt * np.eye(3)])
         g, lbg, ubg = [X[:, 0] - x0], [0.0] * 6, [0.0] * 6
@@ -106,19 +114,38 @@ class DoubleIntegratorMPC:
             g.append(X[:, k + 1] - (A @ X[:, k] + B @ U[:, k]))
             lbg += [0.0] * 6
             ubg += [0.0] * 6
-            w = c.terminal_weight if k == N - 1 else 1.0
-            cost += w * c.q_position * ca.sumsqr(X[:3, k + 1] - p_ref[:, k + 1])
-            cost += w * c.q_velocity * ca.sumsqr(X[3:, k + 1] - v_ref[:, k + 1])
-            cost += c.r_input * ca.sumsqr(U[:, k] - a_ref[:, k])
-            cost += c.r_rate * ca.sumsqr(U[:, k] - (u_prev if k == 0 else U[:, k - 1]))
+            w = w_N if k == N - 1 else 1.0
+            cost += w * q_p * ca.sumsqr(X[:3, k + 1] - p_ref[:, k + 1])
+            cost += w * q_v * ca.sumsqr(X[3:, k + 1] - v_ref[:, k + 1])
+            cost += r_u * ca.sumsqr(U[:, k] - a_ref[:, k])
+            cost += r_d * ca.sumsqr(U[:, k] - (u_prev if k == 0 else U[:, k - 1]))
         w = ca.vertcat(ca.vec(X), ca.vec(U))
-        p = ca.vertcat(x0, ca.vec(p_ref), ca.vec(v_ref), ca.vec(a_ref), u_prev)
+        p = ca.vertcat(x0, ca.vec(p_ref), ca.vec(v_ref), ca.vec(a_ref), u_prev, q_p, q_v, r_u, r_d, w_N)
         qp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
         opts = {**_SOLVER_DEFAULTS.get(c.solver, {}), **c.solver_options}
         self.solver = ca.qpsol("mpc", c.solver, qp, opts)
         self.N = N
         self._lbg = np.array(lbg)
         self._warm: dict | None = None
+        self.weights = self._check_weights({name: getattr(c, name) for name in WEIGHTS})
+
+    @staticmethod
+    def _check_weights(weights: dict) -> np.ndarray:
+        values = np.array([float(weights[name]) for name in WEIGHTS])
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            raise ValueError(f"MPC weights must be finite and >= 0: {dict(zip(WEIGHTS, values))}")
+        return values
+
+    def set_weights(self, **weights) -> None:
+        """New cost weights (any of WEIGHTS), used from the next solve on; the QP is not rebuilt
+        and the warm start stays (the problem's structure is the same). ValueError if one is
+        negative or not finite (nothing changes then)."""
+        unknown = set(weights) - set(WEIGHTS)
+        if unknown:
+            raise ValueError(f"not an MPC weight: {', '.join(sorted(unknown))}")
+        current = dict(zip(WEIGHTS, self.weights))
+        self.weights = self._check_weights({**current, **weights})   # one assignment: a solve
+        self.cfg = replace(self.cfg, **dict(zip(WEIGHTS, map(float, self.weights))))  # sees old or new
 
     def _unpack(self, w: np.ndarray):
         nx = 6 * (self.N + 1)
@@ -155,7 +182,7 @@ class DoubleIntegratorMPC:
         """x0 (6,), p_ref/v_ref (N+1, 3) at t + k dt, a_ref (N, 3), u_prev (3,)."""
         x0 = np.asarray(x0, float)
         p = np.concatenate([x0, np.asarray(p_ref, float).ravel(), np.asarray(v_ref, float).ravel(),
-                            np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float)])
+                            np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float), self.weights])
         lbx, ubx, widened = self.bounds(x0, limits)
         args = dict(p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._lbg)
         if self._warm is not None:

@@ -33,8 +33,9 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -46,37 +47,55 @@ from .conversion import ConversionParams
 from .mpc import Limits, MPCConfig
 from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
-from stl_planner.boundary import MAX_START_RECORD_CHARS, Watchdog
-from stl_planner.ros_main import LastLine, Spec, check_set, declare, reference_qos, robot_scope, run_node
-from stl_planner.ros_messages import to_seconds, to_time
+from ros_common.boundary import MAX_START_RECORD_CHARS, Watchdog, mission_limits
+from ros_common.messages import poses_msg
+from ros_common.node import DEFAULT_ROBOT_NAME, LastLine, reference_qos, robot_scope, run_node
+from ros_common.params import Spec, changed, check_set, declare
+from ros_common.stamps import to_seconds, to_time
 
+# the defaults are the cores' (MPCConfig, Limits, ConversionParams, TrackerConfig): one place
+_MPC, _LIMITS, _CONV, _TRACK = MPCConfig(), Limits(), ConversionParams(), TrackerConfig()
+PATH_STRIDE = 5   # mpc/predicted_path: every 5th of the horizon's positions (0.1 s apart)
+_QP_SIZE = "the QP's size and discretisation are built into the solver at start-up (restart the node)"
+_TOPICS = "the node's topics and frames are created at start-up"
+_LIVE_LIMITS = ("live: the braking trajectory widens the state bounds if the vehicle is outside the "
+                "new limits; a set `mission` overrides the workspace and limits")
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics <robot_name>/... (relative; in a namespace with the default: the namespace's own)"),
-    "world_frame": Spec("world", "frame_id of the predicted path"),
-    "rate_hz": Spec(50.0, "control rate of the timer (not with run_on_odometry)", positive=True),
-    "run_on_odometry": Spec(False, "one tick per odometry message (simulator lockstep)"),
-    "dt": Spec(0.02, "ZOH discretisation [s]", positive=True),
-    "horizon_steps": Spec(100, "MPC horizon [steps]", low=1),
-    "q_position": Spec(10.0, "position tracking weight", low=0.0),
-    "q_velocity": Spec(1.0, "velocity tracking weight", low=0.0),
-    "r_input": Spec(0.5, "weight on u - a_ref", low=0.0),
-    "r_rate": Spec(2.0, "weight on u_k - u_{k-1}", low=0.0),
-    "terminal_weight": Spec(10.0, "factor on the last state's cost", low=0.0),
-    "solver": Spec("osqp", "CasADi conic plugin"),
-    "workspace_min": Spec([-1.5, -1.5, 0.0], "state limit (5.7) [m]"),
-    "workspace_max": Spec([1.5, 1.5, 2.0], "state limit (5.7) [m]"),
-    "max_velocity": Spec([0.5, 0.5, 0.5], "per axis [m/s]", positive=True),
-    "max_acceleration": Spec([0.25, 0.25, 0.25], "per axis [m/s^2]", positive=True),
-    "mass": Spec(0.034, "kg", positive=True),
-    "max_angle_deg": Spec(20.0, "roll/pitch limit [deg]", positive=True),
-    "thrust_trim": Spec(0.0, "PWM added to the model's hover thrust"),
-    "tilt_compensation": Spec(True, "divide thrust by cos(roll) cos(pitch)"),
-    "command_lookahead_s": Spec(0.0, "send the input planned this far ahead [s]", low=0.0),
-    "yaw_gain": Spec(2.0, "yaw rate [deg/s] per deg of yaw error"),
-    "odom_timeout_s": Spec(0.25, "older odometry is stale: level hover [s]", positive=True),
-    "reference_timeout_s": Spec(1.0, "hold position this long after a reference ended [s]", low=0.0),
-    "max_replay_ticks": Spec(10, "solver failure: replay the previous solution this many ticks", low=0),
-    "mission": Spec("", "a mission file (or shipped name): its workspace and limits win"),
+    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/... (relative; in a namespace with the "
+                       "default: the namespace's own)", read_only=_TOPICS),
+    "world_frame": Spec("world", "frame_id of the predicted path", read_only=_TOPICS),
+    "rate_hz": Spec(50.0, "control rate of the timer (not with run_on_odometry)", positive=True, high=1000.0,
+                    read_only="the control timer is created at start-up"),
+    "run_on_odometry": Spec(False, "one tick per odometry message (simulator lockstep)",
+                            read_only="the timer or the lockstep is chosen at start-up"),
+    "dt": Spec(_MPC.dt, "ZOH discretisation [s]", positive=True, high=1.0, read_only=_QP_SIZE),
+    "horizon_steps": Spec(_MPC.horizon, "MPC horizon [steps]", low=1, high=10000, read_only=_QP_SIZE),
+    "q_position": Spec(_MPC.q_position, "position tracking weight (a QP parameter: the next solve uses it)",
+                       low=0.0),
+    "q_velocity": Spec(_MPC.q_velocity, "velocity tracking weight (the next solve uses it)", low=0.0),
+    "r_input": Spec(_MPC.r_input, "weight on u - a_ref (the next solve uses it)", low=0.0),
+    "r_rate": Spec(_MPC.r_rate, "weight on u_k - u_{k-1} (the next solve uses it)", low=0.0),
+    "terminal_weight": Spec(_MPC.terminal_weight, "factor on the last state's cost (the next solve uses it)",
+                            low=0.0),
+    "solver": Spec(_MPC.solver, "CasADi conic plugin", read_only="the solver is built at start-up"),
+    "workspace_min": Spec(list(_LIMITS.workspace_min), f"state limit (5.7) [m]; {_LIVE_LIMITS}"),
+    "workspace_max": Spec(list(_LIMITS.workspace_max), f"state limit (5.7) [m]; {_LIVE_LIMITS}"),
+    "max_velocity": Spec(list(_LIMITS.velocity), f"per axis [m/s]; {_LIVE_LIMITS}", positive=True),
+    "max_acceleration": Spec(list(_LIMITS.acceleration), f"per axis [m/s^2]; {_LIVE_LIMITS}", positive=True),
+    "mass": Spec(_CONV.mass, "kg, of the thrust model (the next command uses it)", positive=True),
+    "max_angle_deg": Spec(_CONV.max_angle_deg, "roll/pitch limit [deg]", positive=True, high=90.0),
+    "thrust_trim": Spec(_CONV.thrust_trim, "PWM added to the model's hover thrust"),
+    "tilt_compensation": Spec(_CONV.tilt_compensation, "divide thrust by cos(roll) cos(pitch)"),
+    "command_lookahead_s": Spec(_TRACK.command_lookahead_s, "send the input planned this far ahead [s] "
+                                "(rounded to whole dt, at most the horizon)", low=0.0),
+    "yaw_gain": Spec(_TRACK.yaw_gain, "yaw rate [deg/s] per deg of yaw error"),
+    "odom_timeout_s": Spec(_TRACK.odom_timeout_s, "older odometry is stale: level hover [s]", positive=True),
+    "reference_timeout_s": Spec(_TRACK.reference_timeout_s, "hold position this long after a reference "
+                                "ended [s]", low=0.0),
+    "max_replay_ticks": Spec(_TRACK.max_replay_ticks, "solver failure: replay the previous solution this "
+                             "many ticks", low=0),
+    "mission": Spec("", "a mission file (or shipped name): its workspace and limits win over the "
+                    "workspace_*/max_* parameters ('': those); a set that does not load is refused"),
     "path_every_ticks": Spec(5, "publish the predicted path every n-th tick", low=1),
     "reference_margin_m": Spec(0.5, "a reference point further outside the workspace is refused [m]", low=0.0),
     "reference_limit_factor": Spec(5.0, "a reference faster than this times the limits is refused", positive=True),
@@ -84,13 +103,19 @@ PARAMETERS = {
     "clock_timeout_s": Spec(1.0, "report /clock (or odometry, run_on_odometry) stopped this long [s]",
                             positive=True),
 }
+# live parameters by what applies them (on_parameters); every other one is read-only
+_TRACKER_LIVE = ("q_position", "q_velocity", "r_input", "r_rate", "terminal_weight", "mass", "max_angle_deg",
+                 "thrust_trim", "tilt_compensation", "command_lookahead_s", "yaw_gain", "odom_timeout_s",
+                 "reference_timeout_s", "max_replay_ticks")
+_LIMIT_PARAMETERS = ("workspace_min", "workspace_max", "max_velocity", "max_acceleration", "mission")
 WATCHDOG_PERIOD_S = 0.25
 REPORT_PERIOD_S = 1.0
 
 
 def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
     """The reference in a message; ValueError if a point has no transform (a position is never
-    made up) or the values are not a valid reference. Missing velocities or accelerations are 0."""
+    made up) or the values are not a valid reference. Missing velocities or accelerations are 0
+    (and then not used as tangents: the reference interpolates that level linearly)."""
     pts = msg.points
     missing = [k for k, p in enumerate(pts) if not p.transforms]
     if missing:
@@ -106,7 +131,9 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
         return np.array(out, float).reshape(len(pts), 3)
 
     return Reference(to_seconds(msg.header.stamp), offsets, vec("transforms", "translation"),
-                     vec("velocities", "linear"), vec("accelerations", "linear"))
+                     vec("velocities", "linear"), vec("accelerations", "linear"),
+                     velocities_given=all(p.velocities for p in pts),
+                     accelerations_given=all(p.accelerations for p in pts))
 
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -120,13 +147,20 @@ def reference_from_raw(raw: bytes) -> Reference:
 
 def limits_from_mission(name_or_path: str, base: Limits) -> Limits:
     """The mission file's workspace and per-axis limits take precedence over the parameters
-    (a 2D mission keeps the parameters' altitude band)."""
-    from stl_planner.mission import load_mission, resolve_mission
-
-    m = load_mission(resolve_mission(name_or_path))
+    (a 2D mission keeps the parameters' altitude band). The file is read by the installed
+    mission reader (ros_common.boundary.mission_limits: stl_planner's), so this package does
+    not import the planner's."""
+    m = mission_limits(name_or_path)
     lo, hi = list(base.workspace_min), list(base.workspace_max)
-    lo[:m.dim], hi[:m.dim] = m.workspace.lo.tolist(), m.workspace.hi.tolist()
-    return Limits(tuple(lo), tuple(hi), (m.limits.velocity,) * 3, (m.limits.acceleration,) * 3)
+    lo[:m["dim"]], hi[:m["dim"]] = m["workspace_min"], m["workspace_max"]
+    return Limits(tuple(lo), tuple(hi), (m["velocity"],) * 3, (m["acceleration"],) * 3)
+
+
+def parameter_limits(v: dict) -> Limits:
+    """The limits of the parameters, and over them the mission's (if `mission` is set)."""
+    limits = Limits(tuple(v["workspace_min"]), tuple(v["workspace_max"]), tuple(v["max_velocity"]),
+                    tuple(v["max_acceleration"]))
+    return limits_from_mission(v["mission"], limits) if v["mission"] else limits
 
 
 class MPCNode(Node):
@@ -150,7 +184,7 @@ class MPCNode(Node):
             command_lookahead_s=v["command_lookahead_s"], yaw_gain=v["yaw_gain"],
             max_replay_ticks=v["max_replay_ticks"]))
         if v["mission"]:
-            self.tracker.set_limits(limits_from_mission(v["mission"], self.tracker.limits))
+            self.tracker.set_limits(parameter_limits(v))
         self.state: VehicleState | None = None
         self.cmd_pub = self.create_publisher(Twist, f"{self.prefix}cmd_vel_legacy", 10)
         self.path_pub = self.create_publisher(Path, f"{self.prefix}mpc/predicted_path", 10)
@@ -183,9 +217,34 @@ class MPCNode(Node):
         if self.use_sim_time or self.run_on_odometry:
             self.create_timer(WATCHDOG_PERIOD_S, self.guard.wrap("watchdog")(self.check_inputs),
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.add_on_set_parameters_callback(lambda params: check_set(PARAMETERS, params))
+        self.add_on_set_parameters_callback(self.guard.wrap(
+            "parameter callback", lambda why: SetParametersResult(successful=False, reason=f"internal error: {why}"))(
+            self.on_parameters))
         timing = "on odometry" if self.run_on_odometry else f"{v['rate_hz']:g} Hz"
         self.get_logger().info(f"MPC tracking {self.cmd_pub.topic_name} with {v['solver']} ({timing})")
+
+    def on_parameters(self, params) -> SetParametersResult:
+        """A live parameter takes effect from the next tick (a weight: the next QP solve); a
+        read-only one was refused by its descriptor, a bad value (or a mission that does not
+        load) is refused with the reason and nothing changes."""
+        checked = check_set(PARAMETERS, params)
+        if not checked.successful:
+            return checked
+        values = dict(self.p)
+        new = changed(PARAMETERS, params, values)
+        try:
+            limits = parameter_limits(values) if any(k in new for k in _LIMIT_PARAMETERS) else None
+            self.tracker.update(**{k: x for k, x in new.items() if k in _TRACKER_LIVE})
+        except (ValueError, LookupError) as err:       # MissionError, a weight the QP refuses
+            return SetParametersResult(successful=False, reason=str(err).splitlines()[0])
+        if limits is not None:
+            self.tracker.set_limits(limits)
+        self.p = values
+        self.path_every = values["path_every_ticks"]
+        self.clock_watchdog.timeout = self.odom_watchdog.timeout = values["clock_timeout_s"]
+        if new:
+            self.get_logger().info("parameters set: " + ", ".join(f"{k} = {x}" for k, x in new.items()))
+        return SetParametersResult(successful=True)
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -294,18 +353,12 @@ class MPCNode(Node):
         self.publish_diagnostics(now, result)
 
     def publish_path(self, now: float, positions: np.ndarray):
-        path = Path()
-        path.header.stamp = to_time(now)
-        path.header.frame_id = self.frame
+        """Every PATH_STRIDE-th predicted position as a nav_msgs/Path, pose k stamped at its
+        step's time (for RViz: 21 poses 0.1 s apart instead of 101 cost 5x less in the control
+        thread)."""
         dt = self.tracker.cfg.mpc.dt
-        for k, p in enumerate(positions):
-            pose = PoseStamped()
-            pose.header.frame_id = self.frame
-            pose.header.stamp = to_time(now + k * dt)
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, p)
-            pose.pose.orientation.w = 1.0
-            path.poses.append(pose)
-        self.path_pub.publish(path)
+        steps = np.arange(0, len(positions), PATH_STRIDE)
+        self.path_pub.publish(poses_msg(now, self.frame, now + dt * steps, positions[steps]))
 
     def _fault_values(self):
         return [("rejected_references", self.rejected_references),

@@ -4,6 +4,14 @@ The plan's points carry time_from_start relative to header.stamp (the time the p
 a plan that arrives late is still tracked from where the vehicle should be *now*. Before its
 first point the reference is its first point; after its last point it holds the last position
 with zero velocity and acceleration.
+
+Between points the reference is interpolated as the planner's spline is made: positions by the
+cubic Hermite curve through the points with their velocities as tangents, velocities likewise
+with the accelerations as tangents, accelerations linearly. That is exact for a cubic between
+two points (a Catmull-Rom segment; the planner puts a point on every control point's time), so
+the points can be far apart (the planner sends one every 0.1 s, five MPC steps) and the MPC
+still sees the plan itself. Points without velocities (or accelerations) are interpolated
+linearly instead: a zero that was never sent is no tangent.
 """
 from __future__ import annotations
 
@@ -20,6 +28,8 @@ class Reference:
     positions: np.ndarray        # (M, 3)
     velocities: np.ndarray       # (M, 3)
     accelerations: np.ndarray    # (M, 3)
+    velocities_given: bool = True       # the velocities are the positions' derivative (tangents)
+    accelerations_given: bool = True    # the accelerations are the velocities' derivative
 
     def __post_init__(self):
         M = len(self.offsets)
@@ -47,17 +57,44 @@ class Reference:
         return self.stamp + float(self.offsets[-1])
 
     def sample(self, times: np.ndarray):
-        """Positions, velocities, accelerations at absolute times (each (len(times), 3))."""
+        """Positions, velocities, accelerations at absolute times (each (len(times), 3)); see the
+        module docstring for the interpolation."""
         tau = np.asarray(times, float) - self.stamp
-        after = tau > self.offsets[-1]
-
-        def interp(data):
-            return np.stack([np.interp(tau, self.offsets, data[:, j]) for j in range(3)], axis=1)
-
-        p = interp(self.positions)
-        v = np.where(after[:, None], 0.0, interp(self.velocities))
-        a = np.where(after[:, None], 0.0, interp(self.accelerations))
+        n = len(tau)
+        if len(self.offsets) == 1:
+            p = np.repeat(self.positions, n, axis=0)
+            after = (tau > self.offsets[0])[:, None]
+            return (p, np.where(after, 0.0, np.repeat(self.velocities, n, axis=0)),
+                    np.where(after, 0.0, np.repeat(self.accelerations, n, axis=0)))
+        off = self.offsets
+        k = np.clip(np.searchsorted(off, tau, side="right") - 1, 0, len(off) - 2)
+        h = (off[k + 1] - off[k])[:, None]
+        s = np.clip((tau - off[k])[:, None] / h, 0.0, 1.0)
+        P, V, A = self.positions, self.velocities, self.accelerations
+        P0, P1, V0, V1, A0, A1 = P[k], P[k + 1], V[k], V[k + 1], A[k], A[k + 1]
+        a = A0 + s * (A1 - A0)
+        basis = hermite_basis(s, h)
+        v = hermite(V0, V1, A0, A1, basis) if self.accelerations_given else V0 + s * (V1 - V0)
+        p = hermite(P0, P1, V0, V1, basis) if self.velocities_given else P0 + s * (P1 - P0)
+        after = (tau > off[-1])[:, None]
+        if after.any():
+            return p, np.where(after, 0.0, v), np.where(after, 0.0, a)
         return p, v, a
+
+
+def hermite_basis(s, h):
+    """The cubic Hermite basis at fraction s of an interval of duration h (the tangent terms
+    times h): for hermite()."""
+    s2 = s * s
+    s3 = s2 * s
+    return 2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, 3 * s2 - 2 * s3, (s3 - s2) * h
+
+
+def hermite(y0, y1, m0, m1, basis):
+    """The cubic Hermite curve from y0 to y1 with tangents m0, m1 (per second), with the basis
+    of hermite_basis(s, h): at fraction s of an interval of duration h."""
+    b0, b1, b2, b3 = basis
+    return b0 * y0 + b1 * m0 + b2 * y1 + b3 * m1
 
 
 class ReferenceRejected(ValueError):

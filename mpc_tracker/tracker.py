@@ -17,12 +17,12 @@ Whatever happens, the command is finite.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from .conversion import ConversionParams, LegacyCommand, acceleration_to_command, hover_command
-from .mpc import DoubleIntegratorMPC, Limits, MPCConfig
+from .mpc import WEIGHTS, DoubleIntegratorMPC, Limits, MPCConfig
 from .reference import Reference
 
 
@@ -93,6 +93,25 @@ class Tracker:
 
     def set_limits(self, limits: Limits):
         self.limits = limits
+
+    def update(self, **changes):
+        """Change settings while flying, from the next tick on: the MPC's cost weights (WEIGHTS;
+        the QP is not rebuilt), a ConversionParams field (mass, max_angle_deg, thrust_trim,
+        tilt_compensation) or a TrackerConfig field other than `mpc`, `limits` (set_limits) and
+        `conversion`. ValueError naming what cannot change (the QP's size and solver, dt,
+        horizon: a new Tracker) or a weight out of range; nothing changes then."""
+        weights = {k: v for k, v in changes.items() if k in WEIGHTS}
+        conversion = {k: v for k, v in changes.items() if k in {f.name for f in fields(ConversionParams)}}
+        own = {f.name for f in fields(TrackerConfig)} - {"mpc", "limits", "conversion"}
+        rest = {k: v for k, v in changes.items() if k in own}
+        unknown = set(changes) - set(weights) - set(conversion) - set(rest)
+        if unknown:
+            raise ValueError(f"cannot change while flying: {', '.join(sorted(unknown))}")
+        cfg = replace(self.cfg, conversion=replace(self.cfg.conversion, **conversion), **rest)
+        if weights:
+            self.mpc.set_weights(**weights)          # checks them; raises before anything changed
+        self.cfg = replace(cfg, mpc=self.mpc.cfg)
+        self._lookahead = int(round(self.cfg.command_lookahead_s / self.cfg.mpc.dt))
 
     def tick(self, now: float, state: VehicleState | None) -> TickResult:
         if state is None and not self.unlocked:

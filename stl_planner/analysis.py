@@ -1,7 +1,9 @@
 """Read recorded flights back (no ROS needed) and compute the mission metrics from them.
 
 `read_bag` opens a rosbag2 directory (metadata.yaml + .mcap) with rosbags' AnyReader, or a bare
-.mcap file with the mcap reader, and deserialises with rosbags' ROS 2 Jazzy typestore. A bag
+.mcap file with the mcap reader, and keeps each message's bytes: a message is deserialised (with
+rosbags' ROS 2 Jazzy typestore) when it is first looked at, so what no metric or figure reads
+(odometry, /clock, the MPC's predicted paths, all markers but one) costs nothing. A bag
 whose file was cut short (a full disk, a killed recorder: no summary at its end) is read
 sequentially instead, chunk by chunk, up to its last complete chunk: `BagData.truncated` then
 says where the data stops, and the report (`bag_truncated_after_s`) judges only what was read.
@@ -29,16 +31,18 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from ros_common.stamps import to_seconds
+
 from . import spec as stl
 from .boundary import verdict as verdict_of
 from .mission import Mission, mission_from_yaml
 from .robustness import SampledTrajectory, box_robustness, robustness, robustness_bounds
-from .ros_messages import to_seconds
 
 RUN_INFO_TOPIC = "/{name}/stl_plan/run_info"   # std_msgs/String JSON written by stl-mission
 STAMP_TOLERANCE_S = 1e-6   # a flight whose last pose is this close to the time bound reached it
@@ -48,17 +52,63 @@ class BagError(ValueError):
     """A bag that cannot be analysed: missing, truncated, or without the needed topics."""
 
 
+class Messages(Sequence):
+    """One topic's recorded messages: a sequence of (log time ns, message), each message
+    deserialised when it is first looked at (and kept); `raw(k)` and `stamps()` read nothing."""
+
+    def __init__(self, msgtype: str, typestore):
+        self.msgtype, self._typestore = msgtype, typestore
+        self._stamps: list[int] = []
+        self._raw: list[bytes] = []
+        self._msgs: dict[int, object] = {}
+
+    def add(self, stamp: int, raw) -> None:
+        self._stamps.append(stamp)
+        self._raw.append(raw)
+
+    def __len__(self) -> int:
+        return len(self._stamps)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(*k.indices(len(self)))]
+        k = range(len(self))[k]
+        msg = self._msgs.get(k)
+        if msg is None:
+            msg = self._msgs[k] = self._typestore.deserialize_cdr(self._raw[k], self.msgtype)
+        return self._stamps[k], msg
+
+    def raw(self, k: int) -> bytes:
+        return self._raw[k]
+
+    def stamps(self) -> np.ndarray:
+        """Log times [ns]."""
+        return np.asarray(self._stamps, dtype=np.int64)
+
+    def sort(self) -> None:
+        order = sorted(range(len(self)), key=self._stamps.__getitem__)
+        self._stamps = [self._stamps[k] for k in order]
+        self._raw = [self._raw[k] for k in order]
+        self._msgs = {}
+
+
 @dataclass
 class BagData:
     path: Path
-    messages: dict = field(default_factory=dict)    # topic -> list of (log time ns, message)
+    messages: dict = field(default_factory=dict)    # topic -> Messages: (log time ns, message)
     types: dict = field(default_factory=dict)       # topic -> message type name
     # None, or the bag ends early: {"after_s": last log time read [s], "file": the .mcap,
     # "size_bytes", "readable_bytes": up to the end of its last complete chunk, "reason"}
     truncated: dict | None = None
+    cache: dict = field(default_factory=dict, repr=False, compare=False)   # derived tables
 
-    def get(self, topic: str) -> list:
-        return self.messages.get(topic, [])
+    def get(self, topic: str) -> Sequence:
+        return self.messages.get(topic, ())
+
+    def add(self, topic: str, msgtype: str, stamp: int, raw, typestore) -> None:
+        if topic not in self.messages:
+            self.messages[topic] = Messages(msgtype, typestore)
+        self.messages[topic].add(stamp, raw)
 
     def require(self, topic: str) -> list:
         msgs = self.get(topic)
@@ -86,10 +136,10 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                 for conn in conns:
                     data.types[conn.topic] = conn.msgtype
                 for conn, stamp, raw in reader.messages(connections=[c for c in conns if c.topic not in first_only]):
-                    data.messages.setdefault(conn.topic, []).append((stamp, reader.deserialize(raw, conn.msgtype)))
+                    data.add(conn.topic, conn.msgtype, stamp, bytes(raw), reader.typestore)
                 for conn in [c for c in conns if c.topic in first_only]:
                     for _, stamp, raw in reader.messages(connections=[conn]):
-                        data.messages[conn.topic] = [(stamp, reader.deserialize(raw, conn.msgtype))]
+                        data.add(conn.topic, conn.msgtype, stamp, bytes(raw), reader.typestore)
                         break
         else:
             from mcap.reader import make_reader
@@ -100,8 +150,7 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                     data.types[channel.topic] = schema.name
                     if channel.topic in first_only and channel.topic in data.messages:
                         continue
-                    msg = typestore.deserialize_cdr(message.data, schema.name)
-                    data.messages.setdefault(channel.topic, []).append((message.log_time, msg))
+                    data.add(channel.topic, schema.name, message.log_time, message.data, typestore)
     except _read_errors() as err:   # a truncated or foreign file: one line, no traceback
         mcap = _mcap_file(path)
         if mcap is None:
@@ -152,7 +201,7 @@ def read_mcap_stream(mcap: Path, topics, first_only, data: BagData, typestore) -
                         continue
                     msgtype = schemas[schema_id]
                     data.types[topic] = msgtype
-                    data.messages.setdefault(topic, []).append((rec.log_time, typestore.deserialize_cdr(rec.data, msgtype)))
+                    data.add(topic, msgtype, rec.log_time, rec.data, typestore)
                 elif isinstance(rec, DataEnd):
                     complete = True
                     break
@@ -160,7 +209,7 @@ def read_mcap_stream(mcap: Path, topics, first_only, data: BagData, typestore) -
         except (McapError, CRCValidationError, struct.error, EOFError) as err:
             reason = f"{type(err).__name__} {err}".strip()
     for msgs in data.messages.values():
-        msgs.sort(key=lambda item: item[0])
+        msgs.sort()
     if not complete and last_ns is not None:
         data.truncated = {"after_s": last_ns * 1e-9, "file": str(mcap), "size_bytes": size,
                           "readable_bytes": readable, "reason": reason or "no end of data"}
@@ -203,7 +252,8 @@ def metric_topics(name: str = "cf1") -> tuple[set, set]:
 def tick_intervals(data: BagData, since: float | None = None, name: str = "cf1") -> np.ndarray:
     """Seconds between consecutive MPC commands, from their bag stamps (the recorder's clock:
     simulated time), counting commands from `since` (ROS time) on."""
-    stamps = np.array([t for t, _ in data.get(f"/{name}/cmd_vel_legacy")], dtype=float) * 1e-9
+    msgs = data.get(f"/{name}/cmd_vel_legacy")
+    stamps = (msgs.stamps() if len(msgs) else np.zeros(0)).astype(float) * 1e-9
     if since is not None:
         stamps = stamps[stamps >= since - STAMP_TOLERANCE_S]
     return np.diff(np.sort(stamps))
@@ -218,17 +268,29 @@ def mission_from_bag(data: BagData, name: str = "cf1") -> Mission:
     if not msgs:
         raise BagError(f"{data.path}: the bag holds no mission (/{name}/stl_plan/mission_active); "
                        "pass --mission FILE")
-    return mission_from_yaml(msgs[-1][1].data, f"{data.path} (recorded mission)")
+    return _parsed_mission(data, msgs[-1][1].data, f"{data.path} (recorded mission)")
+
+
+def _parsed_mission(data: BagData, text: str, source: str) -> Mission:
+    """mission_from_yaml, once per text and source of a bag (every metric and figure asks)."""
+    key = ("mission", text, source)
+    if key not in data.cache:
+        data.cache[key] = mission_from_yaml(text, source)
+    return data.cache[key]
 
 
 def diagnostics(data: BagData, node: str, name: str = "cf1") -> list[tuple[float, dict]]:
-    """(stamp, key-value dict) of one node's DiagnosticStatus entries, in order."""
-    out = []
-    for _, msg in data.get("/diagnostics"):
-        for st in msg.status:
-            if st.name == f"{name}/{node}":
-                out.append((stamp_s(msg), {kv.key: kv.value for kv in st.values}))
-    return out
+    """(stamp, key-value dict) of one node's DiagnosticStatus entries, in order (read once per
+    bag: every metric and figure asks again)."""
+    key = ("diagnostics", node, name)
+    if key not in data.cache:
+        out = []
+        for _, msg in data.get("/diagnostics"):
+            for st in msg.status:
+                if st.name == f"{name}/{node}":
+                    out.append((stamp_s(msg), {kv.key: kv.value for kv in st.values}))
+        data.cache[key] = out
+    return list(data.cache[key])
 
 
 @dataclass(frozen=True)
@@ -258,7 +320,7 @@ def mission_segments(data: BagData, name: str = "cf1", mission: Mission | None =
     if actives and 0 < len(actives) <= last_seq:
         # the recorded mission_active messages are the last len(actives) missions accepted
         first_seq = last_seq - len(actives) + 1
-        segments = [Segment(mission_from_yaml(msg.data, f"{data.path} (recorded mission {k + 1})"),
+        segments = [Segment(_parsed_mission(data, msg.data, f"{data.path} (recorded mission {k + 1})"),
                             starts.get(first_seq + k), None, first_seq + k)
                     for k, (_, msg) in enumerate(actives)]
     else:
@@ -294,13 +356,23 @@ def segment_poses(data: BagData, segment: Segment, name: str = "cf1",
     d = dims or segment.mission.dim
     if segment.start is None or not poses:
         return np.zeros(0), np.zeros((0, d))
-    stamps = np.array([stamp_s(m) for _, m in poses])
-    pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
+    stamps, pos = pose_table(data, name)
     times = stamps - segment.start
     keep = times >= -1e-9
     if segment.end is not None:
         keep &= stamps < segment.end
     return times[keep], pos[keep, :d]
+
+
+def pose_table(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
+    """Header stamps [s] and positions (M, 3) of every recorded /<name>/pose (read once per bag)."""
+    key = ("poses", name)
+    if key not in data.cache:
+        poses = data.get(f"/{name}/pose")
+        data.cache[key] = (np.array([stamp_s(m) for _, m in poses]),
+                           np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
+                                     for _, m in poses]).reshape(len(poses), 3))
+    return data.cache[key]
 
 
 def flown_trajectory(data: BagData, mission: Mission, name: str = "cf1",

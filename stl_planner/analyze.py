@@ -32,7 +32,9 @@ from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_tra
                        truncation_warning)
 from .mission import MissionError, load_mission
 from .robustness import SampledTrajectory, robustness_bounds
-from .ros_messages import region_roles, to_seconds
+from ros_common.stamps import to_seconds
+
+from .ros_messages import region_roles
 
 
 def _plt():
@@ -61,29 +63,54 @@ def _region_colour(role, group, groups):
     return (0.6, 0.6, 0.6)
 
 
+def recorded_references(data: BagData, name: str = "cf1") -> list:
+    """Every recorded reference as an mpc_tracker.reference.Reference (read from its bytes as the
+    MPC reads them; another layout the ordinary way), once per bag; None for one that is no
+    valid reference (the MPC refused it too)."""
+    from mpc_tracker.reference import Reference, reference_from_cdr
+
+    key = ("references", name)
+    if key not in data.cache:
+        refs = data.require(f"/{name}/reference_trajectory")
+        out = []
+        for k in range(len(refs)):
+            try:
+                ref = reference_from_cdr(refs.raw(k))
+                if ref is None:
+                    msg = refs[k][1]
+                    pts = [p for p in msg.points if p.transforms]
+                    xyz = np.array([(p.transforms[0].translation.x, p.transforms[0].translation.y,
+                                     p.transforms[0].translation.z) for p in pts]).reshape(len(pts), 3)
+                    zeros = np.zeros_like(xyz)
+                    offsets = np.array([to_seconds(p.time_from_start) for p in pts])
+                    ref = Reference(stamp_s(msg), offsets, xyz, zeros, zeros)
+            except ValueError:
+                ref = None
+            out.append(ref)
+        data.cache[key] = out
+    return data.cache[key]
+
+
 def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
-    """The reference the MPC was tracking at each moment: each plan until the next one."""
-    refs = data.require(f"/{name}/reference_trajectory")
-    times, pos = [], []
-    for i, (_, msg) in enumerate(refs):
-        start = stamp_s(msg)
-        end = stamp_s(refs[i + 1][1]) if i + 1 < len(refs) else np.inf
-        for pt in msg.points:
-            t = start + to_seconds(pt.time_from_start)
-            if t >= end:
-                break
-            tr = pt.transforms[0].translation
-            times.append(t)
-            pos.append((tr.x, tr.y, tr.z))
-    return np.array(times), np.array(pos)
+    """The reference the MPC was tracking at each moment: each plan's points until the next one."""
+    refs = [ref for ref in recorded_references(data, name) if ref is not None]
+    times, pos = [np.zeros(0)], [np.zeros((0, 3))]
+    for i, ref in enumerate(refs):
+        end = refs[i + 1].stamp if i + 1 < len(refs) else np.inf
+        t = ref.stamp + ref.offsets
+        keep = t < end
+        times.append(t[keep])
+        pos.append(ref.positions[keep])
+    return np.concatenate(times), np.concatenate(pos)
 
 
 def first_plan(data: BagData, name: str = "cf1"):
-    """The first plan of the mission flown last (the first reference from its start on)."""
+    """The first plan of the mission flown last (the first reference from its start on), as a
+    Reference."""
     start = mission_start(data, name)
-    for _, msg in data.require(f"/{name}/reference_trajectory"):
-        if stamp_s(msg) >= start - 1e-6:
-            return msg
+    for ref in recorded_references(data, name):
+        if ref is not None and ref.stamp >= start - 1e-6:
+            return ref
     raise BagError(f"{data.path}: no plan after the start of the last mission")
 
 
@@ -91,9 +118,9 @@ def first_plan_markers(data: BagData, name: str = "cf1"):
     msgs = data.get(f"/{name}/stl_plan/markers")
     if not msgs:
         return np.zeros((0, 3)), []
-    refs = data.get(f"/{name}/reference_trajectory")
+    refs = recorded_references(data, name) if data.get(f"/{name}/reference_trajectory") else []
     start = mission_start(data, name)
-    index = next((k for k, (_, r) in enumerate(refs) if stamp_s(r) >= start - 1e-6), 0)
+    index = next((k for k, r in enumerate(refs) if r is not None and r.stamp >= start - 1e-6), 0)
     points, hulls = np.zeros((0, 3)), []
     for m in msgs[min(index, len(msgs) - 1)][1].markers:
         pts = np.array([(p.x, p.y, p.z) for p in m.points])
@@ -109,9 +136,7 @@ def figure_path(data, mission, out: Path, name="cf1") -> Path:
     roles = region_roles(mission)
     groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
     times, flown = flown_trajectory(data, mission, name)
-    first = first_plan(data, name)
-    first_xyz = np.array([(p.transforms[0].translation.x, p.transforms[0].translation.y,
-                           p.transforms[0].translation.z) for p in first.points])
+    first_xyz = first_plan(data, name).positions
     cps, hulls = first_plan_markers(data, name)
     three_d = mission.dim == 3
     fig = plt.figure(figsize=(13 if three_d else 7, 6.5))
@@ -124,8 +149,13 @@ def figure_path(data, mission, out: Path, name="cf1") -> Path:
     for h in hulls:
         from scipy.spatial import ConvexHull
 
+        from scipy.spatial import QhullError
+
         xy = h[:, :2]
-        ring = ConvexHull(xy).vertices
+        try:
+            ring = ConvexHull(xy).vertices
+        except QhullError:      # a flat hull (a straight segment): nothing to fill
+            continue
         ax.fill(xy[ring, 0], xy[ring, 1], color=(0.4, 0.4, 0.9), alpha=0.12, lw=0)
     ax.plot(first_xyz[:, 0], first_xyz[:, 1], "--", color="green", lw=1.2, label="first plan")
     if len(cps):
@@ -239,7 +269,10 @@ def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
 def analyze(bag, mission_file=None, out=None, name: str = "cf1", warn=None) -> dict:
     """Figures and metrics.json for one bag; returns the metrics. warn(line): told if the bag
     was cut short (default: printed to stderr)."""
-    data = read_bag(bag)
+    from .analysis import metric_topics
+
+    topics, _ = metric_topics(name)       # every reference (not only the first), and the markers
+    data = read_bag(bag, topics | {f"/{name}/stl_plan/markers"})
     mission = load_mission(mission_file) if mission_file else mission_from_bag(data, name)
     recorded = data.get(f"/{name}/stl_plan/mission_active")
     if mission_file and recorded:
@@ -321,6 +354,13 @@ def main(argv=None) -> int:
             return 0
         if len(args.bags) != 1:
             ap.error("give one bag, or --compare with several")
+        from .fleet import analyze_fleet, recorded_fleet
+        fleet = recorded_fleet(args.bags[0])
+        if fleet is not None:     # several vehicles: each one, and the distances between them
+            if args.mission:
+                ap.error("--mission: a fleet bag is judged against each vehicle's recorded mission")
+            analyze_fleet(args.bags[0], args.out, fleet)
+            return 0
         metrics = analyze(args.bags[0], args.mission, args.out)
     except (BagError, MissionError) as err:
         print(f"stl-analyze: {err}", file=sys.stderr)

@@ -9,11 +9,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
-from .mission import MissionError, read_text, resolve_mission
+from ros_common.boundary import MAX_START_RECORD_CHARS
+
+from .mission import MissionError, load_mission, read_text, resolve_mission
+from .separation import PeerPlan
 
 VERDICTS = ("satisfied", "violated", "undecided")
 
@@ -65,8 +69,8 @@ def read_mission_text(name_or_path) -> tuple[str, Path]:
 # planner_node latches one record per mission start on /<name>/stl_plan/mission_start (JSON in a
 # std_msgs/String): {"mission": name, "mission_sha256": digest of the YAML text, "seq", "start_s"}.
 # mpc_node keeps the last one latched too, so a planner restarted after a kill finds it and
-# resumes that mission's time instead of starting again at 0.
-MAX_START_RECORD_CHARS = 4096
+# resumes that mission's time instead of starting again at 0. The records' size limit,
+# MAX_START_RECORD_CHARS, is ros_common.boundary's: mpc_node keeps records without this module.
 
 
 def mission_digest(text: str) -> str:
@@ -123,37 +127,61 @@ def verdict(worst: float, best: float) -> str:
     return "undecided"
 
 
-class Watchdog:
-    """Says when a value that should keep changing (the simulated clock, a message count) has not
-    changed for `timeout_s` of wall time. Nothing is stalled while the value is still at `rest`
-    (0: a simulator holds its clock at 0 until the first setpoint; that is not a stopped one)."""
+def mission_limits(name_or_path) -> dict:
+    """What a node that flies a mission without planning it needs of it (mpc_node's `mission`,
+    through the entry point ros_common.mission_limits): {"dim", "workspace_min",
+    "workspace_max" (dim numbers each), "velocity", "acceleration" (m/s, m/s^2)};
+    MissionError if it does not load."""
+    m = load_mission(resolve_mission(name_or_path))
+    return {"dim": m.dim, "workspace_min": m.workspace.lo.tolist(), "workspace_max": m.workspace.hi.tolist(),
+            "velocity": float(m.limits.velocity), "acceleration": float(m.limits.acceleration)}
 
-    def __init__(self, timeout_s: float = 1.0, rest=0):
-        if not (math.isfinite(timeout_s) and timeout_s > 0):
-            raise ValueError(f"watchdog timeout must be a positive number of seconds, got {timeout_s}")
-        self.timeout = float(timeout_s)
-        self.rest = rest
-        self.value = None
-        self.changed_at: float | None = None     # wall time of the last change
-        self.started = False
-        self.reported = False                    # the current stall has been reported
 
-    def feed(self, value, wall: float) -> bool:
-        """The watched value at wall time `wall`; True if it moves again after a reported stall."""
-        if self.value is None:
-            self.value, self.changed_at = value, wall
-            self.started = value != self.rest
-            return False
-        if value == self.value:
-            return False
-        self.started = True
-        self.value, self.changed_at = value, wall
-        resumed, self.reported = self.reported, False
-        return resumed
+# --------------------------------------------------------------------------- fleets: peers' plans
+PEER_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*\Z")
+PEER_MAX_AHEAD_S = 1.0   # a peer's plan stamped further in the future is on another clock
 
-    def stalled_for(self, wall: float) -> float | None:
-        """Seconds of wall time without a change, if more than the timeout; else None."""
-        if not self.started or self.changed_at is None:
-            return None
-        idle = wall - self.changed_at
-        return idle if idle > self.timeout else None
+
+def parse_peers(text: str, own: str = "") -> tuple[str, ...]:
+    """The `peers` parameter: namespaces separated by commas or spaces ('cf2,cf3', '[cf2, cf3]'),
+    each a ROS name without the leading slash; ParameterError naming a bad one, a repeated one,
+    or the vehicle's own name."""
+    names = [n.strip().strip("/") for n in text.strip().strip("[]").replace(",", " ").split()]
+    for name in names:
+        if not PEER_NAME.match(name):
+            raise ValueError(f"parameter peers: {name!r} is not a namespace (letters, digits, _ and /)")
+        if name == own:
+            raise ValueError(f"parameter peers: {name!r} is this vehicle itself")
+    if len(set(names)) != len(names):
+        raise ValueError(f"parameter peers: a namespace is given twice in {text!r}")
+    return tuple(names)
+
+
+def peer_plan(name: str, frame_id: str, stamp: float, offsets, positions, frame: str,
+              now: float | None = None, max_ahead_s: float = PEER_MAX_AHEAD_S) -> PeerPlan:
+    """A peer's published plan as a PeerPlan on the shared clock: times stamp + time_from_start
+    (ROS time, both on /clock), world positions (M, 3). in_mission_time() then shifts it to this
+    planner's mission time. Rejected with the reason: another frame than ours, no points,
+    non-finite numbers, times that do not increase, a stamp more than max_ahead_s after `now`
+    (None: not judged, no clock yet)."""
+    offsets = np.asarray(offsets, float).reshape(-1)
+    positions = np.asarray(positions, float)
+    if frame_id != frame:
+        raise Rejected(f"peer {name}: plan in frame {frame_id!r}, expected {frame!r}")
+    if offsets.size == 0:
+        raise Rejected(f"peer {name}: plan without points")
+    if not math.isfinite(stamp):
+        raise Rejected(f"peer {name}: plan stamp is not finite: {stamp}")
+    if now is not None and stamp - now > max_ahead_s:
+        raise Rejected(f"peer {name}: plan stamped {stamp - now:.3g} s in the future (stamp {stamp:.3f} s, "
+                       f"now {now:.3f} s)")
+    try:
+        return PeerPlan(name, stamp + offsets, positions)
+    except ValueError as err:          # shape, non-finite values, unordered times
+        raise Rejected(str(err)) from None
+
+
+def in_mission_time(plan: PeerPlan, mission_start: float, dim: int) -> PeerPlan:
+    """A peer's plan (ROS times, world 3D) in this planner's mission time and dimensions (a 2D
+    mission compares in the plane it flies in)."""
+    return PeerPlan(plan.name, plan.times - mission_start, plan.positions[:, :dim])

@@ -57,7 +57,8 @@ from .mission import MissionError, load_mission, mission_from_yaml, resolve_miss
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
-from .ros_main import ParameterError, coerce, shutdown
+from ros_common.node import shutdown
+from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
 PLANNER_EXECUTORS = ("auto", "shared", "thread", "process")
@@ -74,7 +75,10 @@ The report (--report FILE, JSON) has `verdict` (satisfied | violated | undecided
 `robustness_worst`/`robustness_best` over every continuation, `planned` (false, with a `note`,
 if the run ended before the first plan), `interrupted`, and `missions`: each mission flown (a
 new one can be sent while flying), judged from its own start; the top-level mission fields are
-those of the mission flown last."""
+those of the mission flown last. With --fleet the report is the fleet's: the same fields for the
+whole run (satisfied only if every vehicle's mission is and no two came closer than separation_m),
+plus `vehicles` (each vehicle's report, with its `namespace`), `separation_m` and
+`min_separation_m` (from the recorded poses); see stl_planner/fleet.py."""
 
 
 def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: dict | None = None):
@@ -285,7 +289,26 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         planner_executor = "shared" if lockstep else "process"
     path = resolve_mission(mission_file)
     mission = load_mission(path)
-    start = list(mission.start) + ([altitude_2d] if mission.dim == 2 else [])
+    start = world_start(mission.start, altitude_2d)
+
+    def fly(ctx, bag_dir, stop, domain):
+        return _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
+                    altitude_2d, wall_timeout, planner_params, stop, planner_executor, domain, sim_params)
+
+    return run_session(fly, bag, report, domain_id, quiet)
+
+
+def world_start(start, altitude_2d: float) -> list:
+    """A mission's start in the world: a 2D mission flies at altitude_2d."""
+    return [float(x) for x in start] + ([float(altitude_2d)] if len(start) == 2 else [])
+
+
+def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet: bool = False,
+                summary=None) -> dict:
+    """What every flight shares around `fly(ctx, bag_dir, stop, domain_id) -> report`: a ROS
+    context, SIGINT as a flag (stop["flag"]) so every path out closes the bag, a fresh bag name
+    if `bag` exists (a temporary bag without one), the report written to `report` and printed
+    (`summary`, default print_summary)."""
     keep_bag = bag is not None
     bag_dir = Path(bag) if keep_bag else Path(tempfile.mkdtemp(prefix="stl_mission_")) / "bag"
     if bag_dir.exists():   # never overwrite a recording: take a fresh name beside it
@@ -293,18 +316,15 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         if not quiet:
             print(f"stl-mission: {bag} exists, recording to {bag_dir}")
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
+    domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     stop = {"flag": False}
     previous = signal.getsignal(signal.SIGINT)
     try:
         ctx = rclpy.Context()
-        rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None
-                   else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+        rclpy.init(context=ctx, domain_id=domain)
         # from here on an interrupt only raises the flag: every path out closes the bag
         signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
-        result = _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
-                      altitude_2d, wall_timeout, planner_params, stop, planner_executor,
-                      domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
-                      sim_params)
+        result = fly(ctx, bag_dir, stop, domain)
         result["bag"] = str(bag_dir) if keep_bag else None
         result["interrupted"] = stop["flag"]
         if report:
@@ -315,7 +335,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         if not keep_bag:
             shutil.rmtree(bag_dir.parent, ignore_errors=True)
     if not quiet:
-        print_summary(result)
+        (summary or print_summary)(result)
     return result
 
 
@@ -328,18 +348,11 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
     pose_topic = "/cf1/pose"
     try:
         recorder = Recorder(bag_dir, context=ctx, parameter_overrides=sim_time)
-        sim = SimNode(context=ctx, parameter_overrides=[
-            Parameter("lockstep", value=lockstep), Parameter("real_time_factor", value=float(realtime_factor)),
-            Parameter("initial_position", value=[float(x) for x in start]),
-            Parameter("start_hovering", value=True), Parameter("autostart", value=False)]
-            + [Parameter(k, value=v) for k, v in (sim_params or {}).items()])
+        sim = SimNode(context=ctx, parameter_overrides=sim_overrides(lockstep, realtime_factor, start, sim_params))
         nodes = [recorder, sim]
-        mpc = MPCNode(context=ctx, parameter_overrides=sim_time + [
-            Parameter("run_on_odometry", value=lockstep), Parameter("mission", value=str(path))])
+        mpc = MPCNode(context=ctx, parameter_overrides=mpc_overrides(lockstep, path))
         nodes.append(mpc)
-        # a fresh run: no recorded mission start to wait for (resume_wait_s 0)
-        planner_values = {"use_sim_time": True, "mission": str(path), "spline": spline, "N": int(N),
-                          "altitude_2d": float(altitude_2d), "resume_wait_s": 0.0, **(planner_params or {})}
+        planner_values = planner_parameters(path, spline, N, altitude_2d, planner_params)
         if planner_executor == "process":
             child = PlannerProcess(planner_values, domain_id)
             planner = PlannerWatch(mission, context=ctx)
@@ -396,11 +409,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
                 "time_mode": mode, "planner_executor": planner_executor,
                 "disturbances": sim.sim.config.disturbances.active()}
-        conn = recorder.writer.add_connection(RUN_INFO_TOPIC.format(name="cf1"), "std_msgs/msg/String",
-                                              typestore=recorder.typestore)
-        raw = recorder.typestore.serialize_cdr(recorder.typestore.types["std_msgs/msg/String"](
-            data=json.dumps(info)), "std_msgs/msg/String")
-        recorder.writer.write(conn, recorder.get_clock().now().nanoseconds, raw)
+        write_run_info(recorder, RUN_INFO_TOPIC.format(name="cf1"), info)
     finally:
         if planner_thread is not None:          # an error on the way: stop it before anything else
             planner_thread.halt()
@@ -413,6 +422,34 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         shutdown(context=ctx)
     topics, first = metric_topics()
     return flight_metrics(read_bag(bag_dir, topics, first), fallback=mission)
+
+
+def sim_overrides(lockstep: bool, realtime_factor: float, start, sim_params=None) -> list:
+    """sim_node's parameters in a flight: started by the runner (autostart false) hovering at `start`."""
+    return ([Parameter("lockstep", value=lockstep), Parameter("real_time_factor", value=float(realtime_factor)),
+             Parameter("initial_position", value=[float(x) for x in start]),
+             Parameter("start_hovering", value=True), Parameter("autostart", value=False)]
+            + [Parameter(k, value=v) for k, v in (sim_params or {}).items()])
+
+
+def mpc_overrides(lockstep: bool, path) -> list:
+    return [Parameter("use_sim_time", value=True), Parameter("run_on_odometry", value=lockstep),
+            Parameter("mission", value=str(path))]
+
+
+def planner_parameters(path, spline, N, altitude_2d, planner_params=None) -> dict:
+    """planner_node's parameters in a flight; a fresh run: no recorded mission start to wait for
+    (resume_wait_s 0)."""
+    return {"use_sim_time": True, "mission": str(path), "spline": spline, "N": int(N),
+            "altitude_2d": float(altitude_2d), "resume_wait_s": 0.0, **(planner_params or {})}
+
+
+def write_run_info(recorder, topic: str, info: dict):
+    """A JSON std_msgs/String written straight into the bag (analysis.RUN_INFO_TOPIC)."""
+    conn = recorder.writer.add_connection(topic, "std_msgs/msg/String", typestore=recorder.typestore)
+    raw = recorder.typestore.serialize_cdr(recorder.typestore.types["std_msgs/msg/String"](
+        data=json.dumps(info)), "std_msgs/msg/String")
+    recorder.writer.write(conn, recorder.get_clock().now().nanoseconds, raw)
 
 
 def print_summary(r: dict, out=None):
@@ -446,7 +483,8 @@ def print_summary(r: dict, out=None):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="stl-mission", description=__doc__.split("\n\n")[0], epilog=EPILOG,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mission", help="mission YAML file, or the name of a shipped mission")
+    ap.add_argument("mission", nargs="?",
+                    help="mission YAML file, or the name of a shipped mission (none with --fleet FILE)")
     ap.add_argument("--bag", help="record to this rosbag2 directory (MCAP)")
     time_mode = ap.add_mutually_exclusive_group()
     time_mode.add_argument("--lockstep", action="store_true", help="deterministic, as fast as possible (default)")
@@ -464,7 +502,14 @@ def main(argv=None) -> int:
                     help="process: planner_node in a process of its own, so nothing it does delays an "
                          "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
                          "executor for all nodes (auto, the default: shared in lockstep, process in real time)")
+    ap.add_argument("--fleet", metavar="N|FILE",
+                    help="several vehicles in one world (stl_planner/fleet.py): N copies of MISSION with "
+                         "their starts spread, or a fleet file (namespace, mission, start per vehicle)")
+    from .batch import add_arguments as add_batch_arguments, main as main_batch
+    add_batch_arguments(ap)          # --batch FILE|DIR, --jobs J (stl_planner/batch.py)
     args = ap.parse_args(argv)
+    if args.mission is None and args.fleet is None and not getattr(args, "batch", None):
+        ap.error("the mission is required (or --fleet FILE)")
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
         ap.error(f"--realtime {args.realtime}: expected a positive factor")
     try:
@@ -472,11 +517,37 @@ def main(argv=None) -> int:
         sim_overrides = parse_node_params(args.sim_param, SIM_PARAMETERS, "--sim-param")
     except ValueError as err:
         ap.error(str(err))
+    if args.batch is not None:
+        return main_batch(args, ap, sim_overrides, overrides)
+    if args.fleet is not None:
+        return _main_fleet(ap, args, overrides, sim_overrides)
     try:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
                              N=args.N, altitude_2d=args.altitude, planner_params=overrides,
                              planner_executor=args.planner_executor, sim_params=sim_overrides)
+    except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
+        print(f"stl-mission: {err}", file=sys.stderr)
+        return EXIT_ERROR
+    return EXIT_CODES[result["verdict"]]
+
+
+def _main_fleet(ap, args, planner_params: dict, sim_params: dict) -> int:
+    """stl-mission --fleet N|FILE (stl_planner/fleet.py): the fleet's verdict as the exit status."""
+    from .fleet import FleetError, fleet_argument, run_fleet
+
+    if args.planner_executor not in ("auto", "shared"):
+        ap.error(f"--fleet: every planner spins on the shared executor (--planner-executor "
+                 f"{args.planner_executor} is not offered for fleets)")
+    try:
+        fleet = fleet_argument(args.fleet, args.mission, args.altitude)
+    except (FleetError, MissionError) as err:
+        print(f"stl-mission: {err}", file=sys.stderr)
+        return EXIT_ERROR
+    try:
+        result = run_fleet(fleet, args.bag, lockstep=args.realtime is None, realtime_factor=args.realtime or 1.0,
+                           report=args.report, spline=args.spline, N=args.N, altitude_2d=args.altitude,
+                           planner_params=planner_params, sim_params=sim_params)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR

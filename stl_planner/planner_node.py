@@ -2,8 +2,13 @@
 
 Subscribes  /<name>/odom                      nav_msgs/Odometry (position in world)
             /<name>/stl_plan/mission          std_msgs/String: a new mission as YAML
+            /<peer>/reference_trajectory      each of `peers` (fleets): the other vehicles' plans,
+                                              kept separation_m away from at the same moment
+                                              (peer_plan: checked, on the shared /clock)
 Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTrajectory, the spline
-                                              every 20 ms with velocities and accelerations;
+                                              every sample_period_s and at each control
+                                              point's time, with velocities and accelerations
+                                              (cubic Hermite between points is the spline);
                                               header.stamp = the time the plan starts
                                               (latched: TRANSIENT_LOCAL, depth 1)
             /<name>/stl_plan/path             nav_msgs/Path (the same spline, for RViz)
@@ -19,9 +24,11 @@ Parameters (config/planner.yaml, `PARAMETERS` below): mission, spline, mode, N, 
 replan_period_s, solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin,
 deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m, resume_wait_s. N, k
 and gamma at 0 take the mission's planner hints; the mission's timing hint is always used;
-IPOPT's max_wall_time is solve_deadline_s (a slower solve is dropped anyway). Only `mission` can change
-while running; a parameter of the wrong type or range is refused with the reason (at start-up:
-one line and exit status 2; an integer where a double is declared is taken as that double).
+IPOPT's max_wall_time is solve_deadline_s (a slower solve is dropped anyway). `mission`,
+sample_period_s, clock_timeout_s and odometry_margin_m can change while running, the others are
+read-only (`ros2 param describe` says why); a parameter of the wrong type or range is refused with
+the reason (at start-up: one line and exit status 2; an integer where a double is declared is
+taken as that double).
 
 Faults: an odometry message with a non-finite position, a stamp from the future or a position far
 outside the workspace is rejected (throttled log, /diagnostics) and the current plan stays; a
@@ -55,43 +62,80 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from .boundary import (Rejected, Watchdog, mission_digest, odometry_position, parse_start_record,
-                       read_mission_text, resumed_start, start_record)
+from ros_common.boundary import Watchdog
+from ros_common.node import DEFAULT_ROBOT_NAME, LastLine, reference_qos, robot_scope, run_node
+from ros_common.params import Spec, changed, check_set, declare
+from ros_common.stamps import to_seconds, to_time
+
+from .boundary import (Rejected, in_mission_time, mission_digest, odometry_position, parse_peers,
+                       parse_start_record, peer_plan, read_mission_text, resumed_start, start_record)
 from .mission import Mission, MissionError, mission_from_yaml
 from .online import OnlineReplanner
 from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
 from .timing import TIMINGS
-from .ros_main import LastLine, Spec, check_set, declare, reference_qos, robot_scope, run_node
-from .ros_messages import markers_msg, path_msg, reference_msg, to_seconds, to_time
+from .ros_messages import REFERENCE_SPACING_S, markers_msg, path_msg, read_trajectory, reference_msg
+from .separation import DEFAULT_SEPARATION_M, PeerPlan
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+_OPT = PlannerOptions()      # the defaults of the spline, mode and safety margin: the planner's
+_TOPICS = "the node's topics and frames are created at start-up"
+_NLP = ("the mission's NLP is built with it; a live change would need a new NLP mid-flight and "
+        "lose what the replanner has seen of the flight (set it at start-up)")
 PARAMETERS = {
-    "robot_name": Spec("cf1", "topics <robot_name>/... (relative; in a namespace with the default: the namespace's own)"),
-    "world_frame": Spec("world", "frame_id of every published pose"),
-    "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (settable while flying)"),
-    "spline": Spec("catmull_rom", "spline kind", choices=SPLINE_KINDS),
-    "mode": Spec("robust", "robust or boolean encoding", choices=MODES),
+    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/... (relative; in a namespace with the "
+                       "default: the namespace's own)", read_only=_TOPICS),
+    "world_frame": Spec("world", "frame_id of every published pose", read_only=_TOPICS),
+    "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (set while flying: "
+                    "switches to it, mission time 0; one that does not load is refused)"),
+    "spline": Spec(_OPT.spline, "spline kind", choices=SPLINE_KINDS, read_only=_NLP),
+    "mode": Spec(_OPT.mode, "robust or boolean encoding", choices=MODES, read_only=_NLP),
     "timing": Spec("", "Catmull-Rom time stamps: free or centripetal; '': the mission's planner.timing "
-                       "hint, else free", choices=("",) + TIMINGS),
-    "N": Spec(0, "control points; 0: the mission's planner.N hint, else automatic", low=0),
-    "k": Spec(0.0, "log-sum-exp sharpness; 0: the mission's planner.k hint, else 50", low=1.0, unset=0.0),
-    "gamma": Spec(0.0, "Catmull-Rom time scale (4.2); 0: the mission's planner.gamma hint, else from its limits", low=0.0),
-    "replan_period_s": Spec(0.2, "seconds between replans", positive=True),
-    "solve_deadline_s": Spec(0.1, "a replan slower than this is dropped", positive=True),
-    "altitude_2d": Spec(0.5, "2D missions fly at this height [m]"),
-    "safety_margin": Spec(0.0, "extra clearance demanded from always-avoid hulls [m]", low=0.0),
-    "deadline_margin_s": Spec(2.0, "plan 'eventually' deadlines this early [s]", low=0.0),
-    "sample_period_s": Spec(0.02, "reference_trajectory point spacing [s]", positive=True),
+                       "hint, else free", choices=("",) + TIMINGS, read_only=_NLP),
+    "N": Spec(0, "control points; 0: the mission's planner.N hint, else automatic", low=0, high=1000,
+              read_only=_NLP),
+    "k": Spec(0.0, "log-sum-exp sharpness; 0: the mission's planner.k hint, else 50", low=1.0, unset=0.0,
+              read_only=_NLP),
+    "gamma": Spec(0.0, "Catmull-Rom time scale (4.2); 0: the mission's planner.gamma hint, else from its "
+                  "limits", low=0.0, read_only=_NLP),
+    "replan_period_s": Spec(0.2, "seconds between replans", positive=True,
+                            read_only="the replan timer is created at start-up"),
+    "solve_deadline_s": Spec(0.1, "a replan slower than this is dropped (IPOPT's max_wall_time)",
+                             positive=True, read_only=_NLP),
+    "altitude_2d": Spec(0.5, "2D missions fly at this height [m]",
+                        read_only="a change mid-flight would be a step in the reference the MPC tracks"),
+    "safety_margin": Spec(_OPT.safety_margin, "extra clearance demanded from always-avoid hulls [m]",
+                          low=0.0, read_only=_NLP),
+    "deadline_margin_s": Spec(2.0, "plan 'eventually' deadlines this early [s]", low=0.0, read_only=_NLP),
+    "sample_period_s": Spec(REFERENCE_SPACING_S, "reference_trajectory point spacing [s], besides a point "
+                            "on each control point's time (the next plan uses it)",
+                            positive=True, high=1.0),
     "clock_timeout_s": Spec(1.0, "use_sim_time: report a /clock stopped this long (wall) [s]", positive=True),
-    "odometry_margin_m": Spec(1.0, "odometry further than this outside the workspace is rejected [m]", low=0.0),
+    "odometry_margin_m": Spec(1.0, "odometry further than this outside the workspace is rejected [m]",
+                              low=0.0),
     "resume_wait_s": Spec(1.0, "before the first plan, wait this long for a recorded start of the same "
-                               "mission to resume [s] (0: do not wait)", low=0.0),
+                               "mission to resume [s] (0: do not wait)", low=0.0,
+                          read_only="it matters before the first plan only"),
+    "peers": Spec("", "fleets: namespaces of the other vehicles whose reference_trajectory plans are kept "
+                  "separation_m away from, e.g. 'cf2,cf3' ('': none)",
+                  read_only="the peers' subscriptions and the NLP's peer slots are made at start-up"),
+    "separation_m": Spec(DEFAULT_SEPARATION_M, "fleets: distance kept from each peer's plan at the same "
+                         "moment [m]", positive=True, read_only=_NLP),
 }
-RUNTIME_PARAMETERS = frozenset({"mission"})
 WATCHDOG_PERIOD_S = 0.25
 REJECTION_REPORT_PERIOD_S = 1.0
+
+
+@dataclass
+class Rejections:
+    """One kind of input rejected at the boundary: how many, the last reason, and when
+    /diagnostics last heard of it."""
+    what: str
+    keeping: str             # what the node does instead
+    count: int = 0
+    last: str = ""
+    reported_at: float = -math.inf
 
 
 def settled_line(mission: str, t: float, verdicts: dict) -> str:
@@ -134,16 +178,23 @@ class PlannerNode(Node):
                                  self.guard.wrap("mission callback")(self.on_mission), 10)
         self.position: np.ndarray | None = None
         self.replans = self.dropped = 0
-        self.odometry_rejected = 0
         self.last_reject = ""                # why the last mission was rejected
-        self.last_odometry_rejection = ""
-        self._reported_rejection_at = -math.inf
+        self.odometry_rejections = Rejections("odometry", "keeping the current plan")
         self._lock = threading.Lock()
         self._active: ActiveMission | None = None
         self._seq = 0
         self._start_records: list[dict] = []     # recorded mission starts heard (the last few)
         self._ready_since: float | None = None   # when the first plan could have been made
         self._settled_seq = 0                    # the mission whose settling was logged
+        # fleets: the other vehicles' last plans (ROS time, world), by namespace
+        self.peers = parse_peers(self.p["peers"], self.name)
+        self._peer_plans: dict[str, PeerPlan] = {}
+        self.peer_rejections = Rejections("peer plan", "keeping its last one")
+        for peer in self.peers:
+            self.create_subscription(MultiDOFJointTrajectory, f"/{peer}/reference_trajectory",
+                                     self.guard.wrap("peer plan callback")(
+                                         lambda raw, peer=peer: self.on_peer_plan(peer, raw)),
+                                     reference_qos(), raw=True)
         self.create_subscription(String, f"{ns}stl_plan/mission_start",
                                  self.guard.wrap("mission start callback")(self.on_mission_start), LATCHED)
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -185,7 +236,8 @@ class PlannerNode(Node):
         return options_for(mission, spline=p["spline"], mode=p["mode"], N=p["N"] or None,
                            k=p["k"] or None, gamma=p["gamma"] or None, safety_margin=p["safety_margin"],
                            deadline_margin_s=p["deadline_margin_s"], timing=p["timing"] or None,
-                           max_wall_time_s=p["solve_deadline_s"])
+                           max_wall_time_s=p["solve_deadline_s"],
+                           max_peers=len(self.peers), separation_m=p["separation_m"])
 
     def _reject_mission(self, reason: str) -> bool:
         self.last_reject = reason.splitlines()[0]
@@ -216,8 +268,10 @@ class PlannerNode(Node):
         self.load(msg.data, self.resolve_topic_name(f"{self._ns}stl_plan/mission"))
 
     def on_parameters(self, params) -> SetParametersResult:
-        """`ros2 param set /planner_node mission <file or name>` switches missions too."""
-        checked = check_set(PARAMETERS, params, RUNTIME_PARAMETERS)
+        """`ros2 param set /planner_node mission <file or name>` switches missions too;
+        sample_period_s, clock_timeout_s and odometry_margin_m apply from their next use. The
+        others are read-only (their descriptors refuse a set, with the reason described)."""
+        checked = check_set(PARAMETERS, params)
         if not checked.successful:
             return checked
         for param in params:
@@ -229,6 +283,10 @@ class PlannerNode(Node):
                     return SetParametersResult(successful=False, reason=self.last_reject)
                 if not self.load(text, str(path)):
                     return SetParametersResult(successful=False, reason=self.last_reject)
+        values = dict(self.p)
+        changed(PARAMETERS, params, values)       # the others are read where they are used
+        self.p = values
+        self.clock_watchdog.timeout = values["clock_timeout_s"]
         return SetParametersResult(successful=True)
 
     def on_mission_start(self, msg: String):
@@ -267,21 +325,37 @@ class PlannerNode(Node):
             position = odometry_position((p.x, p.y, p.z), stamp, now if clock_known else math.inf,
                                          ws.lo, ws.hi, self.p["odometry_margin_m"])   # inf: any stamp
         except Rejected as err:
-            self.reject_odometry(str(err))
+            self.reject(self.odometry_rejections, str(err))
             return
         self.position = position
         if active.start is not None:
             active.online.observe(stamp - active.start, position)
 
-    def reject_odometry(self, reason: str):
-        self.odometry_rejected += 1
-        self.last_odometry_rejection = reason
-        self.get_logger().warn(f"odometry rejected ({self.odometry_rejected} so far), keeping the "
-                               f"current plan: {reason}", throttle_duration_sec=REJECTION_REPORT_PERIOD_S)
+    def reject(self, rejections: "Rejections", reason: str):
+        """An input rejected at the boundary: counted, logged (throttled) and on /diagnostics
+        at most every REJECTION_REPORT_PERIOD_S."""
+        rejections.count += 1
+        rejections.last = reason
+        self.get_logger().warn(f"{rejections.what} rejected ({rejections.count} so far), {rejections.keeping}: "
+                               f"{reason}", throttle_duration_sec=REJECTION_REPORT_PERIOD_S)
         wall = time.monotonic()
-        if wall - self._reported_rejection_at >= REJECTION_REPORT_PERIOD_S:
-            self._reported_rejection_at = wall
-            self.publish_diagnostics(None, f"odometry rejected: {reason}")
+        if wall - rejections.reported_at >= REJECTION_REPORT_PERIOD_S:
+            rejections.reported_at = wall
+            self.publish_diagnostics(None, f"{rejections.what} rejected: {reason}")
+
+    def on_peer_plan(self, peer: str, raw: bytes):
+        """Another vehicle's reference_trajectory (serialised): its plan, kept as a moving obstacle."""
+        now = self.now()
+        try:
+            frame, stamp, offsets, positions = read_trajectory(raw)
+            plan = peer_plan(peer, frame, stamp, offsets, positions, self.frame,
+                             None if self.use_sim_time and now == 0.0 else now)
+        except Rejected as err:
+            reason = str(err) if str(err).startswith(f"peer {peer}:") else f"peer {peer}: {err}"
+            self.reject(self.peer_rejections, reason)
+            return
+        with self._lock:
+            self._peer_plans[peer] = plan
 
     # ------------------------------------------------------------------ replanning
     def replan(self):
@@ -305,6 +379,11 @@ class PlannerNode(Node):
         t = now - active.start
         if t > active.mission.horizon:
             return
+        if self.peers:
+            with self._lock:
+                peers = [in_mission_time(plan, active.start, active.mission.dim)
+                         for plan in self._peer_plans.values()]
+            active.online.set_peers(peers)
         result = active.online.replan(t, position)
         if self._active is None or self._active.online is not active.online:
             self.get_logger().info("a new mission arrived during the replan: its result is dropped")
@@ -358,8 +437,9 @@ class PlannerNode(Node):
                   ("mission_seq", active.seq if active else 0),
                   ("mission_start_s", repr(active.start) if active and active.start is not None else ""),
                   ("mission_resumed", bool(active and active.resumed)),
-                  ("odometry_rejected", self.odometry_rejected),
-                  ("last_odometry_rejection", self.last_odometry_rejection),
+                  ("odometry_rejected", self.odometry_rejections.count),
+                  ("last_odometry_rejection", self.odometry_rejections.last),
+                  ("peer_plans_rejected", self.peer_rejections.count),
                   ("internal_errors", self.guard.count)]
         if result is not None and result.complete:
             values.append(("complete", True))

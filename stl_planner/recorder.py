@@ -2,6 +2,10 @@
 
 Messages are taken raw (already CDR-serialised by rclpy) and written as they are, stamped with
 the node's clock (simulated time under use_sim_time). `ros2 bag info/play` and Foxglove open it.
+
+The recorder spins beside the flight's nodes (stl-mission: on the same executor), and every
+entity of every node is waited on at every spin, so it has only what it needs: its
+subscriptions, without QoS event handlers, parameter services or a type description service.
 """
 from __future__ import annotations
 
@@ -9,7 +13,8 @@ from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.parameter import Parameter
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -59,16 +64,26 @@ def message_class(msgtype: str):
     return getattr(module, name)
 
 
+def header_stamp(raw: bytes) -> float:
+    """header.stamp [s] of a serialised message that starts with a std_msgs/Header (CDR, little
+    endian: after the 4-byte encapsulation, sec int32 and nanosec uint32)."""
+    sec = int.from_bytes(raw[4:8], "little", signed=True)
+    return sec + int.from_bytes(raw[8:12], "little") * 1e-9
+
+
 class Recorder(Node):
     """track_stamps: topics (with {name}) whose last header stamp is kept in `last_stamp` [s]
     (a runner ends a flight once the recorded poses cover the mission)."""
 
     def __init__(self, bag: Path, robot_name: str = "cf1", track_stamps=("/{name}/pose",), **kwargs):
+        kwargs.setdefault("start_parameter_services", False)
+        kwargs["parameter_overrides"] = list(kwargs.get("parameter_overrides") or []) + [
+            Parameter("start_type_description_service", value=False)]
         super().__init__("recorder", **kwargs)
         self.bag = Path(bag)
         self.last_stamp: dict[str, float] = {}
-        self._stamped = {pattern.format(name=robot_name): message_class(RECORDED_TOPICS[pattern])
-                         for pattern in track_stamps}
+        # topics whose messages start with a std_msgs/Header: its stamp is their first 8 bytes
+        self._stamped = {pattern.format(name=robot_name) for pattern in track_stamps}
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
@@ -83,7 +98,8 @@ class Recorder(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[topic] = 0
             self.create_subscription(message_class(msgtype), topic,
-                                     lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True)
+                                     lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True,
+                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
     def _write(self, conn, topic: str, data: bytes):
         if self.closed:
@@ -91,8 +107,7 @@ class Recorder(Node):
         self.writer.write(conn, self.get_clock().now().nanoseconds, data)
         self.counts[topic] += 1
         if topic in self._stamped:
-            stamp = deserialize_message(data, self._stamped[topic]).header.stamp
-            self.last_stamp[topic] = stamp.sec + stamp.nanosec * 1e-9
+            self.last_stamp[topic] = header_stamp(data)
 
     def close(self, custom: dict | None = None):
         """Finish the bag (metadata.yaml and the MCAP summary); safe to call twice."""

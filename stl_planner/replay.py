@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .analysis import BagError
 from .recorder import is_latched, message_class
-from .ros_main import shutdown
+from ros_common.node import shutdown
 
 
 def raw_messages(bag, topics=None):

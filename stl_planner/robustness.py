@@ -16,7 +16,6 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from . import spec as stl
 
@@ -83,10 +82,13 @@ class SampledSignals(stl.Semantics):
         lo, hi = _grid_index(a, self.dt, True), _grid_index(b, self.dt, False)
         if hi < lo:      # a window narrower than the grid step holds no sample: never optimistic
             return np.full(len(value), -np.inf)
+        # (imported here: scipy.ndimage is 0.15 s of every command's start-up, stl-analyze's too)
+        from scipy.ndimage import maximum_filter1d
         return _window(value, lo, hi, maximum_filter1d)
 
     def always(self, a, b, value) -> np.ndarray:          # outward
         lo, hi = _grid_index(a, self.dt, False), _grid_index(b, self.dt, True)
+        from scipy.ndimage import minimum_filter1d
         return _window(value, lo, hi, minimum_filter1d)
 
     def until(self, a, b, left, right) -> np.ndarray:

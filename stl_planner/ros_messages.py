@@ -4,32 +4,32 @@ from __future__ import annotations
 import colorsys
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point, PoseStamped, Transform, Twist
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Transform, Twist
 from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from mpc_tracker.reference import reference_from_cdr
+from rclpy.serialization import deserialize_message
+from ros_common.messages import poses_msg
+from ros_common.stamps import to_duration, to_seconds
+
 from . import spec as stl
+from .boundary import Rejected
 from .splines import hull_halfwidths
 
 HOLD_AFTER_END_S = 1.0   # the reference repeats the final point this long after the plan ends
-
-
-def to_time(t: float) -> Time:
-    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    return Time(sec=sec, nanosec=nsec)
-
-
-def to_seconds(stamp) -> float:
-    """builtin_interfaces Time or Duration (or anything with sec and nanosec) in seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def to_duration(t: float) -> Duration:
-    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    return Duration(sec=sec, nanosec=nsec)
+# Reference point spacing the MPC needs (the default of planner_node's sample_period_s): the MPC
+# interpolates between points by cubic Hermite (mpc_tracker.reference), exact on a cubic, and
+# every control point's time is a point too, so the spacing is not what makes it exact; 0.1 s
+# (five 20 ms MPC steps, 20 points per 2 s horizon) keeps even a consumer that interpolates
+# linearly within a_max h^2 / 8 = 0.3 mm of the plan (0.25 m/s^2), at a fifth of the points of
+# one per MPC step (511 instead of 2,551 for a 50 s mission).
+REFERENCE_SPACING_S = 0.1
+PATH_SPACING_S = 0.1     # stl_plan/path (RViz)
+KNOT_GAP_S = 1e-3        # no two points closer than this (time_from_start is in nanoseconds)
 
 
 def lift(points: np.ndarray, altitude: float) -> np.ndarray:
@@ -40,9 +40,31 @@ def lift(points: np.ndarray, altitude: float) -> np.ndarray:
     return np.hstack([points, np.full((len(points), 1), altitude)])
 
 
+def plan_times(plan, t_from: float, period: float) -> np.ndarray:
+    """Mission times of the points sent for a plan from t_from: every `period` to HOLD_AFTER_END_S
+    past its end, plus, at each control point's time (where one cubic segment of the spline
+    ends and the next begins, its acceleration jumping), a point KNOT_GAP_S before it (the end
+    of the one segment) and one on it (the start of the next), so the cubic Hermite
+    interpolation of mpc_tracker.reference is exact in between; and the end of the plan and
+    KNOT_GAP_S after it (the plan stops there: its last velocity does not carry on)."""
+    end = max(float(plan.times[-1]), t_from)
+    grid = np.arange(t_from, end + HOLD_AFTER_END_S + 1e-9, period)
+    inner = np.asarray(plan.times, float)
+    inner = inner[(inner > t_from + 2 * KNOT_GAP_S) & (inner < end)]
+    knots = np.concatenate([inner - KNOT_GAP_S, inner, [end, end + KNOT_GAP_S] if end > t_from else []])
+    knots = knots[knots < grid[-1] - KNOT_GAP_S]
+    if not len(knots):
+        return grid
+    nearest = np.abs(grid[:, None] - knots[None, :]).min(axis=1)
+    keep = nearest > KNOT_GAP_S
+    keep[0] = True
+    return np.sort(np.concatenate([grid[keep], knots]))
+
+
 def sample_plan(plan, t_from: float, period: float, altitude: float):
-    """Times (mission), positions, velocities, accelerations (world 3D) from t_from to the end."""
-    times = np.arange(t_from, max(plan.times[-1], t_from) + HOLD_AFTER_END_S + 1e-9, period)
+    """Times (mission), positions, velocities, accelerations (world 3D) from t_from to the end
+    (at plan_times)."""
+    times = plan_times(plan, t_from, period)
     p, v, a = plan.make_spline().evaluate(times)
     if p.shape[1] == 2:
         zeros = np.zeros((len(times), 1))
@@ -51,7 +73,9 @@ def sample_plan(plan, t_from: float, period: float, altitude: float):
 
 
 def reference_msg(plan, t_from: float, stamp: Time, frame: str, altitude: float,
-                  period: float = 0.02) -> MultiDOFJointTrajectory:
+                  period: float = REFERENCE_SPACING_S) -> MultiDOFJointTrajectory:
+    """The plan from mission time t_from (header.stamp = `stamp`, the ROS time of t_from), what
+    planner_node publishes: points at plan_times() with position, velocity and acceleration."""
     times, p, v, a = sample_plan(plan, t_from, period, altitude)
     msg = MultiDOFJointTrajectory()
     msg.header.stamp, msg.header.frame_id = stamp, frame
@@ -71,16 +95,9 @@ def reference_msg(plan, t_from: float, stamp: Time, frame: str, altitude: float,
 
 
 def path_msg(plan, t_from: float, mission_start: float, frame: str, altitude: float) -> Path:
-    times, p, _, _ = sample_plan(plan, t_from, 0.1, altitude)
-    msg = Path()
-    msg.header.stamp, msg.header.frame_id = to_time(mission_start + t_from), frame
-    for t, q in zip(times, p):
-        pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = to_time(mission_start + t), frame
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, q)
-        pose.pose.orientation.w = 1.0
-        msg.poses.append(pose)
-    return msg
+    """The plan from t_from as a nav_msgs/Path (for RViz), poses stamped in ROS time."""
+    times, p, _, _ = sample_plan(plan, t_from, PATH_SPACING_S, altitude)
+    return poses_msg(mission_start + t_from, frame, mission_start + times, p)
 
 
 def region_roles(mission) -> dict:
@@ -177,3 +194,26 @@ def _hull_marker(i, points, h, frame, altitude) -> Marker:
         m.scale.x = m.scale.y = m.scale.z = 1.0
         m.points = [_point(corners[k]) for simplex in hull.simplices for k in simplex]
     return m
+
+
+def read_trajectory(raw) -> tuple[str, float, np.ndarray, np.ndarray]:
+    """(frame_id, header stamp [s], time_from_start (M,) [s], positions (M, 3)) of a serialised
+    trajectory_msgs/MultiDOFJointTrajectory: read from its CDR bytes (mpc_tracker.reference) in
+    the planner's own layout, else deserialised. Rejected: non-finite numbers, a point without a
+    transform, unordered times."""
+    try:
+        ref = reference_from_cdr(raw)
+    except ValueError as err:            # non-finite values or unordered times, named
+        raise Rejected(str(err)) from None
+    if ref is not None:
+        body = bytes(raw)[4:]
+        n = int.from_bytes(body[8:12], "little")        # header.frame_id: length with its NUL
+        frame = body[12:12 + max(n - 1, 0)].decode("utf-8", "replace")
+        return frame, ref.stamp, ref.offsets, ref.positions
+    msg = deserialize_message(bytes(raw), MultiDOFJointTrajectory)
+    if any(not pt.transforms for pt in msg.points):
+        raise Rejected("a point has no transform")
+    offsets = np.array([to_seconds(pt.time_from_start) for pt in msg.points], float)
+    positions = np.array([[pt.transforms[0].translation.x, pt.transforms[0].translation.y,
+                           pt.transforms[0].translation.z] for pt in msg.points], float).reshape(-1, 3)
+    return msg.header.frame_id, to_seconds(msg.header.stamp), offsets, positions

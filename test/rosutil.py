@@ -25,15 +25,24 @@ class Spinner:
         rclpy.init(context=self.context, domain_id=domain_id())
         self.executor = SingleThreadedExecutor(context=self.context)
         self._stop = threading.Event()
+        self._spinning = threading.Lock()    # held while a callback may run
         self._thread = threading.Thread(target=self._spin, daemon=True)
 
     def _spin(self):
         while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.01)
+            with self._spinning:
+                self.executor.spin_once(timeout_sec=0.01)
 
     def add(self, node):
         self.executor.add_node(node)
         return node
+
+    def destroy(self, node):
+        """Take a node out and destroy it between two callbacks (a node destroyed while one of
+        its callbacks runs makes that callback fail, and the executor's next wait with it)."""
+        with self._spinning:
+            self.executor.remove_node(node)
+            node.destroy_node()
 
     def __enter__(self):
         self._thread.start()

@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from stl_planner.ros_main import reference_qos
+from ros_common.node import reference_qos
 from rosutil import Spinner, domain_id, odometry_msg, straight_reference, wait_for
 from stl_planner.mission import MissionError
 
@@ -63,7 +63,7 @@ def test_mission_files_that_are_not_text(tmp_path):
 
 
 def test_parameters_are_coerced_only_when_lossless():
-    from stl_planner.ros_main import ParameterError, Spec, coerce
+    from ros_common.params import ParameterError, Spec, coerce
 
     assert coerce("k", 50, Spec(50.0)) == 50.0 and isinstance(coerce("k", 50, Spec(50.0)), float)
     assert coerce("p", [0, 0, 1], Spec([0.0, 0.0, 0.0])) == [0.0, 0.0, 1.0]
@@ -80,7 +80,7 @@ def test_parameters_are_coerced_only_when_lossless():
 
 
 def test_watchdog_reports_a_stall_only_after_the_value_moved():
-    from stl_planner.boundary import Watchdog
+    from ros_common.boundary import Watchdog
 
     w = Watchdog(1.0)
     w.feed(0, 0.0)
@@ -495,7 +495,7 @@ def test_planner_survives_nan_odometry_and_keeps_its_plan():
         n = len(probe.refs)
         probe.send_odom((-0.95, -1.0, 0.5))
         wait_for(lambda: len(probe.refs) > n, 10, "planning to go on")
-        assert planner.odometry_rejected == 2 and planner.guard.count == 0
+        assert planner.odometry_rejections.count == 2 and planner.guard.count == 0
         assert np.all(np.isfinite(planner.position))
         # the replan's diagnostic may arrive after its reference: wait for it, do not race it
         wait_for(lambda: probe.status("planner_node")[2].get("odometry_rejected") == "2", 10,
@@ -604,7 +604,7 @@ def test_parameters_of_the_wrong_type(tmp_path):
 
     from crazyflie_sim.sim_node import SimNode
     from stl_planner.planner_node import PlannerNode
-    from stl_planner.ros_main import ParameterError
+    from ros_common.params import ParameterError
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id())
@@ -754,16 +754,14 @@ def test_a_restarted_planner_resumes_the_mission_time(tmp_path):
             wait_for(lambda: a.mission_start is not None and a.replans > 0, 20, "planner A's first plan")
             start = a.mission_start
             wait_for(lambda: mpc.kept_mission_start, 10, "the MPC keeping the mission start")
-            ros.executor.remove_node(a)
-            a.destroy_node()                                # killed: A's latched samples are gone
+            ros.destroy(a)                                  # killed: A's latched samples are gone
             b = ros.add(planner())
             wait_for(lambda: b.mission_start is not None and b.replans > 0, 20, "planner B's first plan")
             assert b.mission_start == start and b.resumed
             wait_for(lambda: probe.status("planner_node")[2].get("mission_resumed") == "True", 10,
                      "B saying so on /diagnostics")
             assert probe.status("planner_node")[2]["mission_start_s"] == repr(start)
-            ros.executor.remove_node(b)
-            b.destroy_node()
+            ros.destroy(b)
             another = tmp_path / "another.yaml"
             another.write_text(SHORT.read_text().replace("name: short_mission", "name: another"))
             c = ros.add(planner(another, wait=0.5))
@@ -779,7 +777,7 @@ def test_a_callback_cut_short_by_shutdown_is_not_reported_as_a_bug():
     the end of the node, not an internal error to log and publish (publishing fails too)."""
     import rclpy
 
-    from stl_planner.ros_main import RCLError, LastLine
+    from ros_common.node import RCLError, LastLine
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id())
@@ -864,7 +862,7 @@ def test_run_node_exits_cleanly_when_rclpy_already_shut_the_context_down(monkeyp
     try_shutdown's check and its call; run_node must still return (exit 0), not raise."""
     import rclpy
 
-    from stl_planner import ros_main
+    from ros_common import node as ros_main
 
     real = rclpy.try_shutdown
 
@@ -889,7 +887,7 @@ def test_run_node_takes_an_interrupt_inside_rclpys_message_conversion_for_one(mo
 
     import rclpy
 
-    from stl_planner import ros_main
+    from ros_common import node as ros_main
 
     class Quiet(Node):
         def __init__(self):

@@ -125,3 +125,43 @@ def test_visualisation_configs_show_recorded_topics():
         params = yaml.safe_load((ROOT / "config" / name).read_text())
         (node,) = params
         assert "ros__parameters" in params[node]
+
+
+# the packages' dependencies point one way (issue 11: stl_planner imported mpc_tracker and
+# crazyflie_sim, which imported stl_planner's ROS helpers): what each may import of the others
+ALLOWED_IMPORTS = {
+    "ros_common": set(),
+    "crazyflie_sim": {"ros_common"},
+    "mpc_tracker": {"ros_common", "crazyflie_sim"},
+    "stl_planner": {"ros_common", "crazyflie_sim", "mpc_tracker"},
+}
+
+
+def imported_packages(path: Path) -> set:
+    """The top-level packages a module imports anywhere in it (functions included), absolute
+    imports only (a relative one stays in its package)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def test_package_imports_point_one_way():
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    (packages,) = [kw.value for node in ast.walk(tree) if isinstance(node, ast.Call)
+                   for kw in node.keywords if kw.arg == "packages"]
+    assert {getattr(e, "value", None) or getattr(e, "id", None) for e in packages.elts} == \
+        {"PACKAGE", *ALLOWED_IMPORTS} - {"stl_planner"}      # PACKAGE = "stl_planner"
+    assert not (ROOT / "stl_planner" / "ros_main.py").exists()   # moved to ros_common, no shim
+    wrong = []
+    for package, allowed in ALLOWED_IMPORTS.items():
+        files = sorted((ROOT / package).glob("*.py"))
+        assert files, package
+        for path in files:
+            for other in (imported_packages(path) & set(ALLOWED_IMPORTS)) - allowed - {package}:
+                wrong.append(f"{path.relative_to(ROOT)} imports {other}")
+    assert not wrong, "imports against the direction ros_common <- crazyflie_sim <- mpc_tracker <- " \
+                      "stl_planner:\n" + "\n".join(wrong)

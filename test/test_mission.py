@@ -126,7 +126,7 @@ def test_planner_node_options_take_every_hint():
     from stl_planner.planner_node import PARAMETERS, PlannerNode
 
     m = mission_from_yaml(_hints("{N: 7, k: 40, gamma: 2.5, timing: centripetal}"))
-    node = SimpleNamespace(p={k: s.default for k, s in PARAMETERS.items()})
+    node = SimpleNamespace(p={k: s.default for k, s in PARAMETERS.items()}, peers=())
     opt = PlannerNode.options(node, m)
     assert (opt.N, opt.k, opt.gamma, opt.timing) == (7, 40.0, 2.5, "centripetal")
     assert opt.max_wall_time_s == PARAMETERS["solve_deadline_s"].default

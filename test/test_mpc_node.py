@@ -15,7 +15,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from crazyflie_sim.params import hover_pwm
 from crazyflie_sim.sim_node import SimNode
 from mpc_tracker.mpc_node import MPCNode
-from stl_planner.ros_main import reference_qos
+from ros_common.node import reference_qos
 from rosutil import Spinner, straight_reference, wait_for
 
 
@@ -77,7 +77,7 @@ def test_mpc_node_answers_a_reference_with_commands():
         cmd = probe.cmds[-1]
         assert cmd.linear.x > 0.5 and abs(cmd.linear.y) < 0.5     # pitch toward +x
         assert 0.8 * hover_pwm() < cmd.linear.z < 60000
-        assert len(probe.paths[-1].poses) == 101 and probe.paths[-1].header.frame_id == "world"
+        assert len(probe.paths[-1].poses) == 21 and probe.paths[-1].header.frame_id == "world"   # every 5th step
         diag = mpc_diag(probe)
         assert float(diag["solve_time_ms"]) > 0 and diag["solver_status"] == "solved"
 

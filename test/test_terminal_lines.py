@@ -15,7 +15,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from mpc_tracker.mpc_node import MPCNode
 from rosutil import Spinner, domain_id, straight_reference, wait_for
 from stl_planner.planner_node import settled_line
-from stl_planner.ros_main import reference_qos
+from ros_common.node import reference_qos
 
 
 class Spy:

@@ -1,0 +1,163 @@
+"""Starting, spinning and ending a node (`run_node`: init, spin, a clean shutdown on Ctrl-C at any
+moment), the last line of defence of a callback (`LastLine`), and where a node's topics live
+(`robot_scope`, `reference_qos`)."""
+from __future__ import annotations
+
+import functools
+import signal
+import sys
+import traceback
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from .params import usage
+
+RCLError = _rclpy.RCLError
+
+# the vehicle of the default configuration (topics /cf1/...): every node's robot_name default
+DEFAULT_ROBOT_NAME = "cf1"
+
+
+def reference_qos(depth: int = 1):
+    """<name>/reference_trajectory: reliable and TRANSIENT_LOCAL (latched), so an MPC started
+    after the planner published (or settled) still gets the last plan. A publisher of references
+    must offer TRANSIENT_LOCAL too: the MPC's subscription requests it."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def robot_scope(node, robot_name: str) -> tuple[str, str]:
+    """(the vehicle's name, the prefix of its topics), relative to the node's namespace.
+
+    In the root namespace the topics are `<robot_name>/...` (the default cf1: /cf1/pose, as
+    always). In another namespace with robot_name at its default the topics are the namespace's
+    own (`__ns:=/cf2`: /cf2/pose) and the vehicle is named after the namespace's last part (cf2:
+    odometry child_frame_id, diagnostics names); a robot_name set to anything else is a
+    sub-namespace there (`__ns:=/swarm -p robot_name:=cf3`: /swarm/cf3/pose). The names stay
+    relative, so `-r pose:=...` style remapping applies; /clock and /diagnostics are absolute."""
+    namespace = node.get_namespace()
+    if namespace != "/" and robot_name == DEFAULT_ROBOT_NAME:
+        return namespace.rstrip("/").rsplit("/", 1)[-1], ""
+    return robot_name, f"{robot_name}/"
+
+
+class LastLine:
+    """A node's last line of defence around its callbacks: an unexpected exception is logged
+    with its traceback once (later ones as one throttled line) and counted, instead of taking
+    the node down. Input errors are rejected where they arrive; this is for bugs. A callback
+    that fails once the node's context is shut down (Ctrl-C while it ran) ends quietly."""
+
+    def __init__(self, node, report=None):
+        self.node = node
+        self.report = report          # report(reason): e.g. a diagnostics ERROR, for every error
+        self.count = 0
+        self.last = ""
+        self._logged: set = set()
+
+    def wrap(self, name: str, on_error=None):
+        def decorate(fn):
+            @functools.wraps(fn)
+            def guarded(*args, **kwargs):
+                try:
+                    return fn(*args, **kwargs)
+                except Exception as err:        # last line of defence: see the class docstring
+                    if not self.node.context.ok():
+                        # shutting down (Ctrl-C inside a solve): the callback's publish failed on
+                        # the closed context; that ends the node, it is no bug to log or publish
+                        return on_error("shutting down") if on_error is not None else None
+                    self.count += 1
+                    self.last = f"{name}: {type(err).__name__}: {err}".splitlines()[0]
+                    log = self.node.get_logger()
+                    if name not in self._logged:
+                        self._logged.add(name)
+                        log.error(f"internal error in {name} (the node goes on; traceback logged "
+                                  f"once):\n{traceback.format_exc()}")
+                    else:
+                        log.error(f"internal error in {name} ({self.count} so far): {self.last}",
+                                  throttle_duration_sec=5.0)
+                    if self.report is not None:
+                        self.report(self.last)
+                    return on_error(self.last) if on_error is not None else None
+            return guarded
+        return decorate
+
+
+def shutdown(context=None) -> None:
+    """rclpy.try_shutdown(), tolerating rclpy's own SIGINT handler shutting the context down
+    between try_shutdown's check and its call (seen: Ctrl-C right after a node started made the
+    process exit 1 with 'rcl_shutdown already called')."""
+    try:
+        rclpy.try_shutdown(context=context)
+    except RCLError as err:
+        if "already called" not in str(err):
+            raise
+
+
+def wants_help(argv) -> bool:
+    """--help or -h among the program's own arguments (those before --ros-args)."""
+    own = list(argv[1:])
+    if "--ros-args" in own:
+        own = own[:own.index("--ros-args")]
+    return "--help" in own or "-h" in own
+
+
+def run_node(node_class, args=None) -> None:
+    """Spin one node until Ctrl-C or shutdown; a bad configuration is one line on stderr, exit 2.
+    `--help`/`-h` (before any --ros-args) prints the usage and the parameters and exits 0
+    without starting ROS.
+
+    A Ctrl-C that lands while rclpy converts a received message into a Python object comes out
+    of spin() as rclpy's RuntimeError ("Unable to convert call argument ...") instead of
+    KeyboardInterrupt; it is an interrupt all the same (the SIGINT was seen), and ends the node
+    like one. A RuntimeError without a SIGINT is raised."""
+    argv = sys.argv if args is None else args
+    if wants_help(argv):
+        specs = getattr(sys.modules[node_class.__module__], "PARAMETERS", {})
+        print(usage(node_class, specs))
+        raise SystemExit(0)
+    interrupted = []
+
+    def on_sigint(signum, frame):      # Python's handler, which rclpy's own handler chains to
+        interrupted.append(signum)
+        if len(interrupted) == 1:      # a second Ctrl-C while the node ends: it is ending already
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)   # before rclpy.init: it chains to this
+    try:
+        _run_node(node_class, args, interrupted)
+    finally:
+        # a node run from its console script (args None) that was interrupted is ending: a
+        # further SIGINT (Ctrl-C again, or ros2 launch's own SIGINT after the group's) must not
+        # kill the interpreter on its way out with the default disposition (exit -2)
+        ending = args is None and interrupted
+        signal.signal(signal.SIGINT, signal.SIG_IGN if ending else previous)
+
+
+def _run_node(node_class, args, interrupted: list) -> None:
+    rclpy.init(args=args)
+    try:
+        node = node_class()
+    except ValueError as err:           # MissionError, ParameterError and other configuration errors
+        print(f"{node_class.__name__}: {err}", file=sys.stderr)
+        shutdown()
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        shutdown()
+        return
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        if not interrupted:
+            raise
+    finally:
+        try:
+            node.destroy_node()
+            shutdown()
+        except KeyboardInterrupt:       # a second Ctrl-C while shutting down: it is ending already
+            pass

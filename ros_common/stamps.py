@@ -1,0 +1,19 @@
+"""builtin_interfaces Time and Duration from and to seconds (message classes only, no rclpy node)."""
+from __future__ import annotations
+
+from builtin_interfaces.msg import Duration, Time
+
+
+def to_time(t: float) -> Time:
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def to_seconds(stamp) -> float:
+    """builtin_interfaces Time or Duration (or anything with sec and nanosec) in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def to_duration(t: float) -> Duration:
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Duration(sec=sec, nanosec=nsec)

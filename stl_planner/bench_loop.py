@@ -1,0 +1,208 @@
+"""python -m stl_planner.bench_loop: how much faster than real time the whole loop flies.
+
+    python -m stl_planner.bench_loop                          # many_target_2d, 3 runs
+    python -m stl_planner.bench_loop many_target_3d two_target_25 --repeat 5 --json bench.json
+
+For each mission, `--repeat` times: `stl-mission MISSION --lockstep --bag ... --report ...` in a
+process of its own (simulator, MPC, planner and recorder, as a user runs it), then
+`stl-analyze` of its bag in another. Printed per mission: the loop's real-time factor (simulated
+time flown / wall time of the flight, from the report: recording included, start-up and
+discovery not), median and p95 (the slow end: the 5th percentile of the factor), the process's
+whole wall time, the bag's size and stl-analyze's wall time (median, p95); and once, the
+simulator core alone beside it (crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS).
+The figures are this machine's at the time (`uptime`'s load is printed with them); nothing
+asserts on them.
+
+    python -m stl_planner.bench_loop many_target_2d many_target_3d --spacing 0.02 0.1 0.2 0.5
+
+instead sends each mission's first plan with points every S seconds and prints how far what the
+MPC reads of it (cubic Hermite between the points) is from the plan, and a linear reading.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crazyflie_sim.bench import core_rtf
+
+
+def _domain() -> int:
+    base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    return 1 + (base + os.getpid()) % 100
+
+
+def _env() -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain()))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
+
+
+def _size(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def fly_once(mission: str, workdir: Path, extra=()) -> dict:
+    """One lockstep flight and one stl-analyze of its bag (processes of their own)."""
+    bag, report, figures = workdir / "bag", workdir / "report.json", workdir / "analysis"
+    start = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "stl_planner.mission_runner", mission, "--lockstep",
+                          "--bag", str(bag), "--report", str(report), *extra], env=_env(),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
+    process_wall = time.perf_counter() - start
+    if not report.is_file():
+        tail = run.stderr.strip().splitlines()[-1:] or [f"exit status {run.returncode}"]
+        raise RuntimeError(f"stl-mission {mission} gave no report: {tail[0]}")
+    r = json.loads(report.read_text())
+    start = time.perf_counter()
+    analysis = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(figures)],
+                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              check=False)
+    analyze_wall = time.perf_counter() - start
+    if analysis.returncode != 0:
+        tail = analysis.stderr.strip().splitlines()[-1:] or [f"exit status {analysis.returncode}"]
+        raise RuntimeError(f"stl-analyze {bag} failed: {tail[0]}")
+    return {"verdict": r["verdict"], "flight_time_s": r["flight_time_s"], "wall_time_s": r["wall_time_s"],
+            "real_time_factor": r["real_time_factor"], "process_wall_s": process_wall,
+            "analyze_wall_s": analyze_wall, "bag_bytes": _size(bag), "replans": r["replans"],
+            "mpc_solve_time_median_s": r["mpc_solve_time_median_s"]}
+
+
+def reference_errors(mission: str, spacings, spline: str = "catmull_rom", out=None) -> list[dict]:
+    """What the MPC reads of the first plan of `mission` sent at each point spacing, against the
+    plan itself, sampled at the MPC's 20 ms: the largest position and velocity error of its cubic
+    Hermite interpolation, and of a linear one (a consumer that does not use the tangents)."""
+    from mpc_tracker.reference import Reference, reference_from_cdr
+    from ros_common.stamps import to_time
+
+    from .mission import load_mission, resolve_mission
+    from .online import OnlineReplanner
+    from .planner import options_for
+    from rclpy.serialization import serialize_message
+
+    from .ros_messages import lift, reference_msg
+
+    out = out or sys.stdout
+    m = load_mission(resolve_mission(mission))
+    online = OnlineReplanner(m, options_for(m, spline=spline, max_wall_time_s=10.0), 10.0)
+    plan = online.replan(0.0, np.asarray(m.start, float)).plan
+    if plan is None:
+        raise RuntimeError(f"{mission}: no first plan")
+    t = np.arange(0.0, plan.times[-1] + 1.0, 0.02)
+    P, V, _ = plan.make_spline().evaluate(t)
+    if P.shape[1] == 2:
+        P, V = lift(P, 0.5), np.hstack([V, np.zeros((len(t), 1))])
+    rows = []
+    for h in spacings:
+        raw = serialize_message(reference_msg(plan, 0.0, to_time(0.0), "world", 0.5, h))
+        ref = reference_from_cdr(raw)
+        p, v, _ = ref.sample(t)
+        linear = Reference(ref.stamp, ref.offsets, ref.positions, ref.velocities, ref.accelerations,
+                           velocities_given=False, accelerations_given=False)
+        lp, lv, _ = linear.sample(t)
+        row = {"mission": mission, "spline": spline, "spacing_s": h, "points": len(ref.offsets),
+               "bytes": len(raw), "hermite_position_m": float(np.abs(p - P).max()),
+               "hermite_velocity_mps": float(np.abs(v - V).max()),
+               "linear_position_m": float(np.abs(lp - P).max()), "linear_velocity_mps": float(np.abs(lv - V).max())}
+        rows.append(row)
+        print(f"{mission} ({spline}), points every {h:g} s: {row['points']} points, {row['bytes'] / 1e3:.1f} kB; "
+              f"the MPC's cubic Hermite max error {row['hermite_position_m'] * 1e3:.4f} mm, "
+              f"{row['hermite_velocity_mps'] * 1e3:.3f} mm/s; linear {row['linear_position_m'] * 1e3:.3f} mm, "
+              f"{row['linear_velocity_mps'] * 1e3:.3f} mm/s", file=out, flush=True)
+    return rows
+
+
+def _med_p95(values, slow_is_low: bool = False):
+    v = np.asarray(values, float)
+    return float(np.median(v)), float(np.percentile(v, 5 if slow_is_low else 95))
+
+
+def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None) -> dict:
+    out = out or sys.stdout
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores, load average "
+          f"{load:.2f} at the start", file=out)
+    core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
+    c_med, c_p95 = _med_p95(core, slow_is_low=True)
+    print(f"  simulator core alone (1 kHz physics + 500 Hz PID, no ROS): real-time factor median "
+          f"{c_med:.0f}x, p95 {c_p95:.0f}x", file=out, flush=True)
+    results = {"load_average": load, "cores": os.cpu_count(), "simulator_core_rtf": core, "missions": {}}
+    for mission in missions:
+        runs = []
+        for _ in range(repeat):
+            workdir = Path(tempfile.mkdtemp(prefix="bench_loop_"))
+            try:
+                runs.append(fly_once(mission, workdir, extra))
+            finally:
+                shutil.rmtree(workdir, ignore_errors=True)
+        rtf = [r["real_time_factor"] for r in runs]
+        r_med, r_p95 = _med_p95(rtf, slow_is_low=True)
+        w_med, w_p95 = _med_p95([r["wall_time_s"] for r in runs])
+        p_med, _ = _med_p95([r["process_wall_s"] for r in runs])
+        a_med, a_p95 = _med_p95([r["analyze_wall_s"] for r in runs])
+        mb = np.median([r["bag_bytes"] for r in runs]) / 1e6
+        flown = runs[0]["flight_time_s"]
+        verdicts = ", ".join(sorted({r["verdict"] for r in runs}))
+        print(f"{mission}: {flown:.1f} s flown ({verdicts})\n"
+              f"  whole loop (simulator + MPC + planner + recorder): real-time factor median {r_med:.1f}x, "
+              f"p95 {r_p95:.1f}x (flight wall median {w_med:.2f} s, p95 {w_p95:.2f} s; whole process "
+              f"median {p_med:.1f} s)\n"
+              f"  stl-analyze of its bag ({mb:.1f} MB): median {a_med:.2f} s, p95 {a_p95:.2f} s",
+              file=out, flush=True)
+        results["missions"][mission] = runs
+    return results
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m stl_planner.bench_loop", description=__doc__.split("\n\n")[0])
+    ap.add_argument("missions", nargs="*", default=["many_target_2d"],
+                    help="mission files or shipped names (default: many_target_2d)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per mission (default 3)")
+    ap.add_argument("--core-seconds", type=float, default=10.0,
+                    help="simulated seconds per simulator-core run (default 10)")
+    ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="passed on to stl-mission (repeatable)")
+    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="passed on to stl-mission (repeatable)")
+    ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
+    ap.add_argument("--spacing", type=float, nargs="+", metavar="S",
+                    help="instead: send each mission's first plan with points every S seconds and print "
+                         "how far what the MPC reads of it is from the plan (and a linear reading)")
+    ap.add_argument("--spline", choices=("catmull_rom", "rest_to_rest"), default="catmull_rom",
+                    help="with --spacing: the planner's spline")
+    args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
+    if args.spacing:
+        if any(not (h > 0) for h in args.spacing):
+            ap.error("--spacing: expected positive seconds")
+        try:
+            rows = [row for m in args.missions for row in reference_errors(m, args.spacing, args.spline)]
+        except RuntimeError as err:
+            print(f"bench_loop: {err}", file=sys.stderr)
+            return 2
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=1))
+        return 0
+    extra = [a for p in args.planner_param for a in ("--planner-param", p)]
+    extra += [a for p in args.sim_param for a in ("--sim-param", p)]
+    try:
+        results = bench(args.missions, args.repeat, args.core_seconds, extra)
+    except RuntimeError as err:
+        print(f"bench_loop: {err}", file=sys.stderr)
+        return 2
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,690 @@
+"""Fleets: several vehicles in one world, flown and judged together (issue 12).
+
+    stl-mission --fleet config/fleets/three_many_target.yaml --bag runs/fleet --report runs/fleet.json
+    stl-mission many_target_2d --fleet 3
+    stl-analyze runs/fleet                 # per vehicle, plus the minimum pairwise distance
+
+A fleet file (YAML, no duplicate keys):
+
+    separation_m: 0.3                      # optional; planner_node's default separation_m
+    vehicles:                              # one or more
+      - {namespace: cf1, mission: many_target_2d, start: [-1.5, -1.5]}
+      - {namespace: cf2, mission: ../missions/my_mission.yaml, start: [1.5, 1.5]}
+
+`namespace` names the vehicle's topics (/cf2/pose, ...) and nodes (/cf2/sim_node, ...);
+`mission` is a shipped mission's name or a file (relative to the fleet file); `start`
+(optional, the mission's dimensions) replaces the mission's start. A start must lie in its
+mission's workspace, outside its always-avoid regions, and at least separation_m from every
+other vehicle's start (2D missions fly at the runner's altitude). `--fleet N` flies N copies of
+one mission, cf1..cfN: vehicle k starts at the mission's start turned by k * 360/N degrees about
+the workspace centre (in the horizontal plane), pulled toward the centre as far as needed to
+stay inside the workspace (spread_starts).
+
+Each vehicle gets its own sim_node, mpc_node and planner_node in its namespace (the planner's
+`peers` are the other namespaces, `separation_m` the fleet's; the k-th simulator (from 0) the
+sim_node parameters given with seed + k, so that disturbances differ between vehicles and still
+repeat), all recorded to one bag, on one executor (the lockstep default; planners in processes
+or threads are not offered for fleets).
+
+One /clock (FleetClock): every sim_node publishes its clock on /<ns>/sim_clock instead (a
+remapping: no sim_node publishes a competing /clock), and FleetClock publishes /clock as the
+earliest of them, so time never runs ahead of a vehicle and never jumps back. The MPCs'
+commands (/<ns>/cmd_vel_legacy, recorded as ever) reach their simulators through FleetClock
+(/<ns>/fleet/cmd_vel_legacy). In lockstep it is the barrier: a simulator advances on each
+command it receives, so every round of commands goes through only once every vehicle has sent
+its own, and all of them advance together; without it the vehicles' loops would drift apart by
+however many steps the executor happened to serve one more often, and one clock could not be
+every vehicle's time. In real time only the first round is held: a simulator's clock starts
+at its first command (wait_for_first_command), so the simulators start theirs together even
+when the nodes come up seconds apart (a launch file), and then run on the wall clock. In lockstep
+stl-mission scales the simulators' lockstep_timeout_s (advance anyway without a command) by the
+number of vehicles, unless it is given: one round waits for every planner's replan on the one
+executor.
+
+The fleet report keeps the single-vehicle fields for the whole run (`satisfied` only if every
+vehicle's mission is satisfied and no two vehicles came closer than separation_m; `verdict` the
+worst vehicle's, violated as well if the separation was; robustness and clearances the smallest;
+solve-time, tick and tracking figures the worst vehicle's; replans summed) and adds `vehicles`
+(each vehicle's report, with its `namespace`), `separation_m`, `min_separation_m` (from the
+recorded poses, every pair at the same moments) with `min_separation_pair`/`_time_s`, and
+`separation_ok`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from geometry_msgs.msg import Twist
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from ros_common.node import run_node
+from ros_common.params import ParameterError, Spec, declare
+
+from . import spec as stl
+from .analysis import (STAMP_TOLERANCE_S, BagData, flight_metrics, metric_topics, read_bag,
+                       stamp_s)
+from .mission import Mission, MissionError, UniqueKeyLoader, load_mission, resolve_mission
+from .recorder import LATCHED_TOPICS, RECORDED_TOPICS, Recorder, message_class, offered_qos
+from .separation import DEFAULT_SEPARATION_M
+
+FLEET_FIELDS = ("vehicles", "separation_m")
+VEHICLE_FIELDS = ("namespace", "mission", "start")
+NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+MAX_VEHICLES = 16
+FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
+SIM_CLOCK = "sim_clock"                       # /<ns>/sim_clock: a fleet sim_node's own clock
+GATED_COMMAND = "fleet/cmd_vel_legacy"        # /<ns>/fleet/cmd_vel_legacy: lockstep commands let through
+VERDICT_ORDER = ("satisfied", "undecided", "violated")      # worst last
+
+
+class FleetError(ValueError):
+    """A fleet that cannot be flown: str() names the file, the field and why."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    namespace: str
+    mission_path: Path
+    mission: Mission              # its start replaced by the fleet's
+
+
+@dataclass(frozen=True)
+class Fleet:
+    name: str
+    vehicles: tuple
+    separation_m: float = DEFAULT_SEPARATION_M
+    source: str = "<fleet>"
+
+    @property
+    def namespaces(self) -> list:
+        return [v.namespace for v in self.vehicles]
+
+
+def _short(value, n: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= n else text[:n - 3] + "..."
+
+
+def _numbers(where: str, value, dim: int) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                                                   for v in value):
+        raise FleetError(f"{where}: expected a list of {dim} numbers, got {_short(value)}")
+    vec = np.array(value, float)
+    if vec.shape != (dim,):
+        raise FleetError(f"{where}: expected {dim} numbers (the mission is {dim}D), got {len(vec)}")
+    if not np.all(np.isfinite(vec)):
+        raise FleetError(f"{where}: numbers must be finite, got {_short(value)}")
+    return vec
+
+
+def obstacles(mission: Mission) -> dict:
+    """The mission's always-avoid regions (top-level G !region conjuncts), by name."""
+    _, avoid = stl.split_avoidance(mission.fragment)
+    return {a.region: mission.regions[a.region] for t in avoid for a in stl.atoms(t.state)}
+
+
+def check_start(where: str, mission: Mission, start: np.ndarray) -> None:
+    ws = mission.workspace
+    if not np.all((start >= ws.lo) & (start <= ws.hi)):
+        raise FleetError(f"{where}: {start.tolist()} is outside the workspace of {mission.name} "
+                         f"({ws.lo.tolist()}..{ws.hi.tolist()})")
+    for name, box in obstacles(mission).items():
+        if np.all((start >= box.lo) & (start <= box.hi)):
+            raise FleetError(f"{where}: {start.tolist()} is inside {mission.name}'s obstacle {name}")
+
+
+def _world(vehicle: Vehicle, altitude_2d: float) -> np.ndarray:
+    s = vehicle.mission.start
+    return np.append(s, altitude_2d) if len(s) == 2 else s
+
+
+def check_fleet(fleet: Fleet, altitude_2d: float = 0.5) -> Fleet:
+    """Every pair of starts at least separation_m apart (in the world: 2D missions at altitude_2d)."""
+    vs = fleet.vehicles
+    for i in range(len(vs)):
+        for j in range(i + 1, len(vs)):
+            d = float(np.linalg.norm(_world(vs[i], altitude_2d) - _world(vs[j], altitude_2d)))
+            if d < fleet.separation_m:
+                raise FleetError(f"{fleet.source}: vehicles: {vs[i].namespace} and {vs[j].namespace} start "
+                                 f"{d:.3g} m apart, closer than separation_m {fleet.separation_m:g} m")
+    return fleet
+
+
+def fleet_from_dict(data, source: str = "<fleet>", base: Path | None = None,
+                    altitude_2d: float = 0.5, name: str = "fleet") -> Fleet:
+    """A fleet from its YAML document (see the module docstring); FleetError with the reason."""
+    if not isinstance(data, dict):
+        raise FleetError(f"{source}: (top level): expected a mapping with fields {', '.join(FLEET_FIELDS)}")
+    unknown = sorted(str(k) for k in set(data) - set(FLEET_FIELDS))
+    if unknown:
+        raise FleetError(f"{source}: {unknown[0][:40]}: unknown field (allowed: {', '.join(FLEET_FIELDS)})")
+    sep = data.get("separation_m", DEFAULT_SEPARATION_M)
+    if isinstance(sep, bool) or not isinstance(sep, (int, float)) or not (math.isfinite(sep) and sep > 0):
+        raise FleetError(f"{source}: separation_m: expected a positive number of metres, got {_short(sep)}")
+    raw = data.get("vehicles")
+    if not isinstance(raw, list) or not raw:
+        raise FleetError(f"{source}: vehicles: expected a non-empty list of "
+                         f"{{namespace, mission, start}}, got {_short(raw)}")
+    if len(raw) > MAX_VEHICLES:
+        raise FleetError(f"{source}: vehicles: {len(raw)} vehicles, at most {MAX_VEHICLES}")
+    vehicles, seen = [], set()
+    for k, entry in enumerate(raw):
+        where = f"{source}: vehicles[{k}]"
+        if not isinstance(entry, dict):
+            raise FleetError(f"{where}: expected a mapping with namespace, mission and start, got {_short(entry)}")
+        extra = sorted(str(key) for key in set(entry) - set(VEHICLE_FIELDS))
+        if extra:
+            raise FleetError(f"{where}: {extra[0][:40]}: unknown field (allowed: {', '.join(VEHICLE_FIELDS)})")
+        for key in ("namespace", "mission"):
+            if key not in entry:
+                raise FleetError(f"{where}: {key}: missing required field")
+        ns = entry["namespace"]
+        if not isinstance(ns, str) or not NAMESPACE.match(ns):
+            raise FleetError(f"{where}: namespace: expected a name of letters, digits and _ (not starting "
+                             f"with a digit), got {_short(ns)}")
+        if ns in seen:
+            raise FleetError(f"{where}: namespace: {ns} is given twice")
+        seen.add(ns)
+        if not isinstance(entry["mission"], str) or not entry["mission"]:
+            raise FleetError(f"{where}: mission: expected a mission file or a shipped mission's name, "
+                             f"got {_short(entry['mission'])}")
+        mission_path = Path(entry["mission"])
+        if base is not None and not mission_path.is_absolute() and (base / mission_path).exists():
+            mission_path = base / mission_path
+        try:
+            mission_path = resolve_mission(mission_path)
+            mission = load_mission(mission_path)
+        except MissionError as err:
+            raise FleetError(f"{where}: mission: {err}") from None
+        except ValueError as err:            # e.g. an embedded NUL byte in the name
+            raise FleetError(f"{where}: mission: not a usable file name: {err}") from None
+        if entry.get("start") is not None:
+            start = _numbers(f"{where}: start", entry["start"], mission.dim)
+            check_start(f"{where}: start", mission, start)
+            mission = replace(mission, start=start)
+        else:
+            check_start(f"{where}: start (the mission's)", mission, mission.start)
+        vehicles.append(Vehicle(ns, mission_path, mission))
+    return check_fleet(Fleet(name, tuple(vehicles), float(sep), source), altitude_2d)
+
+
+def load_fleet(path, altitude_2d: float = 0.5) -> Fleet:
+    """Read and validate a fleet file; FleetError with the reason (a missing or unreadable file
+    too)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise FleetError(f"{path}: (file): cannot read it ({type(err).__name__}: {err})") from None
+    try:
+        data = yaml.load(text, Loader=UniqueKeyLoader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or "not valid YAML"
+        raise FleetError(f"{path}: (yaml): {problem}{where}") from None
+    return fleet_from_dict(data, str(path), path.parent, altitude_2d, path.stem)
+
+
+def spread_starts(mission: Mission, n: int) -> list:
+    """n starts for copies of `mission`: its start turned by k * 360/n degrees (k = 0..n-1) about
+    the workspace centre in the x-y plane, each pulled toward the centre as far as needed to lie
+    inside the workspace (z, of 3D missions, kept)."""
+    ws = mission.workspace
+    centre, half = ws.center, 0.5 * (ws.hi - ws.lo)
+    offset = mission.start[:2] - centre[:2]
+    out = []
+    for k in range(n):
+        a = 2 * math.pi * k / n
+        d = np.array([math.cos(a) * offset[0] - math.sin(a) * offset[1],
+                      math.sin(a) * offset[0] + math.cos(a) * offset[1]])
+        scale = min([1.0] + [half[i] / abs(d[i]) for i in range(2) if abs(d[i]) > half[i]])
+        start = mission.start.copy()
+        start[:2] = centre[:2] + d * scale
+        out.append(np.clip(start, ws.lo, ws.hi))
+    return out
+
+
+def copies(mission_file, n: int, separation_m: float = DEFAULT_SEPARATION_M,
+           altitude_2d: float = 0.5) -> Fleet:
+    """`--fleet N`: n copies of one mission, cf1..cfn, their starts spread (spread_starts)."""
+    if not 1 <= n <= MAX_VEHICLES:
+        raise FleetError(f"--fleet {n}: expected 1 to {MAX_VEHICLES} vehicles")
+    path = resolve_mission(mission_file)
+    mission = load_mission(path)
+    vehicles = []
+    for k, start in enumerate(spread_starts(mission, n)):
+        check_start(f"--fleet {n}: cf{k + 1}'s start", mission, start)
+        vehicles.append(Vehicle(f"cf{k + 1}", path, replace(mission, start=start)))
+    return check_fleet(Fleet(f"{mission.name}_x{n}", tuple(vehicles), separation_m, f"--fleet {n}"),
+                       altitude_2d)
+
+
+def fleet_argument(value: str, mission_file=None, altitude_2d: float = 0.5) -> Fleet:
+    """The value of --fleet: a number of copies of `mission_file`, or a fleet file."""
+    if value.strip().isdigit():
+        if mission_file is None:
+            raise FleetError(f"--fleet {value}: give the mission to copy (stl-mission MISSION --fleet N)")
+        return copies(mission_file, int(value), altitude_2d=altitude_2d)
+    if mission_file is not None:
+        raise FleetError(f"--fleet {value}: a fleet file names every vehicle's mission; give no MISSION")
+    return load_fleet(value, altitude_2d)
+
+
+# ---------------------------------------------------------------------------- judged from the bag
+def vehicle_poses(data: BagData, ns: str) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps [s] (increasing) and world positions (K, 3) of /<ns>/pose."""
+    poses = data.get(f"/{ns}/pose")
+    if not poses:
+        return np.zeros(0), np.zeros((0, 3))
+    t = np.array([stamp_s(m) for _, m in poses])
+    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
+    order = np.argsort(t, kind="stable")
+    return t[order], p[order]
+
+
+def min_separation(data: BagData, namespaces) -> tuple[float | None, tuple | None, float | None]:
+    """(the smallest distance between any two vehicles' recorded positions at the same moment,
+    that pair, that time [s]); each pair compared at both vehicles' pose stamps within the time
+    they both flew, the other one's position joined linearly between its samples. (None, None,
+    None) with fewer than two vehicles recorded."""
+    tracks = {ns: vehicle_poses(data, ns) for ns in namespaces}
+    tracks = {ns: tp for ns, tp in tracks.items() if len(tp[0])}
+    best, pair, when = math.inf, None, None
+    names = list(tracks)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            (ta, pa), (tb, pb) = tracks[a], tracks[b]
+            lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+            if hi < lo:
+                continue
+            for (t1, p1), (t2, p2) in (((ta, pa), (tb, pb)), ((tb, pb), (ta, pa))):
+                keep = (t1 >= lo) & (t1 <= hi)
+                if not keep.any():
+                    continue
+                ts = t1[keep]
+                other = np.stack([np.interp(ts, t2, p2[:, j]) for j in range(3)], axis=1)
+                d = np.linalg.norm(p1[keep] - other, axis=1)
+                k = int(np.argmin(d))
+                if d[k] < best:
+                    best, pair, when = float(d[k]), (a, b), float(ts[k])
+    return (best, pair, when) if pair is not None else (None, None, None)
+
+
+def fleet_topics(namespaces) -> tuple[set, set]:
+    topics, first = set(), set()
+    for ns in namespaces:
+        t, f = metric_topics(ns)
+        topics |= t
+        first |= f
+    return topics | {FLEET_INFO_TOPIC}, first
+
+
+def _worst(values, pick=min):
+    values = [v for v in values if v is not None]
+    return pick(values) if values else None
+
+
+def combine(vehicles: list, name: str, separation_m: float, min_sep) -> dict:
+    """The fleet report from the vehicles' reports (see the module docstring)."""
+    d_min, pair, when = min_sep
+    separation_ok = None if d_min is None else bool(d_min >= separation_m)
+    verdict = max((v["verdict"] for v in vehicles), key=VERDICT_ORDER.index)
+    if separation_ok is False:
+        verdict = "violated"       # G (distance >= separation) broken: whatever comes next
+    first = vehicles[0]
+    report = {
+        "mission": name, "verdict": verdict,
+        "satisfied": all(v["satisfied"] for v in vehicles) and separation_ok is not False,
+        "robustness": _worst(v["robustness"] for v in vehicles),
+        "robustness_worst": _worst(v["robustness_worst"] for v in vehicles),
+        "robustness_best": _worst(v["robustness_best"] for v in vehicles),
+        "time_bound_s": _worst((v["time_bound_s"] for v in vehicles), max),
+        "min_obstacle_clearance": _worst(v["min_obstacle_clearance"] for v in vehicles),
+        "flight_time_s": _worst(v["flight_time_s"] for v in vehicles),
+        "planned": all(v["planned"] for v in vehicles),
+        "replans": sum(v["replans"] for v in vehicles),
+        "dropped_replans": sum(v["dropped_replans"] for v in vehicles),
+    }
+    for key in ("planner_solve_time_median_s", "planner_solve_time_p95_s", "planner_solve_time_max_s",
+                "mpc_solve_time_median_s", "mpc_solve_time_p95_s", "mpc_solve_time_max_s",
+                "mpc_tick_interval_p99_s", "mpc_tick_interval_max_s", "rms_tracking_error_m"):
+        report[key] = _worst((v.get(key) for v in vehicles), max)
+    for key in ("wall_time_s", "real_time_factor", "time_mode", "planner_executor", "disturbances",
+                "bag_truncated_after_s"):
+        report[key] = first.get(key)
+    report["missions"] = [{"namespace": v["namespace"], **m} for v in vehicles for m in v["missions"]]
+    notes = [f"{v['namespace']}: {v['note']}" for v in vehicles if v.get("note")]
+    if notes:
+        report["note"] = "; ".join(notes)
+    report.update({"separation_m": float(separation_m), "min_separation_m": d_min,
+                   "min_separation_pair": list(pair) if pair else None, "min_separation_time_s": when,
+                   "separation_ok": separation_ok, "vehicles": vehicles})
+    return report
+
+
+def fleet_metrics(data: BagData, namespaces, separation_m: float, name: str = "fleet",
+                  fallbacks: dict | None = None) -> dict:
+    """The fleet report from the recorded messages alone."""
+    vehicles = [{"namespace": ns, **flight_metrics(data, name=ns, fallback=(fallbacks or {}).get(ns))}
+                for ns in namespaces]
+    return combine(vehicles, name, separation_m, min_separation(data, namespaces))
+
+
+def bag_topics(path) -> set:
+    """The topics of a bag, from its metadata.yaml or its MCAP summary, without reading messages
+    (empty if neither is there: a bag cut short)."""
+    path = Path(path)
+    root = path if path.is_dir() else path.parent
+    meta = root / "metadata.yaml"
+    if meta.exists():
+        try:
+            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            return {t["topic_metadata"]["name"] for t in info.get("topics_with_message_count", [])}
+        except (OSError, yaml.YAMLError, KeyError, TypeError):
+            pass
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    topics = set()
+    for mcap in ([path] if path.is_file() else sorted(root.glob("*.mcap"))):
+        try:
+            with open(mcap, "rb") as handle:
+                summary = make_reader(handle).get_summary()
+        except (OSError, McapError):
+            continue
+        if summary is not None:
+            topics |= {c.topic for c in summary.channels.values()}
+    return topics
+
+
+def recorded_fleet(path) -> dict | None:
+    """The fleet recorded in a bag ({"name", "namespaces", "separation_m"}), or None for a bag of
+    one vehicle: a bag stl-mission --fleet wrote (its FLEET_INFO_TOPIC), or one with the
+    mission_active topic of several namespaces (e.g. ros2 bag record of fleet.launch.py;
+    separation_m is then planner_node's default)."""
+    topics = bag_topics(path)
+    if FLEET_INFO_TOPIC in topics:
+        info = read_bag(path, {FLEET_INFO_TOPIC}).get(FLEET_INFO_TOPIC)
+        if info:
+            return json.loads(info[-1][1].data)
+    namespaces = sorted(t.split("/")[1] for t in topics
+                        if t.count("/") == 3 and t.endswith("/stl_plan/mission_active"))
+    if len(namespaces) < 2:
+        return None
+    root = Path(path) if Path(path).is_dir() else Path(path).parent
+    return {"name": root.name, "namespaces": namespaces, "separation_m": DEFAULT_SEPARATION_M}
+
+
+def print_fleet_summary(r: dict, out=None):
+    from .analyze import verdict_line
+    from .mission_runner import print_summary
+
+    out = out or sys.stdout
+    print_summary({**r, "missions": []}, out)
+    d = r["min_separation_m"]
+    if d is None:
+        print(f"  separation: - (fewer than two vehicles recorded), required {r['separation_m']:g} m", file=out)
+    else:
+        print(f"  separation: min {d:.3f} m between {' and '.join(r['min_separation_pair'])} at "
+              f"{r['min_separation_time_s']:.2f} s (required {r['separation_m']:g} m: "
+              f"{'ok' if r['separation_ok'] else 'VIOLATED'})", file=out)
+    for v in r["vehicles"]:
+        print(f"  {v['namespace']}: {verdict_line(v)}; {v['replans']} replans, min obstacle clearance "
+              f"{'-' if v['min_obstacle_clearance'] is None else format(v['min_obstacle_clearance'], '.3f') + ' m'}",
+              file=out)
+
+
+def analyze_fleet(bag, out=None, fleet: dict | None = None, stream=None) -> dict:
+    """stl-analyze of a fleet bag: each vehicle's figures and metrics.json in <out>/<namespace>,
+    the fleet's metrics.json (fleet_metrics) in <out>; the fleet report. The bag is read once per
+    vehicle (analyze.analyze) and once for the fleet."""
+    from .analyze import analyze
+
+    fleet = fleet or recorded_fleet(bag)
+    out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
+    for ns in fleet["namespaces"]:
+        analyze(bag, None, out / ns, name=ns)
+    topics, first = fleet_topics(fleet["namespaces"])
+    metrics = fleet_metrics(read_bag(bag, topics, first), fleet["namespaces"], fleet["separation_m"],
+                            fleet.get("name", "fleet"))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    print_fleet_summary(metrics, stream)
+    print(f"  each vehicle's figures and metrics.json in {out}/<namespace>, the fleet's metrics.json in {out}",
+          file=stream or sys.stdout)
+    return metrics
+
+
+# ---------------------------------------------------------------------------- ROS: the flight
+PARAMETERS = {      # FleetClock's, as a node of its own (python -m stl_planner.fleet; fleet.launch.py)
+    "namespaces": Spec("cf1", "the fleet's namespaces, comma-separated: /<ns>/sim_clock and "
+                              "/<ns>/cmd_vel_legacy in, /<ns>/fleet/cmd_vel_legacy out",
+                       read_only="the fleet is fixed at start-up"),
+    "lockstep": Spec(True, "hold every vehicle's command until each vehicle has sent its own (false: "
+                           "only the first ones, so that the simulators start their clocks together)",
+                     read_only="the fleet is fixed at start-up"),
+}
+
+
+class FleetClock(Node):
+    """The fleet's one /clock, and in lockstep its barrier (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("fleet_clock", **kwargs)
+        p = declare(self, PARAMETERS)
+        namespaces = [n.strip() for n in p["namespaces"].split(",") if n.strip()]
+        bad = [n for n in namespaces if not NAMESPACE.match(n)]
+        if bad or not namespaces or len(set(namespaces)) != len(namespaces):
+            raise ParameterError(f"parameter namespaces: expected distinct names of letters, digits "
+                                 f"and _, comma-separated, got {p['namespaces']!r}")
+        lockstep = p["lockstep"]
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)   # sim_node's
+        self.clock_pub = self.create_publisher(Clock, "/clock", qos)
+        self.times: dict = {ns: None for ns in namespaces}
+        self.now_ns = -1
+        self.steps = 0
+        for ns in namespaces:
+            self.create_subscription(Clock, f"/{ns}/{SIM_CLOCK}",
+                                     lambda msg, ns=ns: self.on_clock(ns, msg), qos)
+        self.lockstep = lockstep
+        self.released = False       # real time: the first round went through, the rest passes
+        self.gated: dict = {}
+        self.pending: dict = {}
+        for ns in namespaces:
+            self.gated[ns] = self.create_publisher(Twist, f"/{ns}/{GATED_COMMAND}", qos)
+            self.create_subscription(Twist, f"/{ns}/cmd_vel_legacy",
+                                     lambda msg, ns=ns: self.on_command(ns, msg), qos)
+
+    def on_clock(self, ns: str, msg):
+        self.times[ns] = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if any(t is None for t in self.times.values()):
+            return
+        earliest = min(self.times.values())
+        if earliest > self.now_ns:
+            self.now_ns = earliest
+            out = Clock()
+            out.clock.sec, out.clock.nanosec = divmod(earliest, 1_000_000_000)
+            self.clock_pub.publish(out)
+
+    def on_command(self, ns: str, msg):
+        if self.released:
+            self.gated[ns].publish(msg)
+            return
+        self.pending[ns] = msg          # a second one before the others: the newer counts
+        if len(self.pending) < len(self.gated):
+            return
+        pending, self.pending = self.pending, {}
+        for name, cmd in pending.items():
+            self.gated[name].publish(cmd)
+        self.steps += 1
+        self.released = not self.lockstep
+
+class FleetRecorder(Recorder):
+    """recorder.Recorder for several vehicles: every vehicle's topics (as Recorder records
+    the first one's), /clock and /diagnostics once, in one bag. The loop below mirrors
+    Recorder.__init__'s for the other vehicles (Recorder takes one robot name)."""
+
+    def __init__(self, bag, namespaces, **kwargs):
+        super().__init__(bag, robot_name=namespaces[0], **kwargs)
+        for ns in namespaces[1:]:
+            self._stamped.add(f"/{ns}/pose")
+            for pattern, msgtype in RECORDED_TOPICS.items():
+                if "{name}" not in pattern:
+                    continue
+                topic = pattern.format(name=ns)
+                conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                                  offered_qos_profiles=[offered_qos(pattern)])
+                latched = pattern in LATCHED_TOPICS
+                qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                 else DurabilityPolicy.VOLATILE)
+                self.counts[topic] = 0
+                self.create_subscription(
+                    message_class(msgtype), topic, lambda data, c=conn, t=topic: self._write(c, t, data),
+                    qos, raw=True, event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
+
+def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
+               wall_timeout, planner_params, stop, sim_params=None) -> dict:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
+    from crazyflie_sim.sim_node import SimNode
+    from mpc_tracker.mpc_node import MPCNode
+    from ros_common.node import shutdown
+
+    from .analysis import RUN_INFO_TOPIC
+    from .mission_runner import (PlannerThread, _wait_for_discovery, mpc_overrides, planner_parameters,
+                                 sim_overrides, world_start, write_run_info)
+    from .planner_node import PlannerNode
+
+    namespaces = fleet.namespaces
+    mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
+    nodes, recorder, recording, sims, planners = [], None, None, {}, {}
+    try:
+        recorder = FleetRecorder(bag_dir, namespaces, context=ctx,
+                                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+        clock = FleetClock(context=ctx, parameter_overrides=[
+            Parameter("namespaces", value=",".join(namespaces)), Parameter("lockstep", value=lockstep)])
+        nodes = [recorder, clock]
+        for k, v in enumerate(fleet.vehicles):
+            ns = v.namespace
+            # the k-th vehicle's disturbances from seed + k: its own gusts and noise, still repeatable
+            seeded = {**(sim_params or {}), "seed": (sim_params or {}).get("seed", SIM_PARAMETERS["seed"].default) + k}
+            if lockstep:    # a round waits for every planner's replan on the one executor
+                seeded.setdefault("lockstep_timeout_s", SIM_PARAMETERS["lockstep_timeout_s"].default * len(namespaces))
+            scope = ["--ros-args", "-r", f"__ns:=/{ns}"]
+            remaps = ["-r", f"/clock:=/{ns}/{SIM_CLOCK}", "-r", f"/{ns}/cmd_vel_legacy:=/{ns}/{GATED_COMMAND}"]
+            sims[ns] = SimNode(context=ctx, cli_args=scope + remaps, parameter_overrides=sim_overrides(
+                lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded))
+            nodes.append(sims[ns])
+            nodes.append(MPCNode(context=ctx, cli_args=scope, parameter_overrides=mpc_overrides(lockstep, v.mission_path)))
+            values = {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params),
+                      "peers": ",".join(p for p in namespaces if p != ns), "separation_m": fleet.separation_m}
+            planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
+                Parameter(k, value=val) for k, val in values.items()])
+            nodes.append(planners[ns])
+        executor = SingleThreadedExecutor(context=ctx)
+        for node in nodes:
+            if node is not recorder:
+                executor.add_node(node)
+        # the recorder spins in a thread of its own: on the flight's executor it would take one
+        # message per topic per cycle, fewer than a fleet's nodes publish on /diagnostics
+        recording = PlannerThread(ctx, recorder).start()
+        _wait_for_discovery(executor, nodes, stop=stop)
+        latched = [f"/{ns}/stl_plan/mission_active" for ns in namespaces]   # recorded before anything moves
+        deadline = time.monotonic() + 10.0
+        while not stop["flag"] and any(recorder.counts[t] == 0 for t in latched) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        if not stop["flag"]:
+            for sim in sims.values():
+                sim.start()
+        wall_start = time.monotonic()
+        first_start = None
+        while not stop["flag"]:
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except KeyboardInterrupt:         # an interrupt raised from inside a callback
+                stop["flag"] = True
+                break
+            if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
+                raise TimeoutError(f"the fleet's missions did not finish within {wall_timeout:g} s of wall time")
+            starts = {ns: p.mission_start for ns, p in planners.items()}
+            if any(t0 is None for t0 in starts.values()):
+                continue
+            first_start = min(starts.values()) if first_start is None else first_start
+            # done once every vehicle's recorded poses cover its mission
+            if all(recorder.last_stamp.get(f"/{ns}/pose", -math.inf)
+                   >= starts[ns] + planners[ns].mission.horizon - STAMP_TOLERANCE_S for ns in namespaces):
+                break
+        wall = time.monotonic() - wall_start
+        for node in nodes:                    # the flight stops; what is on its way is recorded
+            if node is not recorder:
+                executor.remove_node(node)
+        idle, deadline = 0, time.monotonic() + 2.0
+        while idle < 5 and time.monotonic() < deadline:
+            before = sum(recorder.counts.values())
+            time.sleep(0.02)
+            idle = idle + 1 if sum(recorder.counts.values()) == before else 0
+        recording, stopping = None, recording
+        stopping.stop()
+        now = min(s.sim.time for s in sims.values())
+        flown = now - (first_start if first_start is not None else now)
+        for ns in namespaces:
+            info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
+                    "time_mode": mode, "planner_executor": "shared",
+                    "disturbances": sims[ns].sim.config.disturbances.active()}
+            write_run_info(recorder, RUN_INFO_TOPIC.format(name=ns), info)
+        write_run_info(recorder, FLEET_INFO_TOPIC, {"name": fleet.name, "namespaces": namespaces,
+                                                    "separation_m": fleet.separation_m,
+                                                    "lockstep_steps": clock.steps})
+    finally:
+        if recording is not None:             # an error on the way
+            recording.halt()
+        if recorder is not None:
+            recorder.close()
+        for node in nodes:
+            node.destroy_node()
+        shutdown(context=ctx)
+    topics, first = fleet_topics(namespaces)
+    return fleet_metrics(read_bag(bag_dir, topics, first), namespaces, fleet.separation_m, fleet.name,
+                         {v.namespace: v.mission for v in fleet.vehicles})
+
+
+def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: float = 1.0, report=None,
+              spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
+              domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
+              planner_params: dict | None = None, sim_params: dict | None = None) -> dict:
+    """Fly a fleet (load_fleet, copies) and return the fleet report (also written to `report`).
+    As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true)."""
+    from .mission_runner import run_session
+
+    def fly(ctx, bag_dir, stop, domain):
+        return _fly_fleet(ctx, fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
+                          wall_timeout, planner_params, stop, sim_params)
+
+    return run_session(fly, bag, report, domain_id, quiet, summary=print_fleet_summary)
+
+
+def main(args=None):
+    """FleetClock as a node of its own (fleet.launch.py): python -m stl_planner.fleet --ros-args
+    -p namespaces:=cf1,cf2 [-p lockstep:=false]."""
+    run_node(FleetClock, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+"""stl-mission --batch (stl_planner/batch.py): runs in parallel processes give the table running
+them one by one gives; a batch that would not fly is refused with the reason, exit status 2."""
+import json
+from pathlib import Path
+
+import pytest
+
+from stl_planner.batch import BatchError, exit_code, load_batch, print_table, table_rows
+from stl_planner.mission_runner import main
+
+DATA = Path(__file__).parent / "data"
+MISSIONS = Path(__file__).resolve().parent.parent / "config" / "missions"
+
+
+def _batch(tmp_path, text: str) -> Path:
+    path = tmp_path / "batch.yaml"
+    path.write_text(text)
+    return path
+
+
+# the two fastest missions to fly (10 s and 24 s of simulated time); a deadline no solve misses
+# on a loaded machine, so what is flown does not depend on the wall clock
+FAST = f"""
+- mission: {DATA / "short_mission.yaml"}
+  planner_param: {{solve_deadline_s: 5.0}}
+- mission: stlpy_reach_avoid
+  planner_param: {{solve_deadline_s: 5.0}}
+"""
+
+
+@pytest.mark.timeout(400)
+def test_two_jobs_give_the_table_of_one_by_one(tmp_path, capsys):
+    batch = _batch(tmp_path, FAST)
+    parallel, serial = tmp_path / "parallel.json", tmp_path / "serial.json"
+    code = main(["--batch", str(batch), "--jobs", "2", "--report", str(parallel)])
+    out_parallel = capsys.readouterr().out
+    assert main(["--batch", str(batch), "--jobs", "1", "--report", str(serial)]) == code
+    out_serial = capsys.readouterr().out
+    a, b = json.loads(parallel.read_text()), json.loads(serial.read_text())
+    assert [r["run"] for r in a] == [r["run"] for r in b] == [1, 2]
+    assert [r["mission"] for r in a] == ["short_mission", "stlpy_reach_avoid"]
+    for key in ("mission", "seed", "satisfied", "verdict", "robustness", "replans", "min_obstacle_clearance"):
+        assert [r[key] for r in a] == [r[key] for r in b], key
+    assert all(r["error"] is None and r["exit_code"] in (0, 1, 3) for r in a)
+    assert code == exit_code(a)
+    # the printed tables agree but for the timing columns
+    strip = [line.split()[:8] for line in out_parallel.splitlines()]
+    assert strip == [line.split()[:8] for line in out_serial.splitlines()]
+    assert "satisfied" in out_parallel.splitlines()[-1] and "of 2 runs" in out_parallel
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("just text", "non-empty YAML list"),
+    ("[]", "non-empty YAML list"),
+    ("- many_target_2d", "a run is a mapping"),
+    ("- {sim_param: {seed: 1}}", "no mission"),
+    ("- {mission: no_such_mission}", "no_such_mission"),
+    ("- {mission: many_target_2d, wind: 1}", "unknown key 'wind'"),
+    ("- {mission: many_target_2d, sim_param: {wind_speed: 0.5}}", "'wind_speed' is not a parameter"),
+    ("- {mission: many_target_2d, sim_param: {wind: 0.5}}", "wind"),
+    ("- {mission: many_target_2d, planner_param: {safety_margin: -1}}", "safety_margin"),
+    ("- {mission: many_target_2d, seeds: [1, -2]}", "seeds"),
+    ("- {mission: many_target_2d, seeds: [1], sim_param: {seed: 2}}", "not both"),
+    ("- {mission: [unclosed", "not YAML"),
+])
+def test_a_bad_batch_is_refused_with_the_reason(tmp_path, capsys, text, reason):
+    batch = _batch(tmp_path, text)
+    with pytest.raises(BatchError, match=reason.replace("[", r"\[")):
+        load_batch(batch)
+    assert main(["--batch", str(batch)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("stl-mission: ") and str(batch) in err[0]
+
+
+def test_no_such_batch_and_an_empty_folder(tmp_path, capsys):
+    assert main(["--batch", str(tmp_path / "missing.yaml")]) == 2
+    assert main(["--batch", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no such batch file" in err and "no mission files" in err
+
+
+def test_a_folder_is_every_mission_in_it_and_seeds_expand(tmp_path):
+    runs = load_batch(MISSIONS)
+    assert [Path(r.mission).name for r in runs] == sorted(p.name for p in MISSIONS.glob("*.yaml"))
+    batch = _batch(tmp_path, "- {mission: many_target_3d, sim_param: {wind: [0.3, 0, 0]}, seeds: [4, 5]}\n")
+    runs = load_batch(batch, sim_params={"gust_rms": 0.1})
+    assert [(r.index, r.seed) for r in runs] == [(1, 4), (2, 5)]
+    assert runs[0].sim_params == {"gust_rms": 0.1, "wind": [0.3, 0.0, 0.0], "seed": 4}
+    shipped = load_batch(Path(__file__).resolve().parent.parent / "config" / "batches" / "many_target_3d_wind.yaml")
+    assert len(shipped) >= 3 and {r.seed for r in shipped} >= {0, 1, 2}
+
+
+def test_exit_status_and_table_of_rows():
+    def row(k, verdict, **kw):
+        return {"run": k, "mission": "m", "seed": 0, "verdict": verdict, "satisfied": verdict == "satisfied",
+                "robustness": 0.1, "min_obstacle_clearance": None, "replans": 3,
+                "planner_solve_time_p95_s": 0.004, "wall_time_s": 1.5, **kw}
+
+    assert exit_code([row(1, "satisfied"), row(2, "satisfied")]) == 0
+    assert exit_code([row(1, "undecided"), row(2, "violated")]) == 1
+    assert exit_code([row(1, "satisfied"), row(2, "undecided")]) == 3
+    assert exit_code([row(1, "violated"), row(2, "error", error="exit status 2")]) == 2
+    assert table_rows([row(1, "satisfied")]) == [["1", "m", "0", "yes", "satisfied", "0.100", "-", "3", "4.0", "1.5"]]
+    import io
+
+    out = io.StringIO()
+    print_table([row(1, "satisfied"), row(2, "error", error="exit status 2: stl-mission: boom")], out)
+    text = out.getvalue()
+    assert "satisfied 1 of 2 runs (50%)" in text and "run 2 (m): exit status 2: stl-mission: boom" in text

@@ -1,0 +1,294 @@
+"""Fleets (issue 12): fleet files checked with reasons, peers' plans read at the planner's
+boundary, and two vehicles in lockstep swapping places without coming closer than the
+separation (judged on the bag's recorded poses, not on the plans)."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stl_planner.fleet import (FleetError, copies, fleet_argument, fleet_from_dict, load_fleet,
+                               spread_starts)
+from stl_planner.mission import load_mission, resolve_mission
+
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+
+# two 2D missions in one world whose straight lines cross at the same moment: each vehicle flies
+# to where the other one starts (planned alone, both pass the centre at the same time)
+SWAP = """name: {name}
+horizon: 12
+start: {start}
+workspace: {{min: [-1.5, -1.5], max: [1.5, 1.5]}}
+limits: {{velocity: 0.5, acceleration: 0.25}}
+regions:
+  W: {{min: [-1.3, -0.3], max: [-0.7, 0.3]}}
+  E: {{min: [0.7, -0.3], max: [1.3, 0.3]}}
+spec: "F[0,10] {goal}"
+"""
+
+
+def write_swap(tmp_path: Path, separation=0.3) -> Path:
+    (tmp_path / "east.yaml").write_text(SWAP.format(name="swap_east", start="[-1.0, 0.0]", goal="E"))
+    (tmp_path / "west.yaml").write_text(SWAP.format(name="swap_west", start="[1.0, 0.0]", goal="W"))
+    fleet = tmp_path / "swap.yaml"
+    fleet.write_text(f"separation_m: {separation}\nvehicles:\n"
+                     "  - {namespace: cf1, mission: east.yaml}\n"
+                     "  - {namespace: cf2, mission: west.yaml}\n")
+    return fleet
+
+
+# ---------------------------------------------------------------------------- fleet files, no ROS
+def two(**second):
+    return {"vehicles": [{"namespace": "cf1", "mission": "many_target_2d", "start": [-1.5, -1.5]},
+                         {"namespace": "cf2", "mission": "many_target_2d", "start": [1.5, 1.5], **second}]}
+
+
+BAD = [
+    ([1, 2], "(top level): expected a mapping"),
+    ({"vehicles": [], "extra": 1}, "extra: unknown field"),
+    ({"separation_m": 0.3}, "vehicles: expected a non-empty list"),
+    ({"vehicles": []}, "vehicles: expected a non-empty list"),
+    ({**two(), "separation_m": -0.1}, "separation_m: expected a positive number"),
+    ({**two(), "separation_m": True}, "separation_m: expected a positive number"),
+    (two(namespace="2cf"), "vehicles[1]: namespace: expected a name"),
+    (two(namespace="cf/2"), "vehicles[1]: namespace: expected a name"),
+    (two(namespace="cf1"), "vehicles[1]: namespace: cf1 is given twice"),
+    ({"vehicles": [{"namespace": "cf1", "start": [0, 1]}]}, "vehicles[0]: mission: missing required field"),
+    (two(mission="no_such_mission"), "vehicles[1]: mission:"),
+    (two(mission=3), "vehicles[1]: mission: expected a mission file"),
+    (two(start=[1.0, 1.0, 0.5]), "vehicles[1]: start: expected 2 numbers (the mission is 2D)"),
+    (two(start=[1.0, "x"]), "vehicles[1]: start: expected a list of 2 numbers"),
+    (two(start=[1.0, math.nan]), "vehicles[1]: start: numbers must be finite"),
+    (two(start=[2.0, 0.0]), "vehicles[1]: start: [2.0, 0.0] is outside the workspace"),
+    (two(start=[0.0, 0.0]), "vehicles[1]: start: [0.0, 0.0] is inside many_target_2d's obstacle O"),
+    (two(start=[-1.4, -1.4]), "cf1 and cf2 start 0.141 m apart, closer than separation_m 0.3 m"),
+    (two(color="red"), "vehicles[1]: color: unknown field"),
+]
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("data, reason", BAD, ids=[r for _, r in BAD])
+def test_bad_fleets_are_rejected_with_the_reason(data, reason):
+    with pytest.raises(FleetError) as err:
+        fleet_from_dict(data, "bad.yaml")
+    assert reason in str(err.value) and str(err.value).startswith("bad.yaml: ")
+
+
+@pytest.mark.timeout(60)
+def test_bad_fleet_files_are_rejected_with_the_reason(tmp_path):
+    cases = {"dup.yaml": ("vehicles: []\nvehicles: []\n", "duplicate key 'vehicles' at line 2"),
+             "notyaml.yaml": ("vehicles: [\n", "(yaml):"),
+             "missing.yaml": (None, "(file): cannot read it")}
+    for name, (text, reason) in cases.items():
+        if text is not None:
+            (tmp_path / name).write_text(text)
+        with pytest.raises(FleetError, match=None) as err:
+            load_fleet(tmp_path / name)
+        assert reason in str(err.value), str(err.value)
+
+
+@pytest.mark.timeout(60)
+def test_stl_mission_exits_2_on_a_bad_fleet(tmp_path, capsys):
+    from stl_planner.mission_runner import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("vehicles:\n  - {namespace: cf1, mission: many_target_2d, start: [0.0, 0.0]}\n")
+    assert main(["--fleet", str(bad)]) == 2
+    assert "inside many_target_2d's obstacle O" in capsys.readouterr().err
+    assert main(["--fleet", "3"]) == 2                       # N copies of which mission?
+    assert "give the mission to copy" in capsys.readouterr().err
+    assert main(["many_target_2d", "--fleet", str(bad)]) == 2
+    assert "give no MISSION" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(60)
+def test_shipped_fleet_and_spread_copies():
+    fleet = load_fleet(CONFIG / "fleets" / "three_many_target.yaml")
+    assert fleet.namespaces == ["cf1", "cf2", "cf3"] and fleet.separation_m == 0.3
+    starts = [tuple(v.mission.start) for v in fleet.vehicles]
+    assert len(set(starts)) == 3
+    obstacles = {v.mission.regions["O"].lo.tobytes() for v in fleet.vehicles}
+    assert len(obstacles) == 1                               # one world, one obstacle O
+
+    mission = load_mission(resolve_mission("many_target_2d"))
+    spread = spread_starts(mission, 3)
+    np.testing.assert_allclose(spread[0], mission.start)      # the first keeps the mission's start
+    ws = mission.workspace
+    for s in spread:
+        assert np.all(s >= ws.lo - 1e-12) and np.all(s <= ws.hi + 1e-12)
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(spread) for b in spread[i + 1:]) > 1.0
+    three = copies("many_target_2d", 3)
+    assert three.namespaces == ["cf1", "cf2", "cf3"] and fleet_argument("3", "many_target_2d").namespaces == three.namespaces
+
+
+# ---------------------------------------------------------------------------- peers at the boundary
+@pytest.mark.timeout(60)
+def test_peer_plans_are_read_checked_and_put_in_mission_time():
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from rosutil import straight_reference
+    from stl_planner.boundary import Rejected
+    from stl_planner.boundary import in_mission_time, parse_peers, peer_plan
+    from stl_planner.ros_messages import read_trajectory
+
+    msg = straight_reference(Time(sec=12, nanosec=500_000_000), [-1.0, 0.0, 0.5], [1.0, 0.0, 0.5], duration=4.0)
+    for raw in (serialize_message(msg),):
+        frame, stamp, offsets, positions = read_trajectory(raw)
+        assert frame == "world" and stamp == pytest.approx(12.5)
+        plan = peer_plan("cf2", frame, stamp, offsets, positions, "world", now=13.0)
+        np.testing.assert_allclose(plan.times, 12.5 + offsets)           # on the shared clock
+        mine = in_mission_time(plan, mission_start=10.0, dim=2)          # this planner's time 0: 10 s
+        np.testing.assert_allclose(mine.times[[0, -1]], [2.5, 6.5])
+        np.testing.assert_allclose(mine.position_at([4.5])[0], [0.0, 0.0], atol=1e-9)
+        assert mine.positions.shape[1] == 2
+    # the slow path (a layout the CDR reader does not take): the same answer
+    no_acc = straight_reference(Time(sec=12, nanosec=500_000_000), [-1.0, 0.0, 0.5], [1.0, 0.0, 0.5])
+    for pt in no_acc.points:
+        pt.accelerations = []
+    f2, s2, o2, p2 = read_trajectory(serialize_message(no_acc))
+    assert f2 == "world" and s2 == pytest.approx(12.5)
+    np.testing.assert_allclose(p2, positions)
+
+    def rejected(why, *args, **kwargs):
+        with pytest.raises(Rejected, match=why):
+            peer_plan(*args, **kwargs)
+
+    rejected("frame 'map', expected 'world'", "cf2", "map", 12.5, offsets, positions, "world")
+    rejected("without points", "cf2", "world", 12.5, [], np.zeros((0, 3)), "world")
+    rejected("in the future", "cf2", "world", 20.0, offsets, positions, "world", now=13.0)
+    rejected("not finite", "cf2", "world", math.inf, offsets, positions, "world")
+    bad = positions.copy()
+    bad[3, 1] = math.nan
+    rejected("non-finite", "cf2", "world", 12.5, offsets, bad, "world")
+    rejected("must increase", "cf2", "world", 12.5, offsets[::-1], positions, "world")
+    nan_msg = straight_reference(Time(sec=1), [0, 0, 0.5], [1, 0, 0.5])
+    nan_msg.points[2].transforms[0].translation.x = math.nan
+    with pytest.raises(Rejected, match="non-finite"):
+        read_trajectory(serialize_message(nan_msg))
+    with pytest.raises(Rejected, match="no transform"):
+        read_trajectory(serialize_message(straight_reference(Time(sec=1), [0, 0, 0.5], [1, 0, 0.5], transforms=False)))
+
+    assert parse_peers("") == () and parse_peers("cf2,cf3") == ("cf2", "cf3")
+    assert parse_peers("[cf2, cf3]", own="cf1") == ("cf2", "cf3") and parse_peers("swarm/cf4") == ("swarm/cf4",)
+    for text, why in (("cf2,cf2", "twice"), ("cf1", "itself"), ("2cf", "not a namespace")):
+        with pytest.raises(ValueError, match=why):
+            parse_peers(text, own="cf1")
+
+
+# ---------------------------------------------------------------------------- two vehicles, ROS
+@pytest.mark.timeout(240)
+def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, capsys):
+    from rosutil import domain_id
+    from stl_planner.analysis import read_bag
+    from stl_planner.analyze import main as analyze_main
+    from stl_planner.fleet import FLEET_INFO_TOPIC, fleet_topics, min_separation, run_fleet
+
+    fleet = load_fleet(write_swap(tmp_path))
+    bag = tmp_path / "bag"
+    # in lockstep simulated time waits for every solve: a longer deadline than the default 0.1 s
+    # (a peer's separation makes the first solves slower) costs wall time only, not the flight
+    result = run_fleet(fleet, bag=bag, report=tmp_path / "report.json", domain_id=domain_id(),
+                       wall_timeout=150, quiet=True, planner_params={"solve_deadline_s": 0.3})
+    assert [v["namespace"] for v in result["vehicles"]] == ["cf1", "cf2"]
+    assert [v["mission"] for v in result["vehicles"]] == ["swap_east", "swap_west"]
+    assert all(v["satisfied"] for v in result["vehicles"]), [v["verdict"] for v in result["vehicles"]]
+    assert result["satisfied"] and result["verdict"] == "satisfied" and result["separation_m"] == 0.3
+
+    # judged on the bag: every pair of recorded poses at the same moments
+    data = read_bag(bag, *fleet_topics(fleet.namespaces))
+    d, pair, _ = min_separation(data, fleet.namespaces)
+    assert pair == ("cf1", "cf2") and d >= fleet.separation_m
+    assert result["min_separation_m"] == pytest.approx(d) and result["separation_ok"]
+    # their paths did cross: cf1 starts west of cf2 and got east of it
+    from stl_planner.fleet import vehicle_poses
+    (t1, p1), (t2, p2) = vehicle_poses(data, "cf1"), vehicle_poses(data, "cf2")
+    ahead = p1[:, 0] - np.stack([np.interp(t1, t2, p2[:, j]) for j in range(3)], axis=1)[:, 0]
+    assert ahead[0] < -1.5 and ahead.max() > 1.0
+    # one shared clock that never jumps back, and the fleet recorded in the bag
+    clock = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in read_bag(bag, {"/clock"}).get("/clock")]
+    assert len(clock) > 100 and all(b >= a for a, b in zip(clock, clock[1:]))
+    assert data.get(FLEET_INFO_TOPIC)
+
+    # stl-analyze of the fleet bag: per vehicle, plus the minimum distance
+    capsys.readouterr()
+    assert analyze_main([str(bag), "--out", str(tmp_path / "analysis")]) == 0
+    out = capsys.readouterr().out
+    assert "cf1: swap_east: satisfied" in out and "cf2: swap_west: satisfied" in out
+    assert f"separation: min {d:.3f} m between cf1 and cf2" in out
+    assert (tmp_path / "analysis" / "cf2" / "path.png").exists()
+    import json
+    analysed = json.loads((tmp_path / "analysis" / "metrics.json").read_text())
+    assert analysed == {k: v for k, v in result.items() if k not in ("bag", "interrupted")}
+
+
+# ---------------------------------------------------------------------------- the one clock
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_round(lockstep):
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from rosutil import domain_id
+    from stl_planner.fleet import FleetClock
+
+    class Sink:
+        def __init__(self):
+            self.sent = []
+
+        def publish(self, msg):
+            self.sent.append(msg)
+
+    def clock(t):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = int(t), int(round((t - int(t)) * 1e9))
+        return msg
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id())
+    try:
+        node = FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value="cf1,cf2,cf3"),
+                                                            Parameter("lockstep", value=lockstep)])
+        node.clock_pub = Sink()
+        node.gated = {ns: Sink() for ns in node.gated}
+        node.on_clock("cf1", clock(0.0))
+        node.on_clock("cf2", clock(0.0))
+        assert node.clock_pub.sent == []                     # cf3 not heard yet: no time at all
+        node.on_clock("cf3", clock(0.0))
+        node.on_clock("cf1", clock(0.02))
+        node.on_clock("cf2", clock(0.02))
+        node.on_clock("cf3", clock(0.02))
+        node.on_clock("cf1", clock(0.04))                    # ahead of the others: not yet
+        times = [m.clock.sec + m.clock.nanosec * 1e-9 for m in node.clock_pub.sent]
+        assert times == pytest.approx([0.0, 0.02])
+
+        node.on_command("cf1", Twist())
+        node.on_command("cf1", Twist())                      # a second one: the newer counts
+        node.on_command("cf2", Twist())
+        assert all(not s.sent for s in node.gated.values())  # held until cf3 has sent its own
+        node.on_command("cf3", Twist())
+        assert [len(s.sent) for s in node.gated.values()] == [1, 1, 1] and node.steps == 1
+        node.on_command("cf2", Twist())
+        # lockstep: every round is held; real time: only the first one
+        assert [len(s.sent) for s in node.gated.values()] == ([1, 1, 1] if lockstep else [1, 2, 1])
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.timeout(60)
+def test_fleet_clock_refuses_bad_namespaces():
+    import rclpy
+    from rclpy.parameter import Parameter
+    from ros_common.params import ParameterError
+    from rosutil import domain_id
+    from stl_planner.fleet import FleetClock
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id())
+    try:
+        for bad in ("cf1,cf1", "", "cf1,2x"):
+            with pytest.raises(ParameterError, match="parameter namespaces"):
+                FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value=bad)])
+    finally:
+        rclpy.try_shutdown(context=ctx)
