@@ -9,7 +9,7 @@ import sys
 import traceback
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .params import usage
@@ -120,15 +120,17 @@ def run_node(node_class, args=None) -> None:
         print(usage(node_class, specs))
         raise SystemExit(0)
     interrupted = []
+    deferred = []       # non-empty: an interrupt is noted only (_run_node raises it after)
 
     def on_sigint(signum, frame):      # Python's handler, which rclpy's own handler chains to
         interrupted.append(signum)
-        if len(interrupted) == 1:      # a second Ctrl-C while the node ends: it is ending already
+        # a second Ctrl-C while the node ends: it is ending already
+        if len(interrupted) == 1 and not deferred:
             raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, on_sigint)   # before rclpy.init: it chains to this
     try:
-        _run_node(node_class, args, interrupted)
+        _run_node(node_class, args, interrupted, deferred)
     finally:
         # a node run from its console script (args None) that was interrupted is ending: a
         # further SIGINT (Ctrl-C again, or ros2 launch's own SIGINT after the group's) must not
@@ -137,7 +139,7 @@ def run_node(node_class, args=None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN if ending else previous)
 
 
-def _run_node(node_class, args, interrupted: list) -> None:
+def _run_node(node_class, args, interrupted: list, deferred: list) -> None:
     rclpy.init(args=args)
     try:
         node = node_class()
@@ -148,8 +150,23 @@ def _run_node(node_class, args, interrupted: list) -> None:
     except KeyboardInterrupt:
         shutdown()
         return
+    # The executor is made with interrupts deferred: a KeyboardInterrupt inside
+    # Executor.__init__ (rclpy.spin making its global one) left a half-made executor whose
+    # __del__ printed an AttributeError traceback at exit (seen: ros2 run, Ctrl-C after the
+    # first log line)
+    deferred.append(True)
+    executor = None
     try:
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+    except RCLError:                    # rclpy's SIGINT handler shut the context down meanwhile
+        if not interrupted:
+            raise
+    finally:
+        deferred.clear()
+    try:
+        if interrupted:
+            raise KeyboardInterrupt
+        rclpy.spin(node, executor=executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -157,6 +174,8 @@ def _run_node(node_class, args, interrupted: list) -> None:
             raise
     finally:
         try:
+            if executor is not None:
+                executor.shutdown(timeout_sec=0.0)
             node.destroy_node()
             shutdown()
         except KeyboardInterrupt:       # a second Ctrl-C while shutting down: it is ending already

@@ -893,14 +893,14 @@ def test_run_node_takes_an_interrupt_inside_rclpys_message_conversion_for_one(mo
         def __init__(self):
             super().__init__("quiet")
 
-    def spin_interrupted(node):
+    def spin_interrupted(node, executor=None):
         try:
             signal.raise_signal(signal.SIGINT)       # rclpy's handler, then run_node's
         except KeyboardInterrupt:
             raise RuntimeError("Unable to convert call argument '0' to Python object") from None
         raise AssertionError("the SIGINT did not raise")
 
-    def spin_broken(node):
+    def spin_broken(node, executor=None):
         raise RuntimeError("a real bug")
 
     before = signal.getsignal(signal.SIGINT)
@@ -911,3 +911,32 @@ def test_run_node_takes_an_interrupt_inside_rclpys_message_conversion_for_one(mo
     with pytest.raises(RuntimeError, match="a real bug"):
         ros_main.run_node(Quiet, args=[])
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_run_node_defers_an_interrupt_that_lands_while_its_executor_is_made(monkeypatch, capfd):
+    """Ctrl-C right after a node's first log line landed inside Executor.__init__ (rclpy.spin
+    making its global executor): the half-made executor's __del__ printed an AttributeError
+    traceback at exit. run_node makes its executor with interrupts deferred, then ends."""
+    import gc
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ros_common import node as ros_main
+
+    class Quiet(Node):
+        def __init__(self):
+            super().__init__("quiet")
+
+    class InterruptedWhileMade(SingleThreadedExecutor):
+        def __init__(self, *args, **kwargs):
+            signal.raise_signal(signal.SIGINT)        # rclpy's handler, then run_node's
+            super().__init__(*args, **kwargs)
+
+    spun = []
+    monkeypatch.setattr(ros_main, "SingleThreadedExecutor", InterruptedWhileMade)
+    monkeypatch.setattr(rclpy, "spin", lambda node, executor=None: spun.append(node))
+    ros_main.run_node(Quiet, args=[])
+    gc.collect()
+    assert not spun and "Traceback" not in capfd.readouterr().err
