@@ -569,7 +569,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
 
     from .analysis import RUN_INFO_TOPIC
     from .mission_runner import (PlannerThread, _wait_for_discovery, mpc_overrides, planner_parameters,
-                                 sim_overrides, world_start, write_run_info)
+                                 sim_overrides, start_when_recorded, world_start, write_run_info)
     from .planner_node import PlannerNode
 
     namespaces = fleet.namespaces
@@ -606,13 +606,8 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
         # message per topic per cycle, fewer than a fleet's nodes publish on /diagnostics
         recording = PlannerThread(ctx, recorder).start()
         _wait_for_discovery(executor, nodes, stop=stop)
-        latched = [f"/{ns}/stl_plan/mission_active" for ns in namespaces]   # recorded before anything moves
-        deadline = time.monotonic() + 10.0
-        while not stop["flag"] and any(recorder.counts[t] == 0 for t in latched) and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-        if not stop["flag"]:
-            for sim in sims.values():
-                sim.start()
+        start_when_recorded(executor, recorder, [f"/{ns}/stl_plan/mission_active" for ns in namespaces],
+                            list(sims.values()), stop)
         wall_start = time.monotonic()
         first_start = None
         while not stop["flag"]:

@@ -11,7 +11,7 @@ writes the report, computed from the bag by stl_planner.analysis (so stl-analyze
 
 Where the planner runs (`--planner-executor`): `process` (the default in real time) starts
 planner_node as a process of its own (`python -m stl_planner.planner_node`, same ROS domain), so
-no planner solve, and no serialising of its 2,500-point references, can delay an MPC tick or a
+no planner solve, and no serialising of its references, can delay an MPC tick or a
 simulator step, which spin on this process's executor; `thread` gives planner_node an executor
 in a thread of this process (IPOPT releases the GIL, but building and serialising the plan's
 messages does not: ticks are still late); `shared` (the default in lockstep) spins all nodes on
@@ -234,6 +234,17 @@ def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop:
     raise RuntimeError(f"the planner process was not ready after {timeout:g} s")
 
 
+def start_when_recorded(executor, recorder, latched: list, sims: list, stop: dict, timeout: float = 10.0):
+    """Spin until the latched topics are in the bag (recorded before anything moves, so a
+    replay has them), then start the simulators (unless interrupted)."""
+    deadline = time.monotonic() + timeout
+    while not stop["flag"] and any(recorder.counts[t] == 0 for t in latched) and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    if not stop["flag"]:
+        for sim in sims:
+            sim.start()
+
+
 def _drain(executor, recorder, others, idle_spins: int = 5, timeout: float = 1.0):
     """Record what is still on its way (the flight itself stops: only the recorder spins)."""
     for node in others:
@@ -369,12 +380,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         _wait_for_discovery(executor, nodes, stop=stop)
         if child is not None:
             _wait_for_process(executor, recorder, sim, mpc, child, stop)
-        latched = "/cf1/stl_plan/mission_active"      # recorded before anything moves
-        deadline = time.monotonic() + 10.0
-        while not stop["flag"] and recorder.counts[latched] == 0 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-        if not stop["flag"]:
-            sim.start()
+        start_when_recorded(executor, recorder, ["/cf1/stl_plan/mission_active"], [sim], stop)
         wall_start = time.monotonic()
         first_start = None
         while not stop["flag"]:
