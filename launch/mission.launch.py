@@ -10,7 +10,7 @@ with share/stl_planner/config/{sim,mpc,planner}.yaml, and on top of them
   MPC takes its workspace and limits from it), a file path or a name in config/missions;
 - lockstep (default true): sim_node advances one control period per command (`lockstep`), the MPC
   ticks once per odometry message (`run_on_odometry`); false: the simulator runs in real time
-  (`real_time_factor` of sim.yaml) and the MPC on its own timer;
+  (`real_time_factor`, default 1.0, settable while running) and the MPC on its own timer;
 - use_sim_time (default: the value of lockstep): planner_node and mpc_node follow sim_node's /clock;
 - namespace (default empty): the namespace of the three nodes. Empty gives the node names
   /sim_node, /mpc_node, /planner_node and the topics of the README (/cf1/...).

@@ -39,6 +39,8 @@ import numpy as np
 
 from ros_common.stamps import to_seconds
 
+from ros_common.node import DEFAULT_ROBOT_NAME
+
 from . import spec as stl
 from .boundary import verdict as verdict_of
 from .mission import Mission, mission_from_yaml
@@ -242,14 +244,14 @@ def _read_errors() -> tuple:
 
 
 
-def metric_topics(name: str = "cf1") -> tuple[set, set]:
+def metric_topics(name: str = DEFAULT_ROBOT_NAME) -> tuple[set, set]:
     """What flight_metrics reads: (topics, topics of which the first message suffices)."""
     first = {f"/{name}/reference_trajectory"}
     return {f"/{name}/pose", "/diagnostics", f"/{name}/stl_plan/mission_active", f"/{name}/cmd_vel_legacy",
             RUN_INFO_TOPIC.format(name=name)} | first, first
 
 
-def tick_intervals(data: BagData, since: float | None = None, name: str = "cf1") -> np.ndarray:
+def tick_intervals(data: BagData, since: float | None = None, name: str = DEFAULT_ROBOT_NAME) -> np.ndarray:
     """Seconds between consecutive MPC commands, from their bag stamps (the recorder's clock:
     simulated time), counting commands from `since` (ROS time) on."""
     msgs = data.get(f"/{name}/cmd_vel_legacy")
@@ -263,7 +265,7 @@ def stamp_s(msg) -> float:
     return to_seconds(msg.header.stamp)
 
 
-def mission_from_bag(data: BagData, name: str = "cf1") -> Mission:
+def mission_from_bag(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> Mission:
     msgs = data.get(f"/{name}/stl_plan/mission_active")
     if not msgs:
         raise BagError(f"{data.path}: the bag holds no mission (/{name}/stl_plan/mission_active); "
@@ -279,7 +281,7 @@ def _parsed_mission(data: BagData, text: str, source: str) -> Mission:
     return data.cache[key]
 
 
-def diagnostics(data: BagData, node: str, name: str = "cf1") -> list[tuple[float, dict]]:
+def diagnostics(data: BagData, node: str, name: str = DEFAULT_ROBOT_NAME) -> list[tuple[float, dict]]:
     """(stamp, key-value dict) of one node's DiagnosticStatus entries, in order (read once per
     bag: every metric and figure asks again)."""
     key = ("diagnostics", node, name)
@@ -302,7 +304,7 @@ class Segment:
     seq: int | None = None       # the planner's mission_seq (None: a bag without it)
 
 
-def mission_segments(data: BagData, name: str = "cf1", mission: Mission | None = None,
+def mission_segments(data: BagData, name: str = DEFAULT_ROBOT_NAME, mission: Mission | None = None,
                      fallback: Mission | None = None) -> list[Segment]:
     """The missions flown, in order, each with its own start (see the module docstring).
 
@@ -337,11 +339,11 @@ def mission_segments(data: BagData, name: str = "cf1", mission: Mission | None =
     return segments
 
 
-def last_segment(data: BagData, name: str = "cf1") -> Segment:
+def last_segment(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> Segment:
     return mission_segments(data, name)[-1]
 
 
-def mission_start(data: BagData, name: str = "cf1") -> float:
+def mission_start(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> float:
     """ROS time of mission time 0 of the mission flown last (the first plan in older bags)."""
     start = last_segment(data, name).start
     if start is None:
@@ -349,7 +351,7 @@ def mission_start(data: BagData, name: str = "cf1") -> float:
     return start
 
 
-def segment_poses(data: BagData, segment: Segment, name: str = "cf1",
+def segment_poses(data: BagData, segment: Segment, name: str = DEFAULT_ROBOT_NAME,
                   dims: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Mission times and positions of one segment's poses (from its start to its end)."""
     poses = data.get(f"/{name}/pose")
@@ -364,7 +366,7 @@ def segment_poses(data: BagData, segment: Segment, name: str = "cf1",
     return times[keep], pos[keep, :d]
 
 
-def pose_table(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
+def pose_table(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> tuple[np.ndarray, np.ndarray]:
     """Header stamps [s] and positions (M, 3) of every recorded /<name>/pose (read once per bag)."""
     key = ("poses", name)
     if key not in data.cache:
@@ -375,7 +377,7 @@ def pose_table(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray
     return data.cache[key]
 
 
-def flown_trajectory(data: BagData, mission: Mission, name: str = "cf1",
+def flown_trajectory(data: BagData, mission: Mission, name: str = DEFAULT_ROBOT_NAME,
                      dims: int | None = None, segment: Segment | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Mission times and positions (the mission's dimensions, or `dims`) from /<name>/pose, of
     `segment` (default: the mission flown last)."""
@@ -390,7 +392,7 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def judge(data: BagData, segment: Segment, name: str = "cf1") -> dict:
+def judge(data: BagData, segment: Segment, name: str = DEFAULT_ROBOT_NAME) -> dict:
     """The verdict on one mission from what was flown of it (see the module docstring)."""
     m = segment.mission
     bound = stl.time_bound(m.formula)
@@ -439,7 +441,7 @@ REPORT_MISSION_FIELDS = ("mission", "verdict", "satisfied", "robustness", "robus
                          "planned")
 
 
-def flight_metrics(data: BagData, mission: Mission | None = None, name: str = "cf1",
+def flight_metrics(data: BagData, mission: Mission | None = None, name: str = DEFAULT_ROBOT_NAME,
                    fallback: Mission | None = None) -> dict:
     """The mission report's fields, from the recorded messages alone (see the module docstring).
 

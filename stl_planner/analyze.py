@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ros_common.node import DEFAULT_ROBOT_NAME
+
 from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
                        last_segment, mission_from_bag, mission_start, read_bag, stamp_s,
                        truncation_warning)
@@ -63,7 +65,7 @@ def _region_colour(role, group, groups):
     return (0.6, 0.6, 0.6)
 
 
-def recorded_references(data: BagData, name: str = "cf1") -> list:
+def recorded_references(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> list:
     """Every recorded reference as an mpc_tracker.reference.Reference (read from its bytes as the
     MPC reads them; another layout the ordinary way), once per bag; None for one that is no
     valid reference (the MPC refused it too)."""
@@ -91,7 +93,7 @@ def recorded_references(data: BagData, name: str = "cf1") -> list:
     return data.cache[key]
 
 
-def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.ndarray]:
+def active_reference(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> tuple[np.ndarray, np.ndarray]:
     """The reference the MPC was tracking at each moment: each plan's points until the next one."""
     refs = [ref for ref in recorded_references(data, name) if ref is not None]
     times, pos = [np.zeros(0)], [np.zeros((0, 3))]
@@ -104,7 +106,7 @@ def active_reference(data: BagData, name: str = "cf1") -> tuple[np.ndarray, np.n
     return np.concatenate(times), np.concatenate(pos)
 
 
-def first_plan(data: BagData, name: str = "cf1"):
+def first_plan(data: BagData, name: str = DEFAULT_ROBOT_NAME):
     """The first plan of the mission flown last (the first reference from its start on), as a
     Reference."""
     start = mission_start(data, name)
@@ -114,7 +116,7 @@ def first_plan(data: BagData, name: str = "cf1"):
     raise BagError(f"{data.path}: no plan after the start of the last mission")
 
 
-def first_plan_markers(data: BagData, name: str = "cf1"):
+def first_plan_markers(data: BagData, name: str = DEFAULT_ROBOT_NAME):
     msgs = data.get(f"/{name}/stl_plan/markers")
     if not msgs:
         return np.zeros((0, 3)), []
@@ -131,7 +133,7 @@ def first_plan_markers(data: BagData, name: str = "cf1"):
     return points, hulls
 
 
-def figure_path(data, mission, out: Path, name="cf1") -> Path:
+def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
     roles = region_roles(mission)
     groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
@@ -193,7 +195,7 @@ def _box3d(ax, box, colour):
         ax.plot(*zip(corners[i], corners[j]), color=colour, lw=0.8)
 
 
-def figure_tracking(data, mission, out: Path, name="cf1") -> Path:
+def figure_tracking(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
     t0 = mission_start(data, name)
     pt, pp = flown_trajectory(data, mission, name, dims=3)
@@ -209,7 +211,7 @@ def figure_tracking(data, mission, out: Path, name="cf1") -> Path:
     return _save(fig, out / "tracking.png")
 
 
-def figure_solve_times(data, out: Path, name="cf1") -> Path:
+def figure_solve_times(data, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
     t0 = mission_start(data, name)
     planner = [(t - t0, float(d["solve_time_ms"]), d.get("accepted") == "True")
@@ -234,7 +236,7 @@ def figure_solve_times(data, out: Path, name="cf1") -> Path:
     return _save(fig, out / "solve_times.png")
 
 
-def robustness_over_time(data, mission, name="cf1", step: float = 0.5):
+def robustness_over_time(data, mission, name=DEFAULT_ROBOT_NAME, step: float = 0.5):
     times, pos = flown_trajectory(data, mission, name)
     flown = SampledTrajectory(times, pos)
     grid = np.arange(0.0, min(times[-1], mission.horizon) + 1e-9, step)
@@ -242,7 +244,7 @@ def robustness_over_time(data, mission, name="cf1", step: float = 0.5):
     return grid, bounds
 
 
-def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
+def figure_robustness(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
     grid, bounds = robustness_over_time(data, mission, name)
     t0 = mission_start(data, name)
@@ -266,7 +268,7 @@ def figure_robustness(data, mission, out: Path, name="cf1") -> Path:
     return _save(fig, out / "robustness.png")
 
 
-def analyze(bag, mission_file=None, out=None, name: str = "cf1", warn=None) -> dict:
+def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, warn=None) -> dict:
     """Figures and metrics.json for one bag; returns the metrics. warn(line): told if the bag
     was cut short (default: printed to stderr)."""
     from .analysis import metric_topics
@@ -317,7 +319,7 @@ COMPARE_FIELDS = [("verdict", "{}"), ("satisfied", "{}"), ("robustness", "{:.3f}
                   ("real_time_factor", "{:.2f}")]
 
 
-def compare(bags, name: str = "cf1") -> list[dict]:
+def compare(bags, name: str = DEFAULT_ROBOT_NAME) -> list[dict]:
     from .analysis import metric_topics
 
     rows = []

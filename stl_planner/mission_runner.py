@@ -57,7 +57,7 @@ from .mission import MissionError, load_mission, mission_from_yaml, resolve_miss
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
-from ros_common.node import shutdown
+from ros_common.node import DEFAULT_ROBOT_NAME, shutdown
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
@@ -148,7 +148,7 @@ class PlannerWatch(Node):
     """What the runner needs to know of a planner_node in another process: the mission it flies
     (the latched mission_active) and its mission time 0 (its diagnostics' mission_start_s)."""
 
-    def __init__(self, mission, robot: str = "cf1", **kwargs):
+    def __init__(self, mission, robot: str = DEFAULT_ROBOT_NAME, **kwargs):
         super().__init__("planner_watch", **kwargs)
         self.mission = mission
         self.seq, self.starts = 0, {}
@@ -220,7 +220,7 @@ def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop:
                       timeout: float = PROCESS_START_TIMEOUT_S):
     """Until the planner process has latched its mission and hears the odometry and the clock."""
     local = {topic: sum(1 for node in (recorder, mpc) for sub in node.subscriptions if sub.topic_name == topic)
-             for topic in ("/cf1/odom", "/clock")}
+             for topic in (f"/{DEFAULT_ROBOT_NAME}/odom", "/clock")}
     pubs = [p for p in sim.publishers if p.topic_name in local]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -228,7 +228,7 @@ def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop:
         if stop["flag"]:                      # a terminal's Ctrl-C reaches the child too
             return
         child.check()
-        if (recorder.counts["/cf1/stl_plan/mission_active"] > 0
+        if (recorder.counts[f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"] > 0
                 and all(p.get_subscription_count() > local[p.topic_name] for p in pubs)):
             return
     raise RuntimeError(f"the planner process was not ready after {timeout:g} s")
@@ -356,7 +356,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
     sim_time = [Parameter("use_sim_time", value=True)]
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
     nodes, recorder, planner_thread, child = [], None, None, None
-    pose_topic = "/cf1/pose"
+    pose_topic = f"/{DEFAULT_ROBOT_NAME}/pose"
     try:
         recorder = Recorder(bag_dir, context=ctx, parameter_overrides=sim_time)
         sim = SimNode(context=ctx, parameter_overrides=sim_overrides(lockstep, realtime_factor, start, sim_params))
@@ -380,7 +380,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         _wait_for_discovery(executor, nodes, stop=stop)
         if child is not None:
             _wait_for_process(executor, recorder, sim, mpc, child, stop)
-        start_when_recorded(executor, recorder, ["/cf1/stl_plan/mission_active"], [sim], stop)
+        start_when_recorded(executor, recorder, [f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"], [sim], stop)
         wall_start = time.monotonic()
         first_start = None
         while not stop["flag"]:
@@ -415,7 +415,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
                 "time_mode": mode, "planner_executor": planner_executor,
                 "disturbances": sim.sim.config.disturbances.active()}
-        write_run_info(recorder, RUN_INFO_TOPIC.format(name="cf1"), info)
+        write_run_info(recorder, RUN_INFO_TOPIC.format(name=DEFAULT_ROBOT_NAME), info)
     finally:
         if planner_thread is not None:          # an error on the way: stop it before anything else
             planner_thread.halt()

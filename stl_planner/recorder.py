@@ -19,6 +19,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from ros_common.node import DEFAULT_ROBOT_NAME
+
 # topic name (with {name} for the robot) -> message type
 RECORDED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -42,7 +44,7 @@ LATCHED_TOPICS = {"/{name}/stl_plan/mission_active", "/{name}/stl_plan/mission_s
 # what was latched (mission_active, mission_start, reference_trajectory).
 OFFERED_QOS = {pattern: (10, "volatile") for pattern in RECORDED_TOPICS}
 OFFERED_QOS.update({pattern: (1, "transient_local") for pattern in LATCHED_TOPICS})
-OFFERED_QOS["/{name}/reference_trajectory"] = (1, "transient_local")   # ros_main.reference_qos
+OFFERED_QOS["/{name}/reference_trajectory"] = (1, "transient_local")   # ros_common.node.reference_qos
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)    # RMW_DURATION_INFINITE, as rosbag2 writes it
 
 
@@ -75,7 +77,7 @@ class Recorder(Node):
     """track_stamps: topics (with {name}) whose last header stamp is kept in `last_stamp` [s]
     (a runner ends a flight once the recorded poses cover the mission)."""
 
-    def __init__(self, bag: Path, robot_name: str = "cf1", track_stamps=("/{name}/pose",), **kwargs):
+    def __init__(self, bag: Path, robot_name: str = DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",), **kwargs):
         kwargs.setdefault("start_parameter_services", False)
         kwargs["parameter_overrides"] = list(kwargs.get("parameter_overrides") or []) + [
             Parameter("start_type_description_service", value=False)]
