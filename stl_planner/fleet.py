@@ -63,9 +63,8 @@ import numpy as np
 import yaml
 
 from geometry_msgs.msg import Twist
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from ros_common.node import run_node
@@ -75,7 +74,7 @@ from . import spec as stl
 from .analysis import (STAMP_TOLERANCE_S, BagData, flight_metrics, metric_topics, read_bag,
                        stamp_s)
 from .mission import Mission, MissionError, UniqueKeyLoader, load_mission, resolve_mission
-from .recorder import LATCHED_TOPICS, RECORDED_TOPICS, Recorder, message_class, offered_qos
+from .recorder import Recorder
 from .separation import DEFAULT_SEPARATION_M
 
 FLEET_FIELDS = ("vehicles", "separation_m")
@@ -531,32 +530,6 @@ class FleetClock(Node):
         self.steps += 1
         self.released = not self.lockstep
 
-class FleetRecorder(Recorder):
-    """recorder.Recorder for several vehicles: every vehicle's topics (as Recorder records
-    the first one's), /clock and /diagnostics once, in one bag. The loop below mirrors
-    Recorder.__init__'s for the other vehicles (Recorder takes one robot name)."""
-
-    def __init__(self, bag, namespaces, **kwargs):
-        super().__init__(bag, robot_name=namespaces[0], **kwargs)
-        for ns in namespaces[1:]:
-            self._stamped.add(f"/{ns}/pose")
-            for pattern, msgtype in RECORDED_TOPICS.items():
-                if "{name}" not in pattern:
-                    continue
-                topic = pattern.format(name=ns)
-                conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                                  offered_qos_profiles=[offered_qos(pattern)])
-                latched = pattern in LATCHED_TOPICS
-                qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                 else DurabilityPolicy.VOLATILE)
-                self.counts[topic] = 0
-                self.create_subscription(
-                    message_class(msgtype), topic, lambda data, c=conn, t=topic: self._write(c, t, data),
-                    qos, raw=True, event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-
-
-
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
                wall_timeout, planner_params, stop, sim_params=None) -> dict:
     from rclpy.executors import SingleThreadedExecutor
@@ -576,8 +549,8 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
     nodes, recorder, recording, sims, planners = [], None, None, {}, {}
     try:
-        recorder = FleetRecorder(bag_dir, namespaces, context=ctx,
-                                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+        recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx,
+                            parameter_overrides=[Parameter("use_sim_time", value=True)])
         clock = FleetClock(context=ctx, parameter_overrides=[
             Parameter("namespaces", value=",".join(namespaces)), Parameter("lockstep", value=lockstep)])
         nodes = [recorder, clock]

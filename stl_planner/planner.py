@@ -54,10 +54,9 @@ SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (pla
 # a plan is ok: the default "quality-function" keeps the thesis missions' robustness but runs
 # into the 300-iteration limit on stlpy's either-or; "probing" (Mehrotra's affine step) solves
 # those in 3x fewer iterations but ends lower on many_target_50 (0.264 instead of 0.299).
-# A cap of 40 keeps every thesis row (30 dropped two_target_25 to 0.162) and spends ~10 %
-# fewer iterations than 60 (measured once with a script over the thesis, stlpy and 60 random
-# missions, not reproducible here; the figures in the README are stl-bench's).
-COLD_ORACLES = (("quality-function", 40), ("probing", 300))
+# The cap: 40 dropped stl-bench's centripetal two_target_25 to 0.149 and free-timing persistent
+# surveillance to 0.237 (from 0.230 and 0.300 at 60).
+COLD_ORACLES = (("quality-function", 60), ("probing", 300))
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 PEER_CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
 SEPARATION_TOLERANCE_M = 1e-3

@@ -77,31 +77,37 @@ class Recorder(Node):
     """track_stamps: topics (with {name}) whose last header stamp is kept in `last_stamp` [s]
     (a runner ends a flight once the recorded poses cover the mission)."""
 
-    def __init__(self, bag: Path, robot_name: str = DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",), **kwargs):
+    def __init__(self, bag: Path, robot_name=DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",), **kwargs):
+        """robot_name: one vehicle's name, or several (a fleet: every vehicle's topics, /clock
+        and /diagnostics once, in one bag)."""
         kwargs.setdefault("start_parameter_services", False)
         kwargs["parameter_overrides"] = list(kwargs.get("parameter_overrides") or []) + [
             Parameter("start_type_description_service", value=False)]
         super().__init__("recorder", **kwargs)
+        names = (robot_name,) if isinstance(robot_name, str) else tuple(robot_name)
         self.bag = Path(bag)
         self.last_stamp: dict[str, float] = {}
         # topics whose messages start with a std_msgs/Header: its stamp is their first 8 bytes
-        self._stamped = {pattern.format(name=robot_name) for pattern in track_stamps}
+        self._stamped = {pattern.format(name=name) for pattern in track_stamps for name in names}
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
         self.counts: dict[str, int] = {}
         self.closed = False
         for pattern, msgtype in RECORDED_TOPICS.items():
-            topic = pattern.format(name=robot_name)
-            conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                              offered_qos_profiles=[offered_qos(pattern)])
-            latched = pattern in LATCHED_TOPICS
-            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            self.counts[topic] = 0
-            self.create_subscription(message_class(msgtype), topic,
-                                     lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True,
-                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            for topic in dict.fromkeys(pattern.format(name=name) for name in names):
+                self._record(pattern, msgtype, topic)
+
+    def _record(self, pattern: str, msgtype: str, topic: str):
+        conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                          offered_qos_profiles=[offered_qos(pattern)])
+        latched = pattern in LATCHED_TOPICS
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        self.counts[topic] = 0
+        self.create_subscription(message_class(msgtype), topic,
+                                 lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True,
+                                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
     def _write(self, conn, topic: str, data: bytes):
         if self.closed:
