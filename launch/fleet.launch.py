@@ -80,8 +80,8 @@ def generate_launch_description():
         DeclareLaunchArgument("lockstep", default_value="true", choices=["true", "false"],
                               description="true: the simulators advance together, one control period per "
                                           "round of commands; false: real time"),
-        DeclareLaunchArgument("use_sim_time", default_value=LaunchConfiguration("lockstep"),
-                              description="planner_node and mpc_node follow /clock "
-                                          "(default: the value of lockstep)"),
+        DeclareLaunchArgument("use_sim_time", default_value="true", choices=["true", "false"],
+                              description="planner_node and mpc_node follow /clock (fleet_clock's), in "
+                                          "both time modes, as in mission.launch.py"),
         OpaqueFunction(function=fleet_nodes),
     ])

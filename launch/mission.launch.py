@@ -11,7 +11,9 @@ with share/stl_planner/config/{sim,mpc,planner}.yaml, and on top of them
 - lockstep (default true): sim_node advances one control period per command (`lockstep`), the MPC
   ticks once per odometry message (`run_on_odometry`); false: the simulator runs in real time
   (`real_time_factor`, default 1.0, settable while running) and the MPC on its own timer;
-- use_sim_time (default: the value of lockstep): planner_node and mpc_node follow sim_node's /clock;
+- use_sim_time (default true): planner_node and mpc_node follow sim_node's /clock, in both time
+  modes (sim_node stamps pose and odometry with its own time; with the nodes on the wall clock a
+  real-time flight was violated);
 - namespace (default empty): the namespace of the three nodes. Empty gives the node names
   /sim_node, /mpc_node, /planner_node and the topics of the README (/cf1/...).
 """
@@ -61,9 +63,10 @@ def generate_launch_description():
         DeclareLaunchArgument("lockstep", default_value="true", choices=["true", "false"],
                               description="true: the simulator advances one control period per "
                                           "command and the MPC ticks on odometry; false: real time"),
-        DeclareLaunchArgument("use_sim_time", default_value=LaunchConfiguration("lockstep"),
-                              description="planner_node and mpc_node follow /clock "
-                                          "(default: the value of lockstep)"),
+        DeclareLaunchArgument("use_sim_time", default_value="true", choices=["true", "false"],
+                              description="planner_node and mpc_node follow the simulator's /clock "
+                                          "(in both time modes: its pose and odometry carry its "
+                                          "time; false only where they carry wall time)"),
         node("sim_node", {"lockstep": lockstep}),
         node("mpc_node", {"use_sim_time": use_sim_time, "run_on_odometry": lockstep,
                           "mission": mission_name}),

@@ -403,6 +403,31 @@ def test_ros2_launch_brings_up_the_mission_and_stops_cleanly_on_sigint(ws, obser
         launch.kill()
 
 
+@pytest.mark.timeout(SETUP_S + 150)
+def test_ros2_launch_in_real_time_keeps_the_nodes_on_the_simulators_clock(ws, observer):
+    """lockstep:=false set use_sim_time to false (its default was the value of lockstep): the
+    planner and the MPC ran on the wall clock while sim_node stamps pose and odometry with its
+    own time, and a real-time flight was violated. Now both follow /clock in either mode."""
+    d = domain(12)
+    watch = observer(d)
+    launch = Group(ws, "ros2 launch", ["launch", "stl_planner", "mission.launch.py", "lockstep:=false"], d,
+                   tty=True)
+    try:
+        ws.poll(["node", "list", "--no-daemon", "--spin-time", "2"],
+                lambda out: {f"/{n}" for n in NODES} <= set(out.split()), d, 90, "/sim_node /mpc_node /planner_node")
+        assert _param(ws, "/sim_node", "lockstep", d) == "Boolean value is: False"
+        assert _param(ws, "/mpc_node", "run_on_odometry", d) == "Boolean value is: False"
+        for node in ("/mpc_node", "/planner_node"):
+            assert _param(ws, node, "use_sim_time", d) == "Boolean value is: True"
+        wait_for(lambda: watch.plans >= 1 and watch.commands >= 10, 90, "a plan and MPC commands", [launch])
+        launch.interrupt()
+        rc = launch.wait()
+        out = launch.output()
+        judge([("ros2 launch", rc, out, rc != 0 or "Traceback" in out or "process has died" in out)])
+    finally:
+        launch.kill()
+
+
 # SIGINT to each `ros2 run` group at one moment of a lockstep flight (the README's three lines)
 def _interrupt_each_when(ready, groups, what):
     pending = dict(groups)
