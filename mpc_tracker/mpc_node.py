@@ -208,6 +208,8 @@ class MPCNode(Node):
         self.ticks = 0
         self._ended_reference = None     # the reference whose end was logged
         self.odometry_count = 0
+        self._odometry_stamp = -math.inf        # of the last odometry: equal stamps, time stands still
+        self._last_command: Twist | None = None
         self.rejected_references = self.rejected_odometry = 0
         self.last_rejection = ""
         self._reported_at = {"reference": -math.inf, "odometry": -math.inf, "watchdog": -math.inf}
@@ -260,6 +262,7 @@ class MPCNode(Node):
     def on_odometry(self, msg: Odometry):
         q, pp, tl = msg.pose.pose.orientation, msg.pose.pose.position, msg.twist.twist.linear
         stamp = to_seconds(msg.header.stamp)
+        frozen, self._odometry_stamp = stamp <= self._odometry_stamp, stamp
         self.odometry_count += 1
         try:
             self.state = vehicle_state(stamp, (pp.x, pp.y, pp.z), (q.w, q.x, q.y, q.z), (tl.x, tl.y, tl.z))
@@ -269,6 +272,11 @@ class MPCNode(Node):
             # the first tick (the unlock) answers the first odometry: a simulator that holds its
             # clock until the first setpoint would otherwise never let a sim-time timer fire
             self.control_tick(now=stamp)
+        elif frozen and self._last_command is not None:
+            # simulated time stands still (a simulator waiting for its first setpoint): the last
+            # command again, in case it went out before its subscriber matched, or a fleet's
+            # clock held it back (then neither clock nor timer would ever move again)
+            self.cmd_pub.publish(self._last_command)
 
     def on_reference(self, msg):
         """A reference (the serialised message, or a MultiDOFJointTrajectory)."""
@@ -342,6 +350,7 @@ class MPCNode(Node):
         c = result.command
         cmd.linear.y, cmd.linear.x, cmd.angular.z, cmd.linear.z = c.roll_deg, c.pitch_deg, c.yaw_rate_deg, c.thrust
         self.cmd_pub.publish(cmd)
+        self._last_command = cmd
         self.ticks += 1
         ref = self.tracker.reference
         if result.mode == "reference_ended" and ref is not None and ref is not self._ended_reference:

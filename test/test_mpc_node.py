@@ -99,3 +99,28 @@ def test_mpc_flies_the_simulator_in_lockstep():
         p = probe.poses[-1].pose.position
         assert np.linalg.norm([p.x - 0.6, p.y - 0.3, p.z - 0.8]) < 0.05
         assert sim.sim.controller.rejected == 0
+
+
+@pytest.mark.timeout(60)
+def test_the_last_command_goes_out_again_while_simulated_time_stands_still():
+    """A simulator waiting for its first setpoint holds its clock, so the MPC's sim-time timer
+    never fires: its one command (the unlock, on the first odometry) was all there was, and if
+    it went out before the simulator heard it (or a fleet's clock held it back) the flight never
+    started (seen: two vehicles in real time, separate processes). While odometry comes with the
+    same stamp, the MPC sends its last command again."""
+    with Spinner() as ros:
+        ros.add(MPCNode(context=ros.context, parameter_overrides=[Parameter("use_sim_time", value=True)]))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.odom.get_subscription_count() > 0, 20, "discovery")
+        msg = Odometry()
+        msg.header.frame_id, msg.child_frame_id = "world", "cf1"      # stamp 0: time stands still
+        msg.pose.pose.position.z = 0.5
+        msg.pose.pose.orientation.w = 1.0
+
+        def answered(count):
+            probe.odom.publish(msg)
+            time.sleep(0.02)
+            return len(probe.cmds) >= count
+
+        wait_for(lambda: answered(5), 20, "a command per odometry while time stands still")
+        assert {cmd.linear.z for cmd in probe.cmds} == {probe.cmds[0].linear.z}   # the same one again
