@@ -366,6 +366,22 @@ def _param(ws, node, name, domain_id) -> str:
     return done.stdout.strip()
 
 
+def _wait_for_nodes(ws, d):
+    ws.poll(["node", "list", "--no-daemon", "--spin-time", "2"],
+            lambda out: {f"/{n}" for n in NODES} <= set(out.split()), d, 90, "/sim_node /mpc_node /planner_node")
+
+
+def _fly_then_interrupt(launch, watch) -> str:
+    """Mid-flight (a plan is out and the MPC tracks it), SIGINT to the launch's group: every
+    process must end cleanly. Returns the launch's output."""
+    wait_for(lambda: watch.plans >= 1 and watch.commands >= 10, 90, "a plan and MPC commands", [launch])
+    launch.interrupt()
+    rc = launch.wait()
+    out = launch.output()
+    judge([("ros2 launch", rc, out, rc != 0 or "Traceback" in out or "process has died" in out)])
+    return out
+
+
 @pytest.mark.timeout(SETUP_S + 150)
 def test_ros2_launch_brings_up_the_mission_and_stops_cleanly_on_sigint(ws, observer):
     d = domain(1)
@@ -376,8 +392,7 @@ def test_ros2_launch_brings_up_the_mission_and_stops_cleanly_on_sigint(ws, obser
     launch = Group(ws, "ros2 launch", ["launch", "stl_planner", "mission.launch.py", "mission:=many_target_3d"], d,
                    tty=True)
     try:
-        ws.poll(["node", "list", "--no-daemon", "--spin-time", "2"],
-                lambda out: {f"/{n}" for n in NODES} <= set(out.split()), d, 90, "/sim_node /mpc_node /planner_node")
+        _wait_for_nodes(ws, d)
         listed = _topics(ws.poll(["topic", "list", "-t", "--no-daemon", "--spin-time", "2"],
                                  lambda out: set(README_TOPICS) <= set(_topics(out)), d, 60, "README topics"))
         assert {t: listed[t] for t in README_TOPICS} == README_TOPICS
@@ -392,11 +407,7 @@ def test_ros2_launch_brings_up_the_mission_and_stops_cleanly_on_sigint(ws, obser
         for node in ("/mpc_node", "/planner_node"):
             assert _param(ws, node, "use_sim_time", d) == "Boolean value is: True"
         # mid-flight: a plan is out and the MPC tracks it
-        wait_for(lambda: watch.plans >= 1 and watch.commands >= 10, 90, "a plan and MPC commands", [launch])
-        launch.interrupt()
-        rc = launch.wait()
-        out = launch.output()
-        judge([("ros2 launch", rc, out, rc != 0 or "Traceback" in out or "process has died" in out)])
+        out = _fly_then_interrupt(launch, watch)
         for node in NODES:
             assert re.search(rf"\[{node}-\d+\]: process has finished cleanly", out), out[-6000:]
     finally:
@@ -413,17 +424,12 @@ def test_ros2_launch_in_real_time_keeps_the_nodes_on_the_simulators_clock(ws, ob
     launch = Group(ws, "ros2 launch", ["launch", "stl_planner", "mission.launch.py", "lockstep:=false"], d,
                    tty=True)
     try:
-        ws.poll(["node", "list", "--no-daemon", "--spin-time", "2"],
-                lambda out: {f"/{n}" for n in NODES} <= set(out.split()), d, 90, "/sim_node /mpc_node /planner_node")
+        _wait_for_nodes(ws, d)
         assert _param(ws, "/sim_node", "lockstep", d) == "Boolean value is: False"
         assert _param(ws, "/mpc_node", "run_on_odometry", d) == "Boolean value is: False"
         for node in ("/mpc_node", "/planner_node"):
             assert _param(ws, node, "use_sim_time", d) == "Boolean value is: True"
-        wait_for(lambda: watch.plans >= 1 and watch.commands >= 10, 90, "a plan and MPC commands", [launch])
-        launch.interrupt()
-        rc = launch.wait()
-        out = launch.output()
-        judge([("ros2 launch", rc, out, rc != 0 or "Traceback" in out or "process has died" in out)])
+        _fly_then_interrupt(launch, watch)
     finally:
         launch.kill()
 
