@@ -31,25 +31,21 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from . import params as P
 from .disturbances import DisturbanceConfig
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from ros_common.node import DEFAULT_ROBOT_NAME, robot_scope, run_node
+from ros_common.node import naming_parameters, robot_scope, run_node
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import to_time
 
 # the defaults are the cores' (SimConfig, VehicleParams, DisturbanceConfig): one place
 _SIM, _VEHICLE, _DIST = SimConfig(), VehicleParams(), DisturbanceConfig()
-_TOPICS = "the node's topics and frames are created at start-up"
 _BUILT = "the simulated vehicle is built with it at start-up (restart the node)"
 _SEEDED = ("drawn into the seeded disturbance streams at start-up: a live change would break "
            "`seed`'s promise that a run repeats exactly")
 PARAMETERS = {
-    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/cmd_vel_legacy, pose, odom (relative; in a "
-                       "namespace with the default: the namespace's own)", read_only=_TOPICS),
-    "world_frame": Spec("world", "frame_id of pose and odometry", read_only=_TOPICS),
+    **naming_parameters("topics <robot_name>/cmd_vel_legacy, pose, odom", "frame_id of pose and odometry"),
     "initial_position": Spec(list(_SIM.initial_position), "[m]", read_only="where the vehicle starts"),
     "start_hovering": Spec(_SIM.start_hovering, "false: resting on the ground at initial_position",
                            read_only="how the vehicle starts"),

@@ -49,7 +49,7 @@ from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
 from ros_common.boundary import MAX_START_RECORD_CHARS, Watchdog, mission_limits
 from ros_common.messages import poses_msg
-from ros_common.node import DEFAULT_ROBOT_NAME, LastLine, reference_qos, robot_scope, run_node
+from ros_common.node import naming_parameters, LastLine, reference_qos, robot_scope, run_node
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import to_seconds, to_time
 
@@ -57,13 +57,10 @@ from ros_common.stamps import to_seconds, to_time
 _MPC, _LIMITS, _CONV, _TRACK = MPCConfig(), Limits(), ConversionParams(), TrackerConfig()
 PATH_STRIDE = 5   # mpc/predicted_path: every 5th of the horizon's positions (0.1 s apart)
 _QP_SIZE = "the QP's size and discretisation are built into the solver at start-up (restart the node)"
-_TOPICS = "the node's topics and frames are created at start-up"
 _LIVE_LIMITS = ("live: the braking trajectory widens the state bounds if the vehicle is outside the "
                 "new limits; a set `mission` overrides the workspace and limits")
 PARAMETERS = {
-    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/... (relative; in a namespace with the "
-                       "default: the namespace's own)", read_only=_TOPICS),
-    "world_frame": Spec("world", "frame_id of the predicted path", read_only=_TOPICS),
+    **naming_parameters("topics <robot_name>/...", "frame_id of the predicted path"),
     "rate_hz": Spec(50.0, "control rate of the timer (not with run_on_odometry)", positive=True, high=1000.0,
                     read_only="the control timer is created at start-up"),
     "run_on_odometry": Spec(False, "one tick per odometry message (simulator lockstep)",

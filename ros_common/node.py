@@ -12,12 +12,22 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-from .params import usage
+from .params import Spec, usage
 
 RCLError = _rclpy.RCLError
 
 # the vehicle of the default configuration (topics /cf1/...): every node's robot_name default
 DEFAULT_ROBOT_NAME = "cf1"
+DEFAULT_WORLD_FRAME = "world"
+_NAMING = "the node's topics and frames are created at start-up"
+
+
+def naming_parameters(topics: str, frame: str) -> dict:
+    """The `robot_name` and `world_frame` parameters every node has (read at start-up):
+    `topics` and `frame` say what they name in this node."""
+    return {"robot_name": Spec(DEFAULT_ROBOT_NAME, f"{topics} (relative; in a namespace with the default: "
+                                                   "the namespace's own)", read_only=_NAMING),
+            "world_frame": Spec(DEFAULT_WORLD_FRAME, frame, read_only=_NAMING)}
 
 
 def reference_qos(depth: int = 1):

@@ -63,7 +63,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ros_common.boundary import Watchdog
-from ros_common.node import DEFAULT_ROBOT_NAME, LastLine, reference_qos, robot_scope, run_node
+from ros_common.node import naming_parameters, LastLine, reference_qos, robot_scope, run_node
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import to_seconds, to_time
 
@@ -80,13 +80,10 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 _OPT = PlannerOptions()      # the defaults of the spline, mode and safety margin: the planner's
-_TOPICS = "the node's topics and frames are created at start-up"
 _NLP = ("the mission's NLP is built with it; a live change would need a new NLP mid-flight and "
         "lose what the replanner has seen of the flight (set it at start-up)")
 PARAMETERS = {
-    "robot_name": Spec(DEFAULT_ROBOT_NAME, "topics <robot_name>/... (relative; in a namespace with the "
-                       "default: the namespace's own)", read_only=_TOPICS),
-    "world_frame": Spec("world", "frame_id of every published pose", read_only=_TOPICS),
+    **naming_parameters("topics <robot_name>/...", "frame_id of every published pose"),
     "mission": Spec("many_target_2d", "a mission file, or the name of a shipped one (set while flying: "
                     "switches to it, mission time 0; one that does not load is refused)"),
     "spline": Spec(_OPT.spline, "spline kind", choices=SPLINE_KINDS, read_only=_NLP),
