@@ -1,6 +1,7 @@
 """Helpers for tests that spin real rclpy nodes: an isolated context and a background executor."""
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -15,6 +16,17 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 def domain_id() -> int:
     base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     return (base + os.getpid()) % 200 + 20
+
+
+@contextlib.contextmanager
+def ros_context():
+    """An rclpy context of this test's own ROS domain, shut down on the way out."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id())
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 class Spinner:

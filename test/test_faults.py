@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from ros_common.node import reference_qos
-from rosutil import Spinner, domain_id, odometry_msg, straight_reference, wait_for
+from rosutil import Spinner, domain_id, odometry_msg, ros_context, straight_reference, wait_for
 from stl_planner.mission import MissionError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -506,13 +506,9 @@ def test_planner_survives_nan_odometry_and_keeps_its_plan():
 def test_a_mission_switch_during_a_replan_never_breaks_it(tmp_path):
     """The replan timer used mission_start after a switch had reset it (TypeError); a switch
     landing inside the solve now drops that replan's result."""
-    import rclpy
-
     from stl_planner.planner_node import PlannerNode
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    try:
+    with ros_context() as ctx:
         planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)),
                                                                 Parameter("resume_wait_s", value=0.0)])
         planner.position = np.array([-1.0, -1.0, 0.5])
@@ -533,19 +529,13 @@ def test_a_mission_switch_during_a_replan_never_breaks_it(tmp_path):
         planner.replan()                                   # the new mission starts and plans
         assert planner.mission_start is not None and len(published) == 1
         planner.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 @pytest.mark.timeout(60)
 def test_the_replan_timer_never_raises_and_logs_a_bug_once(capfd):
-    import rclpy
-
     from stl_planner.planner_node import PlannerNode
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    try:
+    with ros_context() as ctx:
         planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)),
                                                                 Parameter("resume_wait_s", value=0.0)])
         planner.position = np.array([-1.0, -1.0, 0.5])
@@ -561,8 +551,6 @@ def test_the_replan_timer_never_raises_and_logs_a_bug_once(capfd):
         err = capfd.readouterr().err
         assert err.count("Traceback") == 1 and "internal error in replan timer" in err
         planner.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 @pytest.mark.timeout(60)
@@ -600,15 +588,11 @@ def test_bad_missions_on_the_topic_and_the_parameter_are_rejected(tmp_path):
 
 @pytest.mark.timeout(60)
 def test_parameters_of_the_wrong_type(tmp_path):
-    import rclpy
-
     from crazyflie_sim.sim_node import SimNode
     from stl_planner.planner_node import PlannerNode
     from ros_common.params import ParameterError
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    try:
+    with ros_context() as ctx:
         planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)),
                                                                 Parameter("k", value=50)])
         assert planner.p["k"] == 50.0 and planner.get_parameter("k").type_ == Parameter.Type.DOUBLE
@@ -622,8 +606,6 @@ def test_parameters_of_the_wrong_type(tmp_path):
                 PlannerNode(context=ctx, parameter_overrides=[Parameter("mission", value=str(SHORT)), bad])
         planner.destroy_node()
         sim.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
     env = dict(__import__("os").environ, ROS_DOMAIN_ID=str((domain_id() + 31) % 200 + 20),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     proc = subprocess.run([sys.executable, "-m", "stl_planner.planner_node", "--ros-args", "-p", "k:=abc",

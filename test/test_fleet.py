@@ -225,11 +225,10 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("lockstep", [True, False])
 def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_round(lockstep):
-    import rclpy
     from geometry_msgs.msg import Twist
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
-    from rosutil import domain_id
+    from rosutil import ros_context
     from stl_planner.fleet import FleetClock
 
     class Sink:
@@ -244,9 +243,7 @@ def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_roun
         msg.clock.sec, msg.clock.nanosec = int(t), int(round((t - int(t)) * 1e9))
         return msg
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    try:
+    with ros_context() as ctx:
         node = FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value="cf1,cf2,cf3"),
                                                             Parameter("lockstep", value=lockstep)])
         node.clock_pub = Sink()
@@ -272,23 +269,16 @@ def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_roun
         # lockstep: every round is held; real time: only the first one
         assert [len(s.sent) for s in node.gated.values()] == ([1, 1, 1] if lockstep else [1, 2, 1])
         node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 @pytest.mark.timeout(60)
 def test_fleet_clock_refuses_bad_namespaces():
-    import rclpy
     from rclpy.parameter import Parameter
     from ros_common.params import ParameterError
-    from rosutil import domain_id
+    from rosutil import ros_context
     from stl_planner.fleet import FleetClock
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain_id())
-    try:
+    with ros_context() as ctx:
         for bad in ("cf1,cf1", "", "cf1,2x"):
             with pytest.raises(ParameterError, match="parameter namespaces"):
                 FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value=bad)])
-    finally:
-        rclpy.try_shutdown(context=ctx)
