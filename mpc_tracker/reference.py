@@ -30,6 +30,7 @@ class Reference:
     accelerations: np.ndarray    # (M, 3)
     velocities_given: bool = True       # the velocities are the positions' derivative (tangents)
     accelerations_given: bool = True    # the accelerations are the velocities' derivative
+    frame: str = ""                     # header.frame_id, where the reader knows it
 
     def __post_init__(self):
         M = len(self.offsets)
@@ -173,7 +174,8 @@ def reference_from_cdr(raw) -> Reference | None:
     try:
         sec = int.from_bytes(body[0:4], "little", signed=True)
         nanosec = u32(4)
-        offset = 12 + u32(8)                               # frame_id: length (with its NUL), bytes
+        frame_size = u32(8)                                # frame_id: length (with its NUL), bytes
+        offset = 12 + frame_size
         offset = align(offset, 4)
         n_joints, offset = u32(offset), offset + 4
         for _ in range(n_joints):
@@ -207,5 +209,6 @@ def reference_from_cdr(raw) -> Reference | None:
         return np.stack([f8[idx], f8[idx + 1], f8[idx + 2]], axis=1)
 
     offsets = i4[cols["sec"] // 4].astype(float) + u4[cols["nanosec"] // 4] * 1e-9
+    frame = bytes(body[12:12 + max(frame_size - 1, 0)]).decode("utf-8", "replace")
     return Reference(sec + nanosec * 1e-9, offsets, triples("translation"), triples("velocity"),
-                     triples("acceleration"))
+                     triples("acceleration"), frame=frame)

@@ -206,10 +206,7 @@ def read_trajectory(raw) -> tuple[str, float, np.ndarray, np.ndarray]:
     except ValueError as err:            # non-finite values or unordered times, named
         raise Rejected(str(err)) from None
     if ref is not None:
-        body = bytes(raw)[4:]
-        n = int.from_bytes(body[8:12], "little")        # header.frame_id: length with its NUL
-        frame = body[12:12 + max(n - 1, 0)].decode("utf-8", "replace")
-        return frame, ref.stamp, ref.offsets, ref.positions
+        return ref.frame, ref.stamp, ref.offsets, ref.positions
     msg = deserialize_message(bytes(raw), MultiDOFJointTrajectory)
     if any(not pt.transforms for pt in msg.points):
         raise Rejected("a point has no transform")

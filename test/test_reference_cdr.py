@@ -48,7 +48,7 @@ def _same(a, b):
 def test_the_fast_path_reads_what_rclpy_reads(frame, joints, n):
     msg = _msg(n, frame, joints, seed=n + len(frame))
     fast = reference_from_cdr(serialize_message(msg))
-    assert fast is not None
+    assert fast is not None and fast.frame == frame
     _same(fast, reference_from_msg(msg))
 
 
