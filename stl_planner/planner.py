@@ -270,7 +270,7 @@ class SplinePlanner:
                 lbg.append(max(term.hi, 0.0) + opt.safety_margin)
                 ubg.append(ca.inf)
             clearance_terms += terms
-        crowd = self._build_separation(q, t, durations, v0, g, lbg, ubg)
+        crowd, sample_times = self._build_separation(q, t, durations, v0, g, lbg, ubg)
         rho = enc.smin(parts + (clearance_terms if timing.tight_hulls else []))
         self.epsilon = max(abs(rho.lo), abs(rho.hi))
         if opt.mode == "boolean":
@@ -318,8 +318,8 @@ class SplinePlanner:
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
         self._times = ca.Function("times", [x, p], [ca.vertcat(*t)])
-        if self._sample_times is not None:
-            self._sample_times = ca.Function("sample_times", [x, p], [ca.vertcat(*self._sample_times)])
+        self._sample_times = (ca.Function("sample_times", [x, p], [ca.vertcat(*sample_times)])
+                              if sample_times else None)
         # bounds: control points in the workspace, aux windows, durations
         ws = m.workspace
         lbx = [np.tile(ws.lo, N - 1)]
@@ -348,14 +348,13 @@ class SplinePlanner:
         straight lines (w: the largest relative speed the limits allow). Where a peer is at a
         sample's time t is a parameter per sample, the peer's plan linearised about the time
         t^ the sample has in the solve's start: p + v (t - t^) (a lookup in the peer's plan
-        inside the NLP made each IPOPT iteration 25x dearer). Returns the slack (empty without
-        peers); the exact check in _plan_from judges."""
+        inside the NLP made each IPOPT iteration 25x dearer). Returns the slack and the samples'
+        times (empty without peers); the exact check in _plan_from judges."""
         opt, d = self.opt, self.d
         self._separation_rows = []
         if not opt.max_peers:
             self._peer_values = ca.SX.sym("peers", 0)
-            self._sample_times = None
-            return ca.SX.sym("crowd", 0)
+            return ca.SX.sym("crowd", 0), []
         crowd = ca.SX.sym("crowd")
         fractions = SAMPLE_FRACTIONS
         w = 2.0 * self.mission.limits.velocity * math.sqrt(d)
@@ -364,7 +363,6 @@ class SplinePlanner:
         H = self.mission.horizon
         hover = (H - t[-1]) / 4
         samples += [(t[-1] + s * (H - t[-1]), q[-1], hover) for s in (0.0, 0.25, 0.5, 0.75, 1.0)]
-        self._n_samples = len(samples)
         # per peer and sample: t^, position, velocity
         self._peer_values = ca.SX.sym("peers", opt.max_peers * len(samples) * (2 * d + 1))
         values = ca.reshape(self._peer_values, 2 * d + 1, opt.max_peers * len(samples))
@@ -384,8 +382,7 @@ class SplinePlanner:
                 g.append(-ca.logsumexp(-opt.k * group) / opt.k + crowd)
                 lbg.append(0.0)
                 ubg.append(ca.inf)
-        self._sample_times = [when for when, _, _ in samples]
-        return crowd
+        return crowd, [when for when, _, _ in samples]
 
     # ------------------------------------------------------------------ guesses
     def _params(self, start, t0: float, done=None, first_duration: float | None = None,
