@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .mission import Mission
-from .planner import PEER_CHECK_DT, SEPARATION_TOLERANCE_M, Plan, PlannerOptions, SplinePlanner
+from .planner import Plan, PlannerOptions, SplinePlanner
 from .robustness import SampledTrajectory, robustness, robustness_bounds
-from .separation import min_distance
+from .separation import SEPARATION_TOLERANCE_M, spline_distance
 
 
 @dataclass
@@ -136,10 +136,8 @@ class OnlineReplanner:
         """Whether `plan` comes closer than the separation to a peer's plan from now on."""
         if not self.peers:
             return False
-        horizon = max(self.mission.horizon, plan.times[-1])
-        times = np.arange(now, horizon + PEER_CHECK_DT, PEER_CHECK_DT)
-        where = plan.make_spline()(np.minimum(times, plan.times[-1]))
-        return min_distance(times, where, self.peers) < self.planner.opt.separation_m - SEPARATION_TOLERANCE_M
+        distance = spline_distance(plan.make_spline(), now, self.mission.horizon, self.peers)
+        return distance < self.planner.opt.separation_m - SEPARATION_TOLERANCE_M
 
     def predicted_robustness(self, plan: Plan, now: float) -> float:
         return robustness(self.mission.formula, self.combined(plan, now), self.mission.regions,

@@ -35,7 +35,8 @@ from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
 from .robustness import DEFAULT_DT, robustness
-from .separation import DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, linearised_peers, min_distance
+from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLERANCE_M, linearised_peers,
+                         spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, RestToRestTiming,
                      Timing)
@@ -58,8 +59,6 @@ SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (pla
 # surveillance to 0.237 (from 0.230 and 0.300 at 60).
 COLD_ORACLES = (("quality-function", 60), ("probing", 300))
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
-PEER_CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
-SEPARATION_TOLERANCE_M = 1e-3
 MODES = ("robust", "boolean")
 
 
@@ -662,9 +661,7 @@ class SplinePlanner:
         if not self._peers or not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
             return math.inf if not self._peers else -math.inf
         spline = make_spline(self.timing.spline, points, times, **boundary)
-        when = np.arange(times[0], max(self.mission.horizon, times[-1]) + PEER_CHECK_DT, PEER_CHECK_DT)
-        where = spline(np.minimum(when, times[-1]))
-        return min_distance(when, where, self._peers)
+        return spline_distance(spline, times[0], self.mission.horizon, self._peers)
 
     def _failed(self, start, t0, reason) -> Plan:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,

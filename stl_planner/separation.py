@@ -6,7 +6,6 @@ Times are in this planner's mission time (the node converts the peer's stamps).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +64,18 @@ def min_distance(times: np.ndarray, positions: np.ndarray, peers) -> float:
         d = min(other.shape[1], positions.shape[1])
         best = min(best, float(np.min(np.linalg.norm(positions[:, :d] - other[:, :d], axis=1))))
     return best
+
+
+CHECK_DT = 0.02          # s: the exact separation check's sampling (the MPC's period)
+SEPARATION_TOLERANCE_M = 1e-3
+
+
+def spline_distance(spline, t_from: float, horizon: float, peers) -> float:
+    """The smallest distance between a plan's spline, from t_from to the horizon (it hovers at
+    its last point after its last time), and the peers' plans, every CHECK_DT."""
+    end = spline.t_end
+    times = np.arange(t_from, max(horizon, end) + CHECK_DT, CHECK_DT)
+    return min_distance(times, spline(np.minimum(times, end)), peers)
 
 
 SAMPLE_FRACTIONS = tuple(np.arange(8) / 8)   # where the planner checks each segment of a plan
