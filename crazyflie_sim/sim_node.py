@@ -27,7 +27,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -35,9 +34,9 @@ from .disturbances import DisturbanceConfig
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from ros_common.node import naming_parameters, robot_scope, run_node
+from ros_common.node import NodeWithoutPublisherEvents, naming_parameters, robot_scope, run_node
 from ros_common.params import Spec, changed, check_set, declare
-from ros_common.stamps import to_time
+from ros_common.stamps import time_parts, to_time
 
 # the defaults are the cores' (SimConfig, VehicleParams, DisturbanceConfig): one place
 _SIM, _VEHICLE, _DIST = SimConfig(), VehicleParams(), DisturbanceConfig()
@@ -110,7 +109,7 @@ def disturbance_config(val: dict) -> DisturbanceConfig:
         pose_yaw_std=val["pose_yaw_std"], pose_latency=val["pose_latency"])
 
 
-class SimNode(Node):
+class SimNode(NodeWithoutPublisherEvents):
     def __init__(self, **kwargs):
         super().__init__("sim_node", **kwargs)
         val = self.p = declare(self, PARAMETERS)
@@ -133,6 +132,11 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Twist, f"{prefix}cmd_vel_legacy", self.on_command, qos)
+        # the state's messages, made once and refilled for every publication (a lockstep step
+        # publishes all three; publish() copies them out)
+        self._clock_msg, self._pose_msg, self._odom_msg = Clock(), PoseStamped(), Odometry()
+        self._pose_msg.header.frame_id = self._odom_msg.header.frame_id = self.frame
+        self._odom_msg.child_frame_id = self.name
         self.commands = 0
         self.rejected_logged_at = -math.inf
         self.wall_start: float | None = None
@@ -230,20 +234,17 @@ class SimNode(Node):
     # ------------------------------------------------------------------ outputs
     def publish_state(self):
         m = self.sim.measure()
-        stamp = to_time(m.time)
-        clock = Clock()
-        clock.clock = stamp
+        sec, nanosec = time_parts(m.time)
+        clock, pose, odom = self._clock_msg, self._pose_msg, self._odom_msg
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
         self.clock_pub.publish(clock)
-        pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = stamp, self.frame
-        pp, po = pose.pose.position, pose.pose.orientation
-        pp.x, pp.y, pp.z = m.position
-        po.w, po.x, po.y, po.z = m.quaternion
+        for stamp in (pose.header.stamp, odom.header.stamp):
+            stamp.sec, stamp.nanosec = sec, nanosec
+        for target in (pose.pose, odom.pose.pose):
+            pp, po = target.position, target.orientation
+            pp.x, pp.y, pp.z = m.position
+            po.w, po.x, po.y, po.z = m.quaternion
         self.pose_pub.publish(pose)
-        odom = Odometry()
-        odom.header = pose.header
-        odom.child_frame_id = self.name
-        odom.pose.pose = pose.pose
         R = rotation_matrix(m.quaternion)
         vb = [sum(R[i][j] * m.velocity[i] for i in range(3)) for j in range(3)]   # R^T v
         tl, ta = odom.twist.twist.linear, odom.twist.twist.angular

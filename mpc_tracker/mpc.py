@@ -126,7 +126,10 @@ class DoubleIntegratorMPC:
         self.solver = ca.qpsol("mpc", c.solver, qp, opts)
         self.N = N
         self._lbg = np.array(lbg)
-        self._warm: dict | None = None
+        self._warm = False                    # the call's x0, lam_x0, lam_g0 hold a warm start
+        self._buffer = None                   # (solver, FunctionBuffer, evaluate, inputs, outputs)
+        self._steps = np.arange(N)[:, None]
+        self._limit_arrays: tuple | None = None   # (limits, lo, hi, acceleration, lbu, ubu)
         self.weights = self._check_weights({name: getattr(c, name) for name in WEIGHTS})
 
     @staticmethod
@@ -151,70 +154,108 @@ class DoubleIntegratorMPC:
         nx = 6 * (self.N + 1)
         return w[:nx].reshape(self.N + 1, 6), w[nx:].reshape(self.N, 3)
 
+    def _limits(self, limits: Limits) -> tuple:
+        """(lo, hi) of the state, the acceleration limit and the input bounds of `limits`, made
+        once per Limits (they change only when mpc_node's limit parameters are set)."""
+        cached = self._limit_arrays
+        if cached is None or cached[0] != limits:
+            acc = np.asarray(limits.acceleration, float)
+            cached = self._limit_arrays = (
+                limits, np.concatenate([limits.workspace_min, -np.asarray(limits.velocity, float)]),
+                np.concatenate([limits.workspace_max, limits.velocity]).astype(float), acc,
+                np.tile(-acc, self.N), np.tile(acc, self.N))
+        return cached[1:]
+
     def braking_trajectory(self, x0: np.ndarray, limits: Limits) -> np.ndarray:
         """States (N+1, 6) under full deceleration to rest (the last step brakes partially)."""
-        N, dt = self.N, self.cfg.dt
+        dt = self.cfg.dt
+        a = self._limits(limits)[2]
         p0, v0 = x0[:3], x0[3:]
-        a = np.asarray(limits.acceleration, float)
-        k = np.arange(N)[:, None]
-        speed = np.maximum(np.abs(v0) - a * dt * k, 0.0)                # |v_k| before step k
+        speed = np.maximum(np.abs(v0) - a * dt * self._steps, 0.0)     # |v_k| before step k
         u = -np.sign(v0) * np.minimum(a, speed / dt)                    # (N, 3)
-        v = np.vstack([v0, v0 + dt * np.cumsum(u, axis=0)])
-        p = np.vstack([p0, p0 + np.cumsum(dt * v[:-1] + 0.5 * dt * dt * u, axis=0)])
-        return np.hstack([p, v])
+        states = np.empty((self.N + 1, 6))
+        states[0] = x0
+        np.cumsum(u, axis=0, out=states[1:, 3:])
+        states[1:, 3:] *= dt
+        states[1:, 3:] += v0                                            # v_1 .. v_N
+        steps = dt * states[:-1, 3:] + 0.5 * dt * dt * u                # p_{k+1} - p_k
+        np.cumsum(steps, axis=0, out=states[1:, :3])
+        states[1:, :3] += p0
+        return states
 
     def bounds(self, x0: np.ndarray, limits: Limits):
         """Variable bounds for this tick: limits, widened to contain the braking trajectory."""
-        N = self.N
-        lo = np.concatenate([limits.workspace_min, -np.asarray(limits.velocity)])
-        hi = np.concatenate([limits.workspace_max, limits.velocity])
+        lo, hi, _, lbu, ubu = self._limits(limits)
         brake = self.braking_trajectory(x0, limits)
         x_lo = np.minimum(lo, brake)
         x_hi = np.maximum(hi, brake)
         x_lo[0], x_hi[0] = np.minimum(lo, x0), np.maximum(hi, x0)   # x_0 is the measured state
-        acc = np.asarray(limits.acceleration, float)
-        lbx = np.concatenate([x_lo.ravel(), np.tile(-acc, N)])
-        ubx = np.concatenate([x_hi.ravel(), np.tile(acc, N)])
-        widened = bool(np.any(x_lo[1:] < lo) or np.any(x_hi[1:] > hi))
+        lbx = np.concatenate([x_lo.ravel(), lbu])
+        ubx = np.concatenate([x_hi.ravel(), ubu])
+        widened = bool((x_lo[1:] < lo).any() or (x_hi[1:] > hi).any())
         return lbx, ubx, widened
+
+    def _call_buffer(self):
+        """(FunctionBuffer, evaluate, inputs, outputs) of self.solver: the QP is called on numpy
+        arrays it reads and writes in place (name -> array, the solver's inputs and outputs),
+        instead of a keyword call that makes CasADi DMs of its ~6,400 input numbers and of its
+        ~3,900 outputs on every tick (0.3-0.4 ms of a 0.8 ms solve). Made again if self.solver
+        was replaced."""
+        if self._buffer is None or self._buffer[0] is not self.solver:
+            solver = self.solver
+            inputs = {name: np.zeros(solver.nnz_in(name)) for name in solver.name_in()}
+            outputs = {name: np.zeros(solver.nnz_out(name)) for name in solver.name_out()}
+            inputs["lbg"][:] = inputs["ubg"][:] = self._lbg
+            buffer, evaluate = solver.buffer()
+            for k, name in enumerate(solver.name_in()):
+                buffer.set_arg(k, memoryview(inputs[name]))
+            for k, name in enumerate(solver.name_out()):
+                buffer.set_res(k, memoryview(outputs[name]))
+            self._buffer = (solver, buffer, evaluate, inputs, outputs)
+            self._warm = False
+        return self._buffer[1:]
 
     def solve(self, x0, p_ref, v_ref, a_ref, u_prev, limits: Limits) -> MPCSolution:
         """x0 (6,), p_ref/v_ref (N+1, 3) at t + k dt, a_ref (N, 3), u_prev (3,)."""
+        buffer, evaluate, inputs, outputs = self._call_buffer()
         x0 = np.asarray(x0, float)
-        p = np.concatenate([x0, np.asarray(p_ref, float).ravel(), np.asarray(v_ref, float).ravel(),
-                            np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float), self.weights])
+        np.concatenate([x0, np.asarray(p_ref, float).ravel(), np.asarray(v_ref, float).ravel(),
+                        np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float), self.weights],
+                       out=inputs["p"])
         lbx, ubx, widened = self.bounds(x0, limits)
-        args = dict(p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._lbg)
-        if self._warm is not None:
-            args.update(self._warm)
+        inputs["lbx"][:], inputs["ubx"][:] = lbx, ubx
+        if not self._warm:                 # a cold start: what the call's defaults would be
+            for name in ("x0", "lam_x0", "lam_g0"):
+                inputs[name][:] = 0.0
         start = time.perf_counter()
         captured = io.StringIO()
         try:
             with contextlib.redirect_stderr(captured):    # a failed call prints all of the QP
-                sol = self.solver(**args)
+                evaluate()
         except RuntimeError:
-            if str(self.solver.stats().get("return_status", "")) != "interrupted":
+            if str(buffer.stats().get("return_status", "")) != "interrupted":
                 sys.stderr.write(captured.getvalue())
                 raise
             return self._interrupted(x0, time.perf_counter() - start, widened)
         elapsed = time.perf_counter() - start
         if captured.getvalue():
             sys.stderr.write(captured.getvalue())
-        stats = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
+        stats = buffer.stats()
+        if str(stats.get("return_status", "")) == "interrupted":
+            return self._interrupted(x0, elapsed, widened)
+        w = outputs["x"].copy()
         X, U = self._unpack(w)
         ok = bool(stats.get("success", False)) and np.all(np.isfinite(w))
         if ok:
-            self._warm = {"x0": self._shift(w), "lam_x0": np.asarray(sol["lam_x"]).ravel(),
-                          "lam_g0": np.asarray(sol["lam_g"]).ravel()}
-        else:
-            self._warm = None
-        return MPCSolution(U.copy(), X.copy(), str(stats.get("return_status", "unknown")), ok,
+            inputs["x0"][:] = self._shift(w)
+            inputs["lam_x0"][:], inputs["lam_g0"][:] = outputs["lam_x"], outputs["lam_g"]
+        self._warm = bool(ok)
+        return MPCSolution(U, X, str(stats.get("return_status", "unknown")), ok,
                            int(stats.get("iter_count", -1)), elapsed, widened)
 
     def _interrupted(self, x0: np.ndarray, elapsed: float, widened: bool) -> MPCSolution:
         """OSQP took a Ctrl-C meant for the process: hand it on (see the module docstring)."""
-        self._warm = None
+        self._warm = False
         signal.raise_signal(signal.SIGINT)
         return MPCSolution(np.zeros((self.N, 3)), np.tile(x0, (self.N + 1, 1)), "interrupted", False, -1,
                            elapsed, widened)
@@ -225,4 +266,4 @@ class DoubleIntegratorMPC:
         return np.concatenate([np.vstack([X[1:], X[-1:]]).ravel(), np.vstack([U[1:], U[-1:]]).ravel()])
 
     def reset(self):
-        self._warm = None
+        self._warm = False

@@ -37,7 +37,6 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
@@ -49,9 +48,10 @@ from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
 from ros_common.boundary import MAX_START_RECORD_CHARS, Watchdog, mission_limits
 from ros_common.messages import poses_msg
-from ros_common.node import naming_parameters, LastLine, reference_qos, robot_scope, run_node
+from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos, robot_scope,
+                             run_node)
 from ros_common.params import Spec, changed, check_set, declare
-from ros_common.stamps import to_seconds, to_time
+from ros_common.stamps import time_parts, to_seconds, to_time
 
 # the defaults are the cores' (MPCConfig, Limits, ConversionParams, TrackerConfig): one place
 _MPC, _LIMITS, _CONV, _TRACK = MPCConfig(), Limits(), ConversionParams(), TrackerConfig()
@@ -107,6 +107,10 @@ _TRACKER_LIVE = ("q_position", "q_velocity", "r_input", "r_rate", "terminal_weig
 _LIMIT_PARAMETERS = ("workspace_min", "workspace_max", "max_velocity", "max_acceleration", "mission")
 WATCHDOG_PERIOD_S = 0.25
 REPORT_PERIOD_S = 1.0
+# the values of every tick's DiagnosticStatus (publish_diagnostics), in this order
+TICK_DIAGNOSTICS = ("mode", "solve_time_ms", "solver_status", "iterations", "tracking_error_m",
+                    "state_bounds_widened", "ticks", "rejected_references", "rejected_odometry", "last_rejection",
+                    "internal_errors")
 
 
 def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
@@ -160,7 +164,7 @@ def parameter_limits(v: dict) -> Limits:
     return limits_from_mission(v["mission"], limits) if v["mission"] else limits
 
 
-class MPCNode(Node):
+class MPCNode(NodeWithoutPublisherEvents):
     def __init__(self, **kwargs):
         super().__init__("mpc_node", **kwargs)
         self.guard = LastLine(self, lambda why: self.publish_status(
@@ -207,6 +211,12 @@ class MPCNode(Node):
         self.odometry_count = 0
         self._odometry_stamp = -math.inf        # of the last odometry: equal stamps, time stands still
         self._last_command: Twist | None = None
+        # every tick's messages, made once and refilled (publish() copies them out)
+        self._command_msg = Twist()
+        self._tick_status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name)
+        self._tick_values = {key: KeyValue(key=key) for key in TICK_DIAGNOSTICS}
+        self._tick_status.values = list(self._tick_values.values())
+        self._tick_diagnostics = DiagnosticArray(status=[self._tick_status])
         self.rejected_references = self.rejected_odometry = 0
         self.last_rejection = ""
         self._reported_at = {"reference": -math.inf, "odometry": -math.inf, "watchdog": -math.inf}
@@ -343,7 +353,7 @@ class MPCNode(Node):
     def control_tick(self, now: float | None = None):
         now = self.now() if now is None else now
         result = self.tracker.tick(now, self.state)
-        cmd = Twist()
+        cmd = self._command_msg
         c = result.command
         cmd.linear.y, cmd.linear.x, cmd.angular.z, cmd.linear.z = c.roll_deg, c.pitch_deg, c.yaw_rate_deg, c.thrust
         self.cmd_pub.publish(cmd)
@@ -382,17 +392,20 @@ class MPCNode(Node):
         self.diag_pub.publish(msg)
 
     def publish_diagnostics(self, now: float, r):
-        status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name)
+        """The tick's status (TICK_DIAGNOSTICS), in the message made for it at start-up."""
+        status = self._tick_status
         fallback = r.mode not in ("tracking", "reference_ended", "unlock", "no_odometry")
         status.level = DiagnosticStatus.WARN if fallback else DiagnosticStatus.OK
         status.message = r.mode
-        status.values = [KeyValue(key=k, value=str(val)) for k, val in (
-            ("mode", r.mode), ("solve_time_ms", f"{r.solve_time * 1e3:.3f}"),
-            ("solver_status", r.solver_status), ("iterations", r.iterations),
-            ("tracking_error_m", "nan" if math.isnan(r.tracking_error) else f"{r.tracking_error:.4f}"),
-            ("state_bounds_widened", r.widened), ("ticks", self.ticks), *self._fault_values())]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = to_time(now)
+        values = self._tick_values
+        for key, value in (
+                ("mode", r.mode), ("solve_time_ms", f"{r.solve_time * 1e3:.3f}"),
+                ("solver_status", r.solver_status), ("iterations", r.iterations),
+                ("tracking_error_m", "nan" if math.isnan(r.tracking_error) else f"{r.tracking_error:.4f}"),
+                ("state_bounds_widened", r.widened), ("ticks", self.ticks), *self._fault_values()):
+            values[key].value = str(value)
+        msg = self._tick_diagnostics
+        msg.header.stamp.sec, msg.header.stamp.nanosec = time_parts(now)
         self.diag_pub.publish(msg)
 
 

@@ -1,6 +1,6 @@
 """Starting, spinning and ending a node (`run_node`: init, spin, a clean shutdown on Ctrl-C at any
-moment), the last line of defence of a callback (`LastLine`), and where a node's topics live
-(`robot_scope`, `reference_qos`)."""
+moment), the last line of defence of a callback (`LastLine`), where a node's topics live
+(`robot_scope`, `reference_qos`), and the package's node base class (`NodeWithoutPublisherEvents`)."""
 from __future__ import annotations
 
 import functools
@@ -9,7 +9,9 @@ import sys
 import traceback
 
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .params import Spec, usage
@@ -38,6 +40,21 @@ def reference_qos(depth: int = 1):
 
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NodeWithoutPublisherEvents(Node):
+    """A Node whose publishers get no QoS event handlers unless given some (its own
+    /parameter_events publisher included). rclpy gives every publisher two by default, a warning
+    for a subscription of incompatible QoS and one for an incompatible type. Each is a waitable
+    that every executor puts into every wait set it builds, and a wait set is built several
+    times per lockstep tick: in stl-mission they were half of the ~108 entities waited on. The
+    subscription on the other side of a mismatch still warns (subscriptions keep rclpy's
+    defaults), so the mismatch is not silent."""
+
+    def create_publisher(self, msg_type, topic, qos_profile, *, event_callbacks=None, **kwargs):
+        if event_callbacks is None:
+            event_callbacks = PublisherEventCallbacks(use_default_callbacks=False)
+        return super().create_publisher(msg_type, topic, qos_profile, event_callbacks=event_callbacks, **kwargs)
 
 
 def robot_scope(node, robot_name: str) -> tuple[str, str]:

@@ -4,8 +4,13 @@ from __future__ import annotations
 from builtin_interfaces.msg import Duration, Time
 
 
+def time_parts(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of `t` seconds, to the nearest nanosecond."""
+    return divmod(int(round(t * 1e9)), 1_000_000_000)
+
+
 def to_time(t: float) -> Time:
-    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    sec, nsec = time_parts(t)
     return Time(sec=sec, nanosec=nsec)
 
 
@@ -15,5 +20,5 @@ def to_seconds(stamp) -> float:
 
 
 def to_duration(t: float) -> Duration:
-    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    sec, nsec = time_parts(t)
     return Duration(sec=sec, nanosec=nsec)

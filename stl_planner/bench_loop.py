@@ -2,14 +2,17 @@
 
     python -m stl_planner.bench_loop                          # many_target_2d, 3 runs
     python -m stl_planner.bench_loop many_target_3d two_target_25 --repeat 5 --json bench.json
+    python -m stl_planner.bench_loop --fleet config/fleets/three_many_target.yaml
 
-For each mission, `--repeat` times: `stl-mission MISSION --lockstep --bag ... --report ...` in a
-process of its own (simulator, MPC, planner and recorder, as a user runs it), then
-`stl-analyze` of its bag in another. Printed per mission: the loop's real-time factor (simulated
-time flown / wall time of the flight, from the report: recording included, start-up and
-discovery not), median and p95 (the slow end: the 5th percentile of the factor), the process's
-whole wall time, the bag's size and stl-analyze's wall time (median, p95); and once, the
-simulator core alone beside it (crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS).
+For each mission (and each `--fleet FILE`), `--repeat` times: `stl-mission MISSION --lockstep
+--bag ... --report ...` (`stl-mission --fleet FILE ...`) in a process of its own (simulators,
+MPCs, planners and recorder, as a user runs it), then `stl-analyze` of its bag in another.
+Printed per mission (and fleet): the loop's real-time factor (simulated time flown / wall time
+of the flight, from the report: recording included, start-up and discovery not), median and p95
+(the slow end: the 5th percentile of the factor), the process's whole wall time, the bag's size
+and stl-analyze's wall time (median, p95), for a fleet also the smallest distance between two
+vehicles over the runs; and once, the simulator core alone beside it
+(crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS).
 The figures are this machine's at the time (`uptime`'s load is printed with them); nothing
 asserts on them.
 
@@ -50,17 +53,19 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
-def fly_once(mission: str, workdir: Path, extra=()) -> dict:
-    """One lockstep flight and one stl-analyze of its bag (processes of their own)."""
+def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = None) -> dict:
+    """One lockstep flight of `mission` (or of the fleet file `fleet`) and one stl-analyze of its
+    bag (processes of their own)."""
     bag, report, figures = workdir / "bag", workdir / "report.json", workdir / "analysis"
+    what = [mission] if fleet is None else ["--fleet", fleet]
     start = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "stl_planner.mission_runner", mission, "--lockstep",
+    run = subprocess.run([sys.executable, "-m", "stl_planner.mission_runner", *what, "--lockstep",
                           "--bag", str(bag), "--report", str(report), *extra], env=_env(),
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
     process_wall = time.perf_counter() - start
     if not report.is_file():
         tail = run.stderr.strip().splitlines()[-1:] or [f"exit status {run.returncode}"]
-        raise RuntimeError(f"stl-mission {mission} gave no report: {tail[0]}")
+        raise RuntimeError(f"stl-mission {' '.join(what)} gave no report: {tail[0]}")
     r = json.loads(report.read_text())
     start = time.perf_counter()
     analysis = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(figures)],
@@ -73,7 +78,7 @@ def fly_once(mission: str, workdir: Path, extra=()) -> dict:
     return {"verdict": r["verdict"], "flight_time_s": r["flight_time_s"], "wall_time_s": r["wall_time_s"],
             "real_time_factor": r["real_time_factor"], "process_wall_s": process_wall,
             "analyze_wall_s": analyze_wall, "bag_bytes": _size(bag), "replans": r["replans"],
-            "mpc_solve_time_median_s": r["mpc_solve_time_median_s"]}
+            "mpc_solve_time_median_s": r["mpc_solve_time_median_s"], "min_separation_m": r.get("min_separation_m")}
 
 
 def reference_errors(mission: str, spacings, spline: str = "catmull_rom", out=None) -> list[dict]:
@@ -125,7 +130,8 @@ def _med_p95(values, slow_is_low: bool = False):
     return float(np.median(v)), float(np.percentile(v, 5 if slow_is_low else 95))
 
 
-def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None) -> dict:
+def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=()) -> dict:
+    """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet)."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores, load average "
@@ -134,13 +140,14 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     c_med, c_p95 = _med_p95(core, slow_is_low=True)
     print(f"  simulator core alone (1 kHz physics + 500 Hz PID, no ROS): real-time factor median "
           f"{c_med:.0f}x, p95 {c_p95:.0f}x", file=out, flush=True)
-    results = {"load_average": load, "cores": os.cpu_count(), "simulator_core_rtf": core, "missions": {}}
-    for mission in missions:
+    results = {"load_average": load, "cores": os.cpu_count(), "simulator_core_rtf": core, "missions": {},
+               "fleets": {}}
+    for mission, fleet in [(m, None) for m in missions] + [(None, f) for f in fleets]:
         runs = []
         for _ in range(repeat):
             workdir = Path(tempfile.mkdtemp(prefix="bench_loop_"))
             try:
-                runs.append(fly_once(mission, workdir, extra))
+                runs.append(fly_once(mission, workdir, extra, fleet))
             finally:
                 shutil.rmtree(workdir, ignore_errors=True)
         rtf = [r["real_time_factor"] for r in runs]
@@ -151,20 +158,26 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
         mb = np.median([r["bag_bytes"] for r in runs]) / 1e6
         flown = runs[0]["flight_time_s"]
         verdicts = ", ".join(sorted({r["verdict"] for r in runs}))
-        print(f"{mission}: {flown:.1f} s flown ({verdicts})\n"
-              f"  whole loop (simulator + MPC + planner + recorder): real-time factor median {r_med:.1f}x, "
+        separations = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
+        label = mission if fleet is None else f"fleet {fleet}"
+        print(f"{label}: {flown:.1f} s flown ({verdicts})"
+              + (f", min separation {min(separations):.3f} m" if separations else "") + "\n"
+              f"  whole loop ({'simulator + MPC + planner' if fleet is None else 'simulators + MPCs + planners'} "
+              f"+ recorder): real-time factor median {r_med:.1f}x, "
               f"p95 {r_p95:.1f}x (flight wall median {w_med:.2f} s, p95 {w_p95:.2f} s; whole process "
               f"median {p_med:.1f} s)\n"
               f"  stl-analyze of its bag ({mb:.1f} MB): median {a_med:.2f} s, p95 {a_p95:.2f} s",
               file=out, flush=True)
-        results["missions"][mission] = runs
+        results["missions" if fleet is None else "fleets"][mission if fleet is None else fleet] = runs
     return results
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m stl_planner.bench_loop", description=__doc__.split("\n\n")[0])
-    ap.add_argument("missions", nargs="*", default=["many_target_2d"],
-                    help="mission files or shipped names (default: many_target_2d)")
+    ap.add_argument("missions", nargs="*",
+                    help="mission files or shipped names (default: many_target_2d, unless --fleet is given)")
+    ap.add_argument("--fleet", action="append", default=[], metavar="FILE",
+                    help="also (or only) a fleet file, flown as stl-mission --fleet FILE (repeatable)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per mission (default 3)")
     ap.add_argument("--core-seconds", type=float, default=10.0,
                     help="simulated seconds per simulator-core run (default 10)")
@@ -185,7 +198,8 @@ def main(argv=None) -> int:
         if any(not (h > 0) for h in args.spacing):
             ap.error("--spacing: expected positive seconds")
         try:
-            rows = [row for m in args.missions for row in reference_errors(m, args.spacing, args.spline)]
+            rows = [row for m in args.missions or ["many_target_2d"]
+                    for row in reference_errors(m, args.spacing, args.spline)]
         except RuntimeError as err:
             print(f"bench_loop: {err}", file=sys.stderr)
             return 2
@@ -195,7 +209,8 @@ def main(argv=None) -> int:
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
     extra += [a for p in args.sim_param for a in ("--sim-param", p)]
     try:
-        results = bench(args.missions, args.repeat, args.core_seconds, extra)
+        missions = args.missions or ([] if args.fleet else ["many_target_2d"])
+        results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet)
     except RuntimeError as err:
         print(f"bench_loop: {err}", file=sys.stderr)
         return 2

@@ -55,7 +55,6 @@ import json
 import math
 import re
 import sys
-import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -63,16 +62,14 @@ import numpy as np
 import yaml
 
 from geometry_msgs.msg import Twist
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ros_common.node import run_node
+from ros_common.node import NodeWithoutPublisherEvents, run_node
 from ros_common.params import ParameterError, Spec, declare
 
 from . import spec as stl
-from .analysis import (STAMP_TOLERANCE_S, BagData, flight_metrics, metric_topics, read_bag,
-                       stamp_s)
+from .analysis import BagData, flight_metrics, metric_topics, read_bag, stamp_s
 from .mission import Mission, MissionError, UniqueKeyLoader, load_mission, resolve_mission
 from .recorder import Recorder
 from .separation import DEFAULT_SEPARATION_M
@@ -477,7 +474,7 @@ PARAMETERS = {      # FleetClock's, as a node of its own (python -m stl_planner.
 }
 
 
-class FleetClock(Node):
+class FleetClock(NodeWithoutPublisherEvents):
     """The fleet's one /clock, and in lockstep its barrier (see the module docstring)."""
 
     def __init__(self, **kwargs):
@@ -530,6 +527,7 @@ class FleetClock(Node):
         self.steps += 1
         self.released = not self.lockstep
 
+
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
                wall_timeout, planner_params, stop, sim_params=None) -> dict:
     from rclpy.executors import SingleThreadedExecutor
@@ -541,16 +539,16 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
     from ros_common.node import shutdown
 
     from .analysis import RUN_INFO_TOPIC
-    from .mission_runner import (PlannerThread, _wait_for_discovery, mpc_overrides, planner_parameters,
-                                 sim_overrides, start_when_recorded, world_start, write_run_info)
+    from .mission_runner import (_drain, _wait_for_discovery, fly_until_covered, mpc_overrides,
+                                 planner_parameters, sim_overrides, start_when_recorded, world_start,
+                                 write_run_info)
     from .planner_node import PlannerNode
 
     namespaces = fleet.namespaces
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder, recording, sims, planners = [], None, None, {}, {}
+    nodes, recorder, sims, planners = [], None, {}, {}
     try:
-        recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx,
-                            parameter_overrides=[Parameter("use_sim_time", value=True)])
+        recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx)
         clock = FleetClock(context=ctx, parameter_overrides=[
             Parameter("namespaces", value=",".join(namespaces)), Parameter("lockstep", value=lockstep)])
         nodes = [recorder, clock]
@@ -573,43 +571,12 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
             nodes.append(planners[ns])
         executor = SingleThreadedExecutor(context=ctx)
         for node in nodes:
-            if node is not recorder:
-                executor.add_node(node)
-        # the recorder spins in a thread of its own: on the flight's executor it would take one
-        # message per topic per cycle, fewer than a fleet's nodes publish on /diagnostics
-        recording = PlannerThread(ctx, recorder).start()
+            executor.add_node(node)
         _wait_for_discovery(executor, nodes, stop=stop)
         start_when_recorded(executor, recorder, [f"/{ns}/stl_plan/mission_active" for ns in namespaces],
                             list(sims.values()), stop)
-        wall_start = time.monotonic()
-        first_start = None
-        while not stop["flag"]:
-            try:
-                executor.spin_once(timeout_sec=0.1)
-            except KeyboardInterrupt:         # an interrupt raised from inside a callback
-                stop["flag"] = True
-                break
-            if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
-                raise TimeoutError(f"the fleet's missions did not finish within {wall_timeout:g} s of wall time")
-            starts = {ns: p.mission_start for ns, p in planners.items()}
-            if any(t0 is None for t0 in starts.values()):
-                continue
-            first_start = min(starts.values()) if first_start is None else first_start
-            # done once every vehicle's recorded poses cover its mission
-            if all(recorder.last_stamp.get(f"/{ns}/pose", -math.inf)
-                   >= starts[ns] + planners[ns].mission.horizon - STAMP_TOLERANCE_S for ns in namespaces):
-                break
-        wall = time.monotonic() - wall_start
-        for node in nodes:                    # the flight stops; what is on its way is recorded
-            if node is not recorder:
-                executor.remove_node(node)
-        idle, deadline = 0, time.monotonic() + 2.0
-        while idle < 5 and time.monotonic() < deadline:
-            before = sum(recorder.counts.values())
-            time.sleep(0.02)
-            idle = idle + 1 if sum(recorder.counts.values()) == before else 0
-        recording, stopping = None, recording
-        stopping.stop()
+        wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout)
+        _drain(executor, recorder, [n for n in nodes if n is not recorder], timeout=2.0)
         now = min(s.sim.time for s in sims.values())
         flown = now - (first_start if first_start is not None else now)
         for ns in namespaces:
@@ -621,8 +588,6 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
                                                     "separation_m": fleet.separation_m,
                                                     "lockstep_steps": clock.steps})
     finally:
-        if recording is not None:             # an error on the way
-            recording.halt()
         if recorder is not None:
             recorder.close()
         for node in nodes:

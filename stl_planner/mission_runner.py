@@ -42,7 +42,6 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -57,7 +56,7 @@ from .mission import MissionError, load_mission, mission_from_yaml, resolve_miss
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
-from ros_common.node import DEFAULT_ROBOT_NAME, shutdown
+from ros_common.node import DEFAULT_ROBOT_NAME, NodeWithoutPublisherEvents, shutdown
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
@@ -144,7 +143,7 @@ class PlannerThread:
                                f"{self.failure}") from self.failure
 
 
-class PlannerWatch(Node):
+class PlannerWatch(NodeWithoutPublisherEvents):
     """What the runner needs to know of a planner_node in another process: the mission it flies
     (the latched mission_active) and its mission time 0 (its diagnostics' mission_start_s)."""
 
@@ -243,6 +242,36 @@ def start_when_recorded(executor, recorder, latched: list, sims: list, stop: dic
     if not stop["flag"]:
         for sim in sims:
             sim.start()
+
+
+def fly_until_covered(executor, recorder, planners: dict, stop: dict, wall_timeout: float | None,
+                      keep_going=None) -> tuple[float, float | None]:
+    """Spin the flight until the recorded poses of every vehicle (planners: namespace -> its
+    planner, or a PlannerWatch) cover its mission, from the planner's mission_start over the
+    mission's horizon (so the report can judge all of it); or until an interrupt (stop["flag"],
+    or a KeyboardInterrupt out of a callback), or keep_going() is false (it may raise instead,
+    to say why). TimeoutError after wall_timeout seconds. Returns (the wall time flown [s], the
+    earliest mission start [ROS s], None if no mission started)."""
+    wall_start = time.monotonic()
+    first_start = None
+    while not stop["flag"]:
+        try:
+            executor.spin_once(timeout_sec=0.1)
+        except KeyboardInterrupt:         # an interrupt raised from inside a callback
+            stop["flag"] = True
+            break
+        if stop["flag"] or (keep_going is not None and not keep_going()):
+            break
+        if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
+            raise TimeoutError(f"the mission did not finish within {wall_timeout:g} s of wall time")
+        starts = {ns: planner.mission_start for ns, planner in planners.items()}
+        if any(t0 is None for t0 in starts.values()):
+            continue
+        first_start = min(starts.values()) if first_start is None else first_start
+        if all(recorder.last_stamp.get(f"/{ns}/pose", -math.inf)
+               >= starts[ns] + planner.mission.horizon - STAMP_TOLERANCE_S for ns, planner in planners.items()):
+            break
+    return time.monotonic() - wall_start, first_start
 
 
 def _drain(executor, recorder, others, idle_spins: int = 5, timeout: float = 1.0):
@@ -353,12 +382,10 @@ def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet:
 def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
          wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0,
          sim_params=None) -> dict:
-    sim_time = [Parameter("use_sim_time", value=True)]
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
     nodes, recorder, planner_thread, child = [], None, None, None
-    pose_topic = f"/{DEFAULT_ROBOT_NAME}/pose"
     try:
-        recorder = Recorder(bag_dir, context=ctx, parameter_overrides=sim_time)
+        recorder = Recorder(bag_dir, context=ctx)
         sim = SimNode(context=ctx, parameter_overrides=sim_overrides(lockstep, realtime_factor, start, sim_params))
         nodes = [recorder, sim]
         mpc = MPCNode(context=ctx, parameter_overrides=mpc_overrides(lockstep, path))
@@ -381,30 +408,15 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         if child is not None:
             _wait_for_process(executor, recorder, sim, mpc, child, stop)
         start_when_recorded(executor, recorder, [f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"], [sim], stop)
-        wall_start = time.monotonic()
-        first_start = None
-        while not stop["flag"]:
-            try:
-                executor.spin_once(timeout_sec=0.1)
-            except KeyboardInterrupt:         # an interrupt raised from inside a callback
-                stop["flag"] = True
-                break
-            if stop["flag"]:                  # (a Ctrl-C from a terminal ends the child too)
-                break
-            if planner_thread is not None and not planner_thread.thread.is_alive():
-                break                         # its stop() below says why
+
+        def planner_alive() -> bool:        # (a Ctrl-C from a terminal ends the child too)
             if child is not None:
-                child.check()
-            if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
-                raise TimeoutError(f"mission did not finish within {wall_timeout:g} s of wall time")
-            t0 = planner.mission_start
-            if t0 is None:
-                continue
-            first_start = t0 if first_start is None else first_start
-            # done once the recorded poses cover the mission (so the report can judge all of it)
-            if recorder.last_stamp.get(pose_topic, -math.inf) >= t0 + planner.mission.horizon - STAMP_TOLERANCE_S:
-                break
-        wall = time.monotonic() - wall_start
+                child.check()                 # raises if it exited
+            # a planner thread that ended: its stop() below says why
+            return planner_thread is None or planner_thread.thread.is_alive()
+
+        wall, first_start = fly_until_covered(executor, recorder, {DEFAULT_ROBOT_NAME: planner}, stop,
+                                              wall_timeout, planner_alive)
         if planner_thread is not None:
             planner_thread, stopping = None, planner_thread
             stopping.stop()
@@ -452,10 +464,9 @@ def planner_parameters(path, spline, N, altitude_2d, planner_params=None) -> dic
 
 def write_run_info(recorder, topic: str, info: dict):
     """A JSON std_msgs/String written straight into the bag (analysis.RUN_INFO_TOPIC)."""
-    conn = recorder.writer.add_connection(topic, "std_msgs/msg/String", typestore=recorder.typestore)
     raw = recorder.typestore.serialize_cdr(recorder.typestore.types["std_msgs/msg/String"](
         data=json.dumps(info)), "std_msgs/msg/String")
-    recorder.writer.write(conn, recorder.get_clock().now().nanoseconds, raw)
+    recorder.write_unpublished(topic, "std_msgs/msg/String", raw)
 
 
 def print_summary(r: dict, out=None):

@@ -56,14 +56,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ros_common.boundary import Watchdog
-from ros_common.node import naming_parameters, LastLine, reference_qos, robot_scope, run_node
+from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos, robot_scope,
+                             run_node)
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import to_seconds, to_time
 
@@ -155,7 +155,7 @@ class ActiveMission:
     resumed: bool = False         # start taken from a recorded start (a restarted planner)
 
 
-class PlannerNode(Node):
+class PlannerNode(NodeWithoutPublisherEvents):
     def __init__(self, **kwargs):
         super().__init__("planner_node", **kwargs)
         self.guard = LastLine(self, lambda why: self.publish_diagnostics(

@@ -1,17 +1,21 @@
 """Record topics to a rosbag2 bag in MCAP storage (ros2msg schemas, CDR), with rosbags' writer.
 
-Messages are taken raw (already CDR-serialised by rclpy) and written as they are, stamped with
-the node's clock (simulated time under use_sim_time). `ros2 bag info/play` and Foxglove open it.
+Messages are taken raw (already CDR-serialised by rclpy) and written as they are. Each one's log
+time is the simulated time: the stamp of the last /clock the recorder recorded (0 before the
+first), which is what the node's clock said under use_sim_time, without a second /clock
+subscription for that clock. `ros2 bag info/play` and Foxglove open it.
 
 The recorder spins beside the flight's nodes (stl-mission: on the same executor), and every
 entity of every node is waited on at every spin, so it has only what it needs: its
-subscriptions, without QoS event handlers, parameter services or a type description service.
+subscriptions, without QoS event handlers, parameter services, a type description service or
+a time source. An executor serves each subscription once per wait, and several nodes of a fleet
+publish on /diagnostics between two waits, so each callback also takes whatever else is queued
+on its topic.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.parameter import Parameter
@@ -19,7 +23,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from ros_common.node import DEFAULT_ROBOT_NAME
+from ros_common.node import DEFAULT_ROBOT_NAME, NodeWithoutPublisherEvents
 
 # topic name (with {name} for the robot) -> message type
 RECORDED_TOPICS = {
@@ -66,16 +70,26 @@ def message_class(msgtype: str):
     return getattr(module, name)
 
 
+def leading_time(raw: bytes) -> tuple[int, int]:
+    """(sec, nanosec) of the builtin_interfaces/Time a serialised message starts with (a
+    std_msgs/Header's stamp, a rosgraph_msgs/Clock's clock): CDR, little endian, after the
+    4-byte encapsulation, sec int32 and nanosec uint32."""
+    return int.from_bytes(raw[4:8], "little", signed=True), int.from_bytes(raw[8:12], "little")
+
+
 def header_stamp(raw: bytes) -> float:
-    """header.stamp [s] of a serialised message that starts with a std_msgs/Header (CDR, little
-    endian: after the 4-byte encapsulation, sec int32 and nanosec uint32)."""
-    sec = int.from_bytes(raw[4:8], "little", signed=True)
-    return sec + int.from_bytes(raw[8:12], "little") * 1e-9
+    """header.stamp [s] of a serialised message that starts with a std_msgs/Header."""
+    sec, nanosec = leading_time(raw)
+    return sec + nanosec * 1e-9
 
 
-class Recorder(Node):
+CLOCK_TOPIC = "/clock"
+
+
+class Recorder(NodeWithoutPublisherEvents):
     """track_stamps: topics (with {name}) whose last header stamp is kept in `last_stamp` [s]
-    (a runner ends a flight once the recorded poses cover the mission)."""
+    (a runner ends a flight once the recorded poses cover the mission). `now_ns` is the log time
+    of the next message: the last recorded /clock (see the module docstring)."""
 
     def __init__(self, bag: Path, robot_name=DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",), **kwargs):
         """robot_name: one vehicle's name, or several (a fleet: every vehicle's topics, /clock
@@ -87,13 +101,15 @@ class Recorder(Node):
         names = (robot_name,) if isinstance(robot_name, str) else tuple(robot_name)
         self.bag = Path(bag)
         self.last_stamp: dict[str, float] = {}
-        # topics whose messages start with a std_msgs/Header: its stamp is their first 8 bytes
+        # topics whose messages start with a std_msgs/Header: its stamp is their first 8 bytes (after the encapsulation)
         self._stamped = {pattern.format(name=name) for pattern in track_stamps for name in names}
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
         self.counts: dict[str, int] = {}
+        self.now_ns = 0
         self.closed = False
+        self._subscriptions_by_topic: dict = {}
         for pattern, msgtype in RECORDED_TOPICS.items():
             for topic in dict.fromkeys(pattern.format(name=name) for name in names):
                 self._record(pattern, msgtype, topic)
@@ -105,17 +121,32 @@ class Recorder(Node):
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         self.counts[topic] = 0
-        self.create_subscription(message_class(msgtype), topic,
-                                 lambda data, c=conn, t=topic: self._write(c, t, data), qos, raw=True,
-                                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            message_class(msgtype), topic, lambda data, c=conn, t=topic: self._record_queued(c, t, data), qos,
+            raw=True, event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+    def _record_queued(self, conn, topic: str, data: bytes):
+        """Write `data`, then every message still queued on `topic` (see the module docstring)."""
+        subscription = self._subscriptions_by_topic[topic]
+        while data is not None and not self.closed:
+            self._write(conn, topic, data)
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+            data = None if taken is None else taken[0]
 
     def _write(self, conn, topic: str, data: bytes):
-        if self.closed:
-            return
-        self.writer.write(conn, self.get_clock().now().nanoseconds, data)
+        if topic == CLOCK_TOPIC:
+            sec, nanosec = leading_time(data)
+            self.now_ns = sec * 1_000_000_000 + nanosec
+        self.writer.write(conn, self.now_ns, data)
         self.counts[topic] += 1
         if topic in self._stamped:
             self.last_stamp[topic] = header_stamp(data)
+
+    def write_unpublished(self, topic: str, msgtype: str, raw: bytes):
+        """A message that was never published (a run's summary) written into the bag at now_ns."""
+        conn = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+        self.writer.write(conn, self.now_ns, raw)
 
     def close(self, custom: dict | None = None):
         """Finish the bag (metadata.yaml and the MCAP summary); safe to call twice."""

@@ -14,7 +14,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from mpc_tracker.reference import reference_from_cdr
 from rclpy.serialization import deserialize_message
 from ros_common.messages import poses_msg
-from ros_common.stamps import to_duration, to_seconds
+from ros_common.stamps import time_parts, to_seconds
 
 from . import spec as stl
 from .boundary import Rejected
@@ -75,22 +75,27 @@ def sample_plan(plan, t_from: float, period: float, altitude: float):
 def reference_msg(plan, t_from: float, stamp: Time, frame: str, altitude: float,
                   period: float = REFERENCE_SPACING_S) -> MultiDOFJointTrajectory:
     """The plan from mission time t_from (header.stamp = `stamp`, the ROS time of t_from), what
-    planner_node publishes: points at plan_times() with position, velocity and acceleration."""
+    planner_node publishes: points at plan_times() with position, velocity and acceleration.
+    (Built on every replan: the fields are set on the objects each message is made with, from
+    Python floats, not through numpy scalars and a second Time per point.)"""
     times, p, v, a = sample_plan(plan, t_from, period, altitude)
     msg = MultiDOFJointTrajectory()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     msg.joint_names = ["base_link"]
-    for k in range(len(times)):
+    points = []
+    for offset, (px, py, pz), (vx, vy, vz), (ax, ay, az) in zip(
+            (np.asarray(times, float) - t_from).tolist(), p.tolist(), v.tolist(), a.tolist()):
         pt = MultiDOFJointTrajectoryPoint()
-        tf = Transform()
-        tf.translation.x, tf.translation.y, tf.translation.z = map(float, p[k])
+        tf, vel, acc = Transform(), Twist(), Twist()
+        translation, linear_v, linear_a = tf.translation, vel.linear, acc.linear
+        translation.x, translation.y, translation.z = px, py, pz
         tf.rotation.w = 1.0
-        vel, acc = Twist(), Twist()
-        vel.linear.x, vel.linear.y, vel.linear.z = map(float, v[k])
-        acc.linear.x, acc.linear.y, acc.linear.z = map(float, a[k])
+        linear_v.x, linear_v.y, linear_v.z = vx, vy, vz
+        linear_a.x, linear_a.y, linear_a.z = ax, ay, az
         pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [acc]
-        pt.time_from_start = to_duration(times[k] - t_from)
-        msg.points.append(pt)
+        pt.time_from_start.sec, pt.time_from_start.nanosec = time_parts(offset)
+        points.append(pt)
+    msg.points = points
     return msg
 
 

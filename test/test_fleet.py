@@ -208,6 +208,12 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     clock = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in read_bag(bag, {"/clock"}).get("/clock")]
     assert len(clock) > 100 and all(b >= a for a, b in zip(clock, clock[1:]))
     assert data.get(FLEET_INFO_TOPIC)
+    # the recorder, on the flight's executor, lost none of the vehicles' /diagnostics: every
+    # MPC tick's status is in the bag, one per command
+    from stl_planner.analysis import diagnostics
+    for ns in fleet.namespaces:
+        ticks = [int(d["ticks"]) for _, d in diagnostics(data, "mpc_node", ns) if "solve_time_ms" in d]
+        assert ticks == list(range(1, len(ticks) + 1)) and len(ticks) == len(data.get(f"/{ns}/cmd_vel_legacy"))
 
     # stl-analyze of the fleet bag: per vehicle, plus the minimum distance
     capsys.readouterr()

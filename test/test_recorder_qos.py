@@ -31,3 +31,45 @@ def test_bag_metadata_has_the_offered_qos(tmp_path):
     with Reader(tmp_path / "bag") as reader:
         conn = next(c for c in reader.connections if c.topic == "/cf1/stl_plan/mission_active")
         assert conn.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+
+
+@pytest.mark.timeout(60)
+def test_a_burst_is_recorded_whole_at_the_time_of_the_last_recorded_clock(tmp_path):
+    """An executor serves a subscription once per wait; the recorder takes everything queued on
+    the topic in that one callback (a fleet's nodes publish several /diagnostics between two
+    waits). Log times are the last /clock recorded, not the recorder's own clock."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from rosbags.highlevel import AnyReader
+
+    from rosutil import ros_context
+
+    burst = 25
+    with ros_context() as ctx:
+        rec = Recorder(tmp_path / "bag", context=ctx)
+        pub_node = Node("burst_pub", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(rec)
+        try:
+            clock = pub_node.create_publisher(Clock, "/clock", 10)
+            diag = pub_node.create_publisher(DiagnosticArray, "/diagnostics", burst)
+            wait_for(lambda: clock.get_subscription_count() and diag.get_subscription_count(), 10, "the recorder")
+            tick = Clock()
+            tick.clock.sec, tick.clock.nanosec = 7, 250_000_000
+            clock.publish(tick)
+            for k in range(burst):
+                diag.publish(DiagnosticArray(status=[DiagnosticStatus(name=f"probe {k}")]))
+            spins = 0
+            while rec.counts["/diagnostics"] < burst and spins < burst:
+                executor.spin_once(timeout_sec=1.0)
+                spins += 1
+            assert rec.counts["/diagnostics"] == burst and spins < burst
+        finally:
+            executor.shutdown()
+            rec.close()
+            pub_node.destroy_node()
+            rec.destroy_node()
+    with AnyReader([tmp_path / "bag"]) as reader:
+        times = {(conn.topic, t) for conn, t, _ in reader.messages()}
+    assert times == {("/clock", 7_250_000_000), ("/diagnostics", 7_250_000_000)}

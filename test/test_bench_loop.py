@@ -1,0 +1,48 @@
+"""python -m stl_planner.bench_loop --fleet FILE: the fleet is flown as stl-mission --fleet FILE
+(its real-time factor and separation printed); without it, one mission as before. The flights
+are faked here (a report and a bag directory): the wiring is what is tested, not a speed."""
+import json
+import subprocess
+
+from stl_planner import bench_loop
+
+
+def fake_runs(monkeypatch, commands: list):
+    def run(cmd, **kwargs):
+        commands.append(cmd)
+        if "--report" in cmd:
+            report = cmd[cmd.index("--report") + 1]
+            bag = cmd[cmd.index("--bag") + 1]
+            import pathlib
+            pathlib.Path(bag).mkdir(parents=True)
+            fleet = "--fleet" in cmd
+            pathlib.Path(report).write_text(json.dumps({
+                "verdict": "satisfied", "flight_time_s": 50.0, "wall_time_s": 10.0, "real_time_factor": 5.0,
+                "replans": 3, "mpc_solve_time_median_s": 0.001, **({"min_separation_m": 0.45} if fleet else {})}))
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setattr(bench_loop.subprocess, "run", run)
+    monkeypatch.setattr(bench_loop, "core_rtf", lambda seconds, rate: 100.0)
+
+
+def test_a_fleet_is_flown_with_stl_mission_fleet(monkeypatch, capsys):
+    commands = []
+    fake_runs(monkeypatch, commands)
+    assert bench_loop.main(["--fleet", "config/fleets/three_many_target.yaml", "--repeat", "2"]) == 0
+    flights = [c for c in commands if "stl_planner.mission_runner" in c]
+    assert len(flights) == 2 and all(c[c.index("--fleet") + 1] == "config/fleets/three_many_target.yaml"
+                                     and "--lockstep" in c for c in flights)
+    assert not any("many_target_2d" in c for c in flights)           # no mission unless given
+    out = capsys.readouterr().out
+    assert "fleet config/fleets/three_many_target.yaml: 50.0 s flown (satisfied), min separation 0.450 m" in out
+    assert "real-time factor median 5.0x" in out
+
+
+def test_without_arguments_the_one_mission_as_before(monkeypatch, capsys):
+    commands = []
+    fake_runs(monkeypatch, commands)
+    assert bench_loop.main(["--repeat", "1"]) == 0
+    flights = [c for c in commands if "stl_planner.mission_runner" in c]
+    assert len(flights) == 1 and "many_target_2d" in flights[0] and "--fleet" not in flights[0]
+    out = capsys.readouterr().out
+    assert "many_target_2d: 50.0 s flown (satisfied)\n  whole loop (simulator + MPC + planner + recorder)" in out
