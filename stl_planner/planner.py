@@ -310,8 +310,10 @@ class SplinePlanner:
         for i, (oracle, cap) in enumerate(COLD_ORACLES):
             self._colds.append(ca.nlpsol(f"stl_cold_{i}", "ipopt", nlp, {
                 **base, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user}))
+            # (a quasi-Newton Hessian, opt.ipopt's hessian_approximation, makes no nlp_hess_l)
             shared = shared or {option: self._colds[0].get_function(name) for option, name in
-                                (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+                                (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
+                                if self._colds[0].has_function(name)}
         self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])

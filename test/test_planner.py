@@ -244,3 +244,11 @@ def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monk
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0
     assert used[0] == (0, False) and (1, True) in used
+
+
+def test_extra_ipopt_options_may_ask_for_a_quasi_newton_hessian():
+    """PlannerOptions.ipopt is passed to IPOPT; hessian_approximation limited-memory makes no
+    exact Hessian function, and building the planner failed when the solvers shared it."""
+    m = mission("stlpy_reach_avoid")
+    plan = SplinePlanner(m, options_for(m, ipopt={"hessian_approximation": "limited-memory"})).solve()
+    assert plan.ok and plan.robustness > 0
