@@ -39,6 +39,7 @@ def test_a_burst_is_recorded_whole_at_the_time_of_the_last_recorded_clock(tmp_pa
     the topic in that one callback (a fleet's nodes publish several /diagnostics between two
     waits). Log times are the last /clock recorded, not the recorder's own clock."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from rosbags.highlevel import AnyReader
@@ -58,13 +59,17 @@ def test_a_burst_is_recorded_whole_at_the_time_of_the_last_recorded_clock(tmp_pa
             tick = Clock()
             tick.clock.sec, tick.clock.nanosec = 7, 250_000_000
             clock.publish(tick)
-            for k in range(burst):
-                diag.publish(DiagnosticArray(status=[DiagnosticStatus(name=f"probe {k}")]))
+            assert clock.wait_for_all_acked(Duration(seconds=10))      # in the recorder's queue
             spins = 0
-            while rec.counts["/diagnostics"] < burst and spins < burst:
+            while rec.counts["/clock"] < 1 and spins < 10:
                 executor.spin_once(timeout_sec=1.0)
                 spins += 1
-            assert rec.counts["/diagnostics"] == burst and spins < burst
+            assert rec.counts["/clock"] == 1
+            for k in range(burst):
+                diag.publish(DiagnosticArray(status=[DiagnosticStatus(name=f"probe {k}")]))
+            assert diag.wait_for_all_acked(Duration(seconds=10))       # all queued before the spin
+            executor.spin_once(timeout_sec=1.0)                        # one wait, one callback
+            assert rec.counts["/diagnostics"] == burst
         finally:
             executor.shutdown()
             rec.close()
