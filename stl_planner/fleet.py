@@ -564,7 +564,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
                 lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded))
             nodes.append(sims[ns])
             nodes.append(MPCNode(context=ctx, cli_args=scope, parameter_overrides=mpc_overrides(lockstep, v.mission_path)))
-            values = {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params),
+            values = {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
                       "peers": ",".join(p for p in namespaces if p != ns), "separation_m": fleet.separation_m}
             planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
                 Parameter(k, value=val) for k, val in values.items()])

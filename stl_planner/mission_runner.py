@@ -390,7 +390,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         nodes = [recorder, sim]
         mpc = MPCNode(context=ctx, parameter_overrides=mpc_overrides(lockstep, path))
         nodes.append(mpc)
-        planner_values = planner_parameters(path, spline, N, altitude_2d, planner_params)
+        planner_values = planner_parameters(path, spline, N, altitude_2d, planner_params, lockstep)
         if planner_executor == "process":
             child = PlannerProcess(planner_values, domain_id)
             planner = PlannerWatch(mission, context=ctx)
@@ -455,11 +455,14 @@ def mpc_overrides(lockstep: bool, path) -> list:
             Parameter("mission", value=str(path))]
 
 
-def planner_parameters(path, spline, N, altitude_2d, planner_params=None) -> dict:
+def planner_parameters(path, spline, N, altitude_2d, planner_params=None, lockstep: bool = False) -> dict:
     """planner_node's parameters in a flight; a fresh run: no recorded mission start to wait for
-    (resume_wait_s 0)."""
+    (resume_wait_s 0). In lockstep the solve deadline is in simulated time (solve_deadline_clock
+    ros): which replans are in time then does not depend on how busy the machine is, and the
+    same run flies the same flight."""
     return {"use_sim_time": True, "mission": str(path), "spline": spline, "N": int(N),
-            "altitude_2d": float(altitude_2d), "resume_wait_s": 0.0, **(planner_params or {})}
+            "altitude_2d": float(altitude_2d), "resume_wait_s": 0.0,
+            **({"solve_deadline_clock": "ros"} if lockstep else {}), **(planner_params or {})}
 
 
 def write_run_info(recorder, topic: str, info: dict):

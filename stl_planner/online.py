@@ -50,10 +50,14 @@ PEAK_TO_MEAN_SPEED = 1.5
 
 class OnlineReplanner:
     def __init__(self, mission: Mission, options: PlannerOptions, solve_deadline_s: float = 0.1,
-                 check_dt: float = 0.05, settle_depth: float = 0.1):
+                 check_dt: float = 0.05, settle_depth: float = 0.1, clock=time.perf_counter):
+        """clock: seconds, what a replan's time against solve_deadline_s is measured on (the wall
+        clock; planner_node's solve_deadline_clock 'ros' passes its ROS clock). The solve times
+        reported are wall time either way."""
         self.mission = mission
         self.planner = SplinePlanner(mission, options)
         self.deadline = solve_deadline_s
+        self.clock = clock
         self.check_dt = check_dt
         self.settle_depth = settle_depth
         self.conjuncts = self.planner.conjuncts
@@ -151,7 +155,7 @@ class OnlineReplanner:
             # nothing left to gain: replanning would only wander; hover at the last plan's end
             return ReplanResult(False, "mission settled: holding the last plan", self.current, 0.0,
                                 self.current_robustness, self.remaining(), self.verdicts(), True)
-        start = time.perf_counter()
+        start, started = time.perf_counter(), self.clock()
         warm, x0, first_dt = None, None, None
         if self.current is not None and self.current._warm is not None:
             times = self.current.times
@@ -175,25 +179,25 @@ class OnlineReplanner:
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
                                   verify=False, first_duration=first_dt, start_velocity=start_velocity,
                                   peers=self.peers)
-        solve_time = time.perf_counter() - start
+        solve_time, elapsed = time.perf_counter() - start, self.clock() - started
         verdicts = self.verdicts()
         if not plan.ok:
             return ReplanResult(False, f"solver: {plan.status}", plan, solve_time, -math.inf,
                                 self.remaining(), verdicts)
-        if solve_time > self.deadline and self.current is not None:
+        if elapsed > self.deadline and self.current is not None:
             # (a first plan is taken late: there is no other, and the vehicle holds its start)
             return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
         if self.current is not None and rho <= 0:   # only then does the current plan matter
             self.current_robustness = self.predicted_robustness(self.current, now)
-            if self.current_robustness <= 0 and solve_time < 0.5 * self.deadline:
+            if self.current_robustness <= 0 and elapsed < 0.5 * self.deadline:
                 # the warm plan stopped satisfying the formula, and so did the current one: back
                 # to the first stage (its tours from here), within what is left of the deadline
                 fresh = self.planner.solve(start=position, t0=now, done=self.done, verify=False,
                                            start_velocity=start_velocity, peers=self.peers)
-                solve_time = time.perf_counter() - start
-                if fresh.ok and solve_time <= self.deadline:
+                solve_time, elapsed = time.perf_counter() - start, self.clock() - started
+                if fresh.ok and elapsed <= self.deadline:
                     fresh_rho = self.predicted_robustness(fresh, now)
                     if fresh_rho > rho:
                         plan, rho = fresh, fresh_rho
@@ -204,8 +208,8 @@ class OnlineReplanner:
             self.current_robustness = -math.inf
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
-            if solve_time > self.deadline:
-                reason += f" (late: {solve_time * 1e3:.0f} ms, the only plan there is)"
+            if elapsed > self.deadline:
+                reason += f" (late: {elapsed * 1e3:.0f} ms, the only plan there is)"
             self.current, self.current_robustness = plan, rho
             plan.robustness = rho
             return ReplanResult(True, reason, plan, solve_time, rho, self.remaining(), verdicts)

@@ -21,10 +21,12 @@ Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTraje
                                               formula still to be satisfied
 
 Parameters (config/planner.yaml, `PARAMETERS` below): mission, spline, mode, N, k, gamma,
-replan_period_s, solve_deadline_s, altitude_2d (2D missions fly at this height), safety_margin,
-deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m, resume_wait_s. N, k
-and gamma at 0 take the mission's planner hints; the mission's timing hint is always used;
-IPOPT's max_wall_time is solve_deadline_s (a slower solve is dropped anyway). `mission`,
+replan_period_s, solve_deadline_s, solve_deadline_clock, altitude_2d (2D missions fly at this
+height), safety_margin, deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m,
+resume_wait_s, peers, separation_m. N, k and gamma at 0 take the mission's planner hints; the
+mission's timing hint is always used; IPOPT's max_wall_time is solve_deadline_s (a slower solve
+is dropped anyway), unless solve_deadline_clock is ros: then the deadline is on the node's clock
+(simulated time under use_sim_time) and IPOPT stops at its iteration limit. `mission`,
 sample_period_s, clock_timeout_s and odometry_margin_m can change while running, the others are
 read-only (`ros2 param describe` says why); a parameter of the wrong type or range is refused with
 the reason (at start-up: one line and exit status 2; an integer where a double is declared is
@@ -80,6 +82,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 _OPT = PlannerOptions()      # the defaults of the spline, mode and safety margin: the planner's
+DEADLINE_CLOCKS = ("wall", "ros")    # solve_deadline_clock
 _NLP = ("the mission's NLP is built with it; a live change would need a new NLP mid-flight and "
         "lose what the replanner has seen of the flight (set it at start-up)")
 PARAMETERS = {
@@ -100,6 +103,11 @@ PARAMETERS = {
                             read_only="the replan timer is created at start-up"),
     "solve_deadline_s": Spec(0.1, "a replan slower than this is dropped (IPOPT's max_wall_time)",
                              positive=True, read_only=_NLP),
+    "solve_deadline_clock": Spec("wall", "what solve_deadline_s is measured on: wall (and IPOPT's "
+                                 "max_wall_time), or ros: the node's clock (simulated time under "
+                                 "use_sim_time), IPOPT then stopping at its iteration limit only, so "
+                                 "that a lockstep flight is the same on a busy machine as on an idle one",
+                                 choices=DEADLINE_CLOCKS, read_only=_NLP),
     "altitude_2d": Spec(0.5, "2D missions fly at this height [m]",
                         read_only="a change mid-flight would be a step in the reference the MPC tracks"),
     "safety_margin": Spec(_OPT.safety_margin, "extra clearance demanded from always-avoid hulls [m]",
@@ -233,7 +241,7 @@ class PlannerNode(NodeWithoutPublisherEvents):
         return options_for(mission, spline=p["spline"], mode=p["mode"], N=p["N"] or None,
                            k=p["k"] or None, gamma=p["gamma"] or None, safety_margin=p["safety_margin"],
                            deadline_margin_s=p["deadline_margin_s"], timing=p["timing"] or None,
-                           max_wall_time_s=p["solve_deadline_s"],
+                           max_wall_time_s=p["solve_deadline_s"] if p["solve_deadline_clock"] == "wall" else None,
                            max_peers=len(self.peers), separation_m=p["separation_m"])
 
     def _reject_mission(self, reason: str) -> bool:
@@ -249,7 +257,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
         except MissionError as err:
             return self._reject_mission(str(err))
         try:
-            online = OnlineReplanner(mission, self.options(mission), self.p["solve_deadline_s"])
+            clock = time.perf_counter if self.p["solve_deadline_clock"] == "wall" else self.now
+            online = OnlineReplanner(mission, self.options(mission), self.p["solve_deadline_s"], clock=clock)
         except (ValueError, RuntimeError) as err:   # invalid options, or CasADi cannot build the NLP
             return self._reject_mission(f"{source}: the planner cannot be built for it: {err}")
         with self._lock:

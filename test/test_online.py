@@ -104,3 +104,25 @@ def test_a_late_first_plan_is_taken_a_late_replan_is_not():
     assert first.accepted and "late" in first.reason and online.current is first.plan
     second = online.replan(0.2, m.start)
     assert not second.accepted and "deadline" in second.reason and online.current is first.plan
+
+
+def test_the_solve_deadline_is_measured_on_the_clock_the_replanner_is_given():
+    """planner_node's solve_deadline_clock: a replan is judged late by the clock given (its ROS
+    clock, which stands still during a lockstep replan), while the solve time it reports is
+    always wall time."""
+    m = load_mission(Path(__file__).parent.parent / "config" / "missions" / "many_target_2d.yaml")
+    start = np.asarray(m.start, float)
+    seconds = iter(range(0, 1000, 10))             # 10 s pass on this clock at every reading
+    rushed = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0, clock=lambda: float(next(seconds)))
+    rushed.observe(0.0, start)
+    assert rushed.replan(0.0, start).accepted                 # a first plan is taken late
+    rushed.observe(0.2, start)
+    late = rushed.replan(0.2, start)
+    assert not late.accepted and "missed the 1000 ms deadline" in late.reason
+
+    still = OnlineReplanner(m, options_for(m), solve_deadline_s=1e-9, clock=lambda: 0.0)
+    still.observe(0.0, start)
+    assert still.replan(0.0, start).accepted
+    still.observe(0.2, start)
+    second = still.replan(0.2, start)
+    assert second.accepted and second.solve_time > 1e-9       # wall time, reported as such
