@@ -11,6 +11,7 @@ import traceback
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
@@ -137,27 +138,27 @@ def run_node(node_class, args=None) -> None:
     `--help`/`-h` (before any --ros-args) prints the usage and the parameters and exits 0
     without starting ROS.
 
-    A Ctrl-C that lands while rclpy converts a received message into a Python object comes out
-    of spin() as rclpy's RuntimeError ("Unable to convert call argument ...") instead of
-    KeyboardInterrupt; it is an interrupt all the same (the SIGINT was seen), and ends the node
-    like one. A RuntimeError without a SIGINT is raised."""
+    SIGINT is this function's alone: rclpy is initialised with its SIGTERM handler only, and
+    Python's SIGINT handler just notes the interrupt, which ends the spin loop at its next turn
+    (`spin_once` waits at most SPIN_TIMEOUT_S). A KeyboardInterrupt raised wherever the signal
+    landed left rclpy objects half made (an Executor, a Task, a guard condition), whose __del__
+    printed AttributeError tracebacks at exit (seen after Ctrl-C in `ros2 run` and `ros2
+    launch`), or came out of spin() as rclpy's RuntimeError while a message was converted; and
+    rclpy's own SIGINT handler shut the context down under a constructor that was still making
+    entities. Now a node is made, spun and ended whole; a second SIGINT is noted and ignored."""
     argv = sys.argv if args is None else args
     if wants_help(argv):
         specs = getattr(sys.modules[node_class.__module__], "PARAMETERS", {})
         print(usage(node_class, specs))
         raise SystemExit(0)
     interrupted = []
-    deferred = []       # non-empty: an interrupt is noted only (_run_node raises it after)
 
-    def on_sigint(signum, frame):      # Python's handler, which rclpy's own handler chains to
+    def on_sigint(signum, frame):
         interrupted.append(signum)
-        # a second Ctrl-C while the node ends: it is ending already
-        if len(interrupted) == 1 and not deferred:
-            raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGINT, on_sigint)   # before rclpy.init: it chains to this
+    previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        _run_node(node_class, args, interrupted, deferred)
+        _run_node(node_class, args, interrupted)
     finally:
         # a node run from its console script (args None) that was interrupted is ending: a
         # further SIGINT (Ctrl-C again, or ros2 launch's own SIGINT after the group's) must not
@@ -166,44 +167,28 @@ def run_node(node_class, args=None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN if ending else previous)
 
 
-def _run_node(node_class, args, interrupted: list, deferred: list) -> None:
-    rclpy.init(args=args)
+SPIN_TIMEOUT_S = 0.1    # the longest a noted Ctrl-C waits for the spin loop to see it
+
+
+def _run_node(node_class, args, interrupted: list) -> None:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGTERM)
     try:
         node = node_class()
     except ValueError as err:           # MissionError, ParameterError and other configuration errors
         print(f"{node_class.__name__}: {err}", file=sys.stderr)
         shutdown()
         raise SystemExit(2) from None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:           # not from this SIGINT handler (it raises nothing)
         shutdown()
         return
-    # The executor is made with interrupts deferred: a KeyboardInterrupt inside
-    # Executor.__init__ (rclpy.spin making its global one) left a half-made executor whose
-    # __del__ printed an AttributeError traceback at exit (seen: ros2 run, Ctrl-C after the
-    # first log line)
-    deferred.append(True)
-    executor = None
+    executor = SingleThreadedExecutor()
     try:
-        executor = SingleThreadedExecutor()
-    except RCLError:                    # rclpy's SIGINT handler shut the context down meanwhile
-        if not interrupted:
-            raise
-    finally:
-        deferred.clear()
-    try:
-        if interrupted:
-            raise KeyboardInterrupt
-        rclpy.spin(node, executor=executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor.add_node(node)
+        while not interrupted and executor.context.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except ExternalShutdownException:   # SIGTERM (rclpy's handler), or shut down from elsewhere
         pass
-    except RuntimeError:
-        if not interrupted:
-            raise
     finally:
-        try:
-            if executor is not None:
-                executor.shutdown(timeout_sec=0.0)
-            node.destroy_node()
-            shutdown()
-        except KeyboardInterrupt:       # a second Ctrl-C while shutting down: it is ending already
-            pass
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        shutdown()

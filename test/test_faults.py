@@ -860,45 +860,42 @@ def test_run_node_exits_cleanly_when_rclpy_already_shut_the_context_down(monkeyp
     ros_main.run_node(Interrupted, args=[])
 
 
-def test_run_node_takes_an_interrupt_inside_rclpys_message_conversion_for_one(monkeypatch):
-    """A SIGINT landing while rclpy turns a received message into Python objects leaves spin()
-    as RuntimeError ("Unable to convert call argument '0' to Python object"; seen on Ctrl-C of
-    a running mpc_node): that is the interrupt, and the node ends cleanly. Without a SIGINT a
-    RuntimeError is a bug and is raised."""
+def test_run_node_ends_on_a_sigint_without_raising_it_into_rclpy(capfd):
+    """A SIGINT is only noted (no KeyboardInterrupt lands inside rclpy: it left half-made Tasks
+    and guard conditions whose __del__ printed tracebacks, or came out of spin() as a
+    RuntimeError); the spin loop ends at its next turn, the node is destroyed, the context shut
+    down, and the previous SIGINT handler is back."""
+    import gc
     import signal
-
-    import rclpy
 
     from ros_common import node as ros_main
 
-    class Quiet(Node):
+    ticks = []
+
+    class InterruptsItself(Node):
         def __init__(self):
-            super().__init__("quiet")
+            super().__init__("interrupts_itself")
+            self.create_timer(0.01, self.tick)
 
-    def spin_interrupted(node, executor=None):
-        try:
-            signal.raise_signal(signal.SIGINT)       # rclpy's handler, then run_node's
-        except KeyboardInterrupt:
-            raise RuntimeError("Unable to convert call argument '0' to Python object") from None
-        raise AssertionError("the SIGINT did not raise")
-
-    def spin_broken(node, executor=None):
-        raise RuntimeError("a real bug")
+        def tick(self):
+            ticks.append(self.context.ok())
+            if len(ticks) == 3:
+                signal.raise_signal(signal.SIGINT)     # Ctrl-C inside a callback
+                ticks.append("went on")                # nothing was raised into the callback
 
     before = signal.getsignal(signal.SIGINT)
-    monkeypatch.setattr(rclpy, "spin", spin_interrupted)
-    ros_main.run_node(Quiet, args=[])
+    ros_main.run_node(InterruptsItself, args=[])
+    gc.collect()
+    assert ticks == [True, True, True, "went on"]     # and no tick after the interrupt
     assert signal.getsignal(signal.SIGINT) is before
-    monkeypatch.setattr(rclpy, "spin", spin_broken)
-    with pytest.raises(RuntimeError, match="a real bug"):
-        ros_main.run_node(Quiet, args=[])
-    assert signal.getsignal(signal.SIGINT) is before
+    assert "Traceback" not in capfd.readouterr().err
 
 
 def test_run_node_defers_an_interrupt_that_lands_while_its_executor_is_made(monkeypatch, capfd):
     """Ctrl-C right after a node's first log line landed inside Executor.__init__ (rclpy.spin
     making its global executor): the half-made executor's __del__ printed an AttributeError
-    traceback at exit. run_node makes its executor with interrupts deferred, then ends."""
+    traceback at exit. run_node's handler only notes the interrupt: the executor is made
+    whole, the node never spun, and it ends."""
     import gc
     import signal
 

@@ -180,14 +180,17 @@ class Observer:
         from rclpy.executors import SingleThreadedExecutor
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+        from ros_common.node import reference_qos
+
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self.plans = 0
         self.commands = 0
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("_ros2_cli_test_observer", context=self.context)
+        # latched like the MPC's: the last plan reaches it however late it joins
         self.node.create_subscription(MultiDOFJointTrajectory, "/cf1/reference_trajectory",
-                                      self._plan, 10, raw=True)
+                                      self._plan, reference_qos(), raw=True)
         self.node.create_subscription(Twist, "/cf1/cmd_vel_legacy", self._command, 10, raw=True)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -467,9 +470,12 @@ def _after_first_plan(groups, watch):
 
 
 def _planner_then_mpc_then_sim(groups, watch):
-    """Mid-flight, after some replans: the planner first (the MPC keeps flying its last plan),
-    then the MPC (the lockstep simulator then advances on its timeout), then the simulator."""
-    wait_for(lambda: watch.plans >= 5 and watch.commands >= 50, 120, "5 plans and 50 commands", groups.values())
+    """Mid-flight: the planner first (the MPC keeps flying its last plan), then the MPC (the
+    lockstep simulator then advances on its timeout), then the simulator. (A plan and 50
+    commands: the plan is latched, so it is seen however late this observer joins, and the MPC
+    commands on; a count of plans was luck, the lockstep flight being settled, its replans over,
+    within ~3 s.)"""
+    wait_for(lambda: watch.plans >= 1 and watch.commands >= 50, 120, "a plan and 50 commands", groups.values())
     groups["planner_node"].interrupt()
     groups["planner_node"].wait()
     flying = watch.commands
@@ -483,7 +489,7 @@ def _planner_then_mpc_then_sim(groups, watch):
 def _sim_first(groups, watch):
     """Mid-flight the simulator first: /clock and odometry stop, and the MPC (ticking on odometry)
     and the planner (on sim time) get theirs while their clock stands still."""
-    wait_for(lambda: watch.plans >= 3 and watch.commands >= 20, 120, "3 plans and 20 commands", groups.values())
+    wait_for(lambda: watch.plans >= 1 and watch.commands >= 20, 120, "a plan and 20 commands", groups.values())
     groups["sim_node"].interrupt()
     groups["sim_node"].wait()
     groups["mpc_node"].interrupt()
