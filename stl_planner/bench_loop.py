@@ -194,23 +194,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
-    if args.spacing:
-        if any(not (h > 0) for h in args.spacing):
-            ap.error("--spacing: expected positive seconds")
-        try:
-            rows = [row for m in args.missions or ["many_target_2d"]
-                    for row in reference_errors(m, args.spacing, args.spline)]
-        except RuntimeError as err:
-            print(f"bench_loop: {err}", file=sys.stderr)
-            return 2
-        if args.json:
-            Path(args.json).write_text(json.dumps(rows, indent=1))
-        return 0
+    if args.spacing and any(not (h > 0) for h in args.spacing):
+        ap.error("--spacing: expected positive seconds")
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
     extra += [a for p in args.sim_param for a in ("--sim-param", p)]
     try:
-        missions = args.missions or ([] if args.fleet else ["many_target_2d"])
-        results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet)
+        if args.spacing:
+            results = [row for m in args.missions or ["many_target_2d"]
+                       for row in reference_errors(m, args.spacing, args.spline)]
+        else:
+            missions = args.missions or ([] if args.fleet else ["many_target_2d"])
+            results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet)
     except RuntimeError as err:
         print(f"bench_loop: {err}", file=sys.stderr)
         return 2

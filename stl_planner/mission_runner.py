@@ -130,7 +130,8 @@ class PlannerThread:
             self.thread.join(timeout)
 
     def stop(self, timeout: float = 10.0):
-        """Stop spinning (a solve under way finishes first: IPOPT's max_wall_time bounds it)."""
+        """Stop spinning (a solve under way finishes first: IPOPT's max_wall_time bounds it, or
+        with planner_node's solve_deadline_clock ros its iteration limit)."""
         self._stop.set()
         if self.thread.is_alive():
             self.thread.join(timeout)

@@ -899,7 +899,6 @@ def test_run_node_defers_an_interrupt_that_lands_while_its_executor_is_made(monk
     import gc
     import signal
 
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
     from ros_common import node as ros_main
@@ -910,12 +909,15 @@ def test_run_node_defers_an_interrupt_that_lands_while_its_executor_is_made(monk
 
     class InterruptedWhileMade(SingleThreadedExecutor):
         def __init__(self, *args, **kwargs):
-            signal.raise_signal(signal.SIGINT)        # rclpy's handler, then run_node's
+            signal.raise_signal(signal.SIGINT)        # run_node's handler: noted only
             super().__init__(*args, **kwargs)
+
+        def spin_once(self, *args, **kwargs):
+            spun.append(True)
+            super().spin_once(*args, **kwargs)
 
     spun = []
     monkeypatch.setattr(ros_main, "SingleThreadedExecutor", InterruptedWhileMade)
-    monkeypatch.setattr(rclpy, "spin", lambda node, executor=None: spun.append(node))
     ros_main.run_node(Quiet, args=[])
     gc.collect()
     assert not spun and "Traceback" not in capfd.readouterr().err
