@@ -249,8 +249,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", nargs="+", choices=MODES, default=list(MODES))
     ap.add_argument("--timing", choices=TIMINGS,
                     help="Catmull-Rom time stamps: free (durations are variables and the limits "
-                         "constraints) or centripetal (the thesis's (4.2), fixed gamma); default: "
-                         "the mission's planner.timing hint, else free")
+                         "constraints), centripetal (the thesis's (4.2), fixed gamma) or hermite "
+                         "(free, and the tangents are variables too); default: the mission's "
+                         "planner.timing hint, else free")
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")

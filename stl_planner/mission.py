@@ -30,7 +30,7 @@ MAX_MISSION_ATOMS = 100
 # planner hints (`planner:`): the ranges PlannerOptions accepts (planner.N_MIN_USER, N_MAX;
 # timing.TIMINGS; test_mission checks they agree), kept here so loading a mission needs no CasADi
 HINT_N_MIN, HINT_N_MAX = 2, 40
-HINT_TIMINGS = ("free", "centripetal")
+HINT_TIMINGS = ("free", "centripetal", "hermite")
 HINTS = ("N", "gamma", "k", "timing")
 _NAME = re.compile(stl.NAME_PATTERN)
 

@@ -38,8 +38,8 @@ from .robustness import DEFAULT_DT, robustness
 from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLERANCE_M, linearised_peers,
                          spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
-from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, RestToRestTiming,
-                     Timing)
+from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, HermiteTiming,
+                     RestToRestTiming, Timing)
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
 N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, automatic N's range
@@ -151,6 +151,7 @@ class Plan:
     timing: str = "centripetal"
     start_velocity: np.ndarray | None = None   # free timing: the spline's first tangent
     end_velocity: np.ndarray | None = None     # free timing: zero (at rest at the last point)
+    tangents: np.ndarray | None = None         # hermite timing: the velocity at every control point
     peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
     _warm: dict | None = field(default=None, repr=False)
 
@@ -163,8 +164,14 @@ class Plan:
         return self.status == "ok"
 
     def make_spline(self):
-        return make_spline(self.spline, self.control_points, self.times,
-                           start_velocity=self.start_velocity, end_velocity=self.end_velocity)
+        return make_spline(self.spline, self.control_points, self.times, **self.boundary)
+
+    @property
+    def boundary(self) -> dict:
+        """What the spline needs besides points and times (end velocities, or tangents)."""
+        if self.tangents is not None:
+            return {"tangents": self.tangents}
+        return {"start_velocity": self.start_velocity, "end_velocity": self.end_velocity}
 
     def to_dict(self) -> dict:
         return {"spline": self.spline, "control_points": self.control_points.tolist(),
@@ -172,7 +179,8 @@ class Plan:
                 "robustness": self.robustness, "relaxed_robustness": self.relaxed_robustness,
                 "status": self.status, "solver_status": self.solver_status,
                 "iterations": self.iterations, "solve_time_s": self.solve_time,
-                "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k, "timing": self.timing}
+                "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k, "timing": self.timing,
+                **({} if self.tangents is None else {"tangents": self.tangents.tolist()})}
 
 
 class SplinePlanner:
@@ -228,6 +236,8 @@ class SplinePlanner:
         Tdur = ca.SX.sym("T", N - 1 if timing.has_duration_variables else 0)
         T_ref = ca.SX.sym("T_ref", Tdur.numel())     # the durations' pull (FreeTiming)
         durations = timing.durations(q, lengths, Tdur, first_dt, fix_first)
+        tangents = timing.tangent_variables(d, N - 2)     # (hermite timing only)
+        self._n_M = tangents.numel()
         for row in timing.limit_constraints(q, durations, v0):
             g.append(row.expr)
             lbg += [row.lower] * row.expr.numel()
@@ -288,7 +298,7 @@ class SplinePlanner:
             objective = objective + SAFETY_PENALTY * unsafe[0]
         if crowd.numel():
             objective = objective + SAFETY_PENALTY * crowd[0]
-        x = ca.vertcat(ca.vec(Q), A, Tdur, unsafe, crowd, slack)
+        x = ca.vertcat(ca.vec(Q), A, Tdur, ca.vec(tangents), unsafe, crowd, slack)
         self._n_unsafe, self._n_crowd = unsafe.numel(), crowd.numel()
         p = ca.vertcat(q0, t0, done, first_dt, fix_first, v0, T_ref, self._peer_values)
         self._n_T = Tdur.numel()
@@ -333,6 +343,8 @@ class SplinePlanner:
             lo, hi = timing.variable_bounds(N - 1, m.horizon)
             lbx.append(lo)
             ubx.append(hi)
+        lbx.append(np.full(self._n_M, -m.limits.velocity))      # a tangent is a velocity
+        ubx.append(np.full(self._n_M, m.limits.velocity))
         for _ in range(unsafe.numel() + crowd.numel()):
             lbx.append([0.0])
             ubx.append([ca.inf])
@@ -407,7 +419,11 @@ class SplinePlanner:
         return p
 
     def _unsafe_index(self) -> int:
-        return (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
+        return self._tangent_slice().stop
+
+    def _tangent_slice(self) -> slice:
+        k = (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
+        return slice(k, k + self._n_M)
 
     def _start_velocity(self, p) -> np.ndarray:
         k = self.d + 1 + len(self.conjuncts) + 2
@@ -439,6 +455,7 @@ class SplinePlanner:
         if self.timing.has_duration_variables:
             durations = self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
             parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
+            parts.append(self.timing.initial_tangents(points, parts[-1], self._start_velocity(p)))
         parts.append(np.zeros(self._n_unsafe + self._n_crowd))
         if self.opt.mode == "boolean":
             parts.append([0.0])
@@ -498,6 +515,9 @@ class SplinePlanner:
             T = x[nq + na:nq + na + self.N - 1]
             lowest = self._lbx[nq + na:nq + na + passed]
             x[nq + na:nq + na + self.N - 1] = np.concatenate([T[passed:], lowest])
+        if self._n_M:        # the passed points' tangents go with them; the repeated end rests
+            M = x[self._tangent_slice()].reshape(self.N - 2, self.d)
+            x[self._tangent_slice()] = np.vstack([M[passed:], np.zeros((passed, self.d))]).ravel()
         return np.clip(x, self._lbx, self._ubx)
 
     def _violation(self, x, p) -> float:
@@ -626,10 +646,14 @@ class SplinePlanner:
         smooth = float(self._rho(x, p))
         start_v, end_v = self.timing.boundary(self._start_velocity(p))
         boundary = dict(start_velocity=start_v, end_velocity=end_v)
+        tangents = None
+        if self._n_M:
+            tangents = np.vstack([start_v, x[self._tangent_slice()].reshape(self.N - 2, self.d), end_v])
+        spline_args = boundary if tangents is None else {"tangents": tangents}
         if not verify:
             rho, relaxed = math.nan, None
         elif np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
-            spline = make_spline(self.timing.spline, points, times, **boundary)
+            spline = make_spline(self.timing.spline, points, times, **spline_args)
             regions = self.mission.regions
             # the formula's windows are in absolute mission time: judge it from t = 0 (the spline
             # holds its start before t0), never from t0, which would shift every window by t0
@@ -640,7 +664,7 @@ class SplinePlanner:
             rho, relaxed = -math.inf, None
         feasible = success or self._violation(x, p) < 1e-6
         unsafe = float(x[self._unsafe_index()]) if self._n_unsafe else 0.0
-        peer_distance = self._peer_distance(points, times, boundary)
+        peer_distance = self._peer_distance(points, times, spline_args)
         if not feasible or solver_status in INTERRUPTED:
             status = solver_status
         elif peer_distance < self.opt.separation_m - SEPARATION_TOLERANCE_M:
@@ -655,14 +679,14 @@ class SplinePlanner:
             status = "ok" if rho > 0 else "not_satisfying"
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
-                    timing=self.timing.name, peer_distance=peer_distance, **boundary)
+                    timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)
 
-    def _peer_distance(self, points, times, boundary) -> float:
+    def _peer_distance(self, points, times, spline_args) -> float:
         """The dense spline's smallest distance to the peers' plans, from its start to the
         horizon (it hovers at its last point after its last time)."""
         if not self._peers or not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
             return math.inf if not self._peers else -math.inf
-        spline = make_spline(self.timing.spline, points, times, **boundary)
+        spline = make_spline(self.timing.spline, points, times, **spline_args)
         return spline_distance(spline, times[0], self.mission.horizon, self._peers)
 
     def _failed(self, start, t0, reason) -> Plan:
@@ -712,6 +736,8 @@ def make_timing(mission: Mission, options: PlannerOptions) -> Timing:
         return RestToRestTiming(mission.limits, options.delta)
     if options.timing == "centripetal":
         return CentripetalTiming(mission.limits, options.delta, options.gamma or default_gamma(mission.limits))
+    if options.timing == "hermite":
+        return HermiteTiming(mission.limits, options.delta)
     return FreeTiming(mission.limits, options.delta)
 
 

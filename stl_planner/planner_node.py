@@ -91,8 +91,9 @@ PARAMETERS = {
                     "switches to it, mission time 0; one that does not load is refused)"),
     "spline": Spec(_OPT.spline, "spline kind", choices=SPLINE_KINDS, read_only=_NLP),
     "mode": Spec(_OPT.mode, "robust or boolean encoding", choices=MODES, read_only=_NLP),
-    "timing": Spec("", "Catmull-Rom time stamps: free or centripetal; '': the mission's planner.timing "
-                       "hint, else free", choices=("",) + TIMINGS, read_only=_NLP),
+    "timing": Spec("", "Catmull-Rom time stamps: free, centripetal, or hermite (free, and free "
+                       "tangents too); '': the mission's planner.timing hint, else free",
+                   choices=("",) + TIMINGS, read_only=_NLP),
     "N": Spec(0, "control points; 0: the mission's planner.N hint, else automatic", low=0, high=1000,
               read_only=_NLP),
     "k": Spec(0.0, "log-sum-exp sharpness; 0: the mission's planner.k hint, else 50", low=1.0, unset=0.0,

@@ -163,8 +163,9 @@ def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
     cp.color = _colour(1.0, 1.0, 1.0, 1.0)
     cp.points = [_point(p) for p in pts]
     out.markers.append(cp)
-    if plan.spline == "catmull_rom":
-        # the hulls the planner certified: L/4 hypercubes (centripetal) or Bezier polygons (free)
+    if plan.spline in ("catmull_rom", "hermite"):
+        # the hulls the planner certified: L/4 hypercubes (centripetal) or Bezier polygons (free
+        # and hermite timing)
         if plan.timing == "centripetal":
             points = np.stack([plan.control_points[:-1], plan.control_points[1:]], axis=1)
             h = hull_halfwidths(plan.control_points)

@@ -1,7 +1,7 @@
-"""The two spline classes the planner places control points on (numpy; no solver involved).
+"""The spline classes the planner places control points on (numpy; no solver involved).
 
-Both are defined by control points q_0..q_{N-1} and their time stamps t_0..t_{N-1}, so anyone
-can rebuild a plan from those two arrays. Before t_0 and after t_{N-1} a spline holds its end
+Each is defined by control points q_0..q_{N-1} and their time stamps t_0..t_{N-1} (a Hermite
+spline also by its tangents), so anyone can rebuild a plan from those arrays. Before t_0 and after t_{N-1} a spline holds its end
 position with zero velocity (the vehicle hovers there).
 
 * `CatmullRomSpline`: centripetal Catmull-Rom (section 2.4.2), segment i interpolates q_i, q_{i+1}
@@ -10,6 +10,9 @@ position with zero velocity (the vehicle hovers there).
   point is as far away as its neighbour, t_-1 = 2 t_0 - t_1 and t_N = 2 t_{N-1} - t_{N-2}.
   With `start_velocity`/`end_velocity` given, the end tangents are those velocities instead
   (a replan starts at the vehicle's velocity; a free-timing plan comes to rest at its end).
+* `HermiteSpline`: the cubic Hermite spline with given tangents at the control points (the
+  free-tangent timing's plans; Catmull-Rom is the special case whose tangents follow from
+  the points).
 * `RestToRestSpline`: minimum-jerk rest-to-rest primitives (section 2.3.1, (2.31) with (2.33)).
 
 Each spline knows a sound container of every segment, `segment_hulls()`: the Bezier control
@@ -131,21 +134,13 @@ def catmull_rom_tangents(P, t, start_velocity=None, end_velocity=None):
     return out
 
 
-class CatmullRomSpline(_PiecewiseSpline):
-    """Centripetal Catmull-Rom through the control points at the given time stamps.
+class HermiteSpline(_PiecewiseSpline):
+    """The C1 cubic Hermite spline through the control points at the given time stamps with the
+    given tangents (velocities, m/s, one per control point); the free-tangent timing's plans."""
 
-    Evaluated as the cubic Hermite form of the Barry-Goldman pyramid (2.41)-(2.46): on
-    [t_1, t_2] the pyramid is the cubic with P(t_1) = P_1, P(t_2) = P_2 and end tangents
-    m_1 = (P_1-P_0)/(t_1-t_0) - (P_2-P_0)/(t_2-t_0) + (P_2-P_1)/(t_2-t_1) (and likewise m_2);
-    the tests check the two forms agree, with (2.41)'s second weight read as (t-t_1)/(t_2-t_1).
-    """
-
-    def __init__(self, points, times, start_velocity=None, end_velocity=None):
+    def __init__(self, points, times, tangents):
         super().__init__(points, times)
-        as_vec = (lambda v: None if v is None else np.asarray(v, dtype=float).reshape(self.dim))
-        self.start_velocity, self.end_velocity = as_vec(start_velocity), as_vec(end_velocity)
-        self.tangents = np.array(catmull_rom_tangents(list(self.points), list(self.times),
-                                                      self.start_velocity, self.end_velocity))
+        self.tangents = np.asarray(tangents, dtype=float).reshape(self.points.shape)
 
     def segment_hulls(self) -> np.ndarray:
         """(N-1, 4, d): each segment's Bezier control polygon, which contains the segment."""
@@ -164,6 +159,23 @@ class CatmullRomSpline(_PiecewiseSpline):
         return p, v, a
 
 
+class CatmullRomSpline(HermiteSpline):
+    """Centripetal Catmull-Rom through the control points at the given time stamps.
+
+    Evaluated as the cubic Hermite form of the Barry-Goldman pyramid (2.41)-(2.46): on
+    [t_1, t_2] the pyramid is the cubic with P(t_1) = P_1, P(t_2) = P_2 and end tangents
+    m_1 = (P_1-P_0)/(t_1-t_0) - (P_2-P_0)/(t_2-t_0) + (P_2-P_1)/(t_2-t_1) (and likewise m_2);
+    the tests check the two forms agree, with (2.41)'s second weight read as (t-t_1)/(t_2-t_1).
+    """
+
+    def __init__(self, points, times, start_velocity=None, end_velocity=None):
+        _PiecewiseSpline.__init__(self, points, times)      # (its tangents follow from the points)
+        as_vec = (lambda v: None if v is None else np.asarray(v, dtype=float).reshape(self.dim))
+        self.start_velocity, self.end_velocity = as_vec(start_velocity), as_vec(end_velocity)
+        self.tangents = np.array(catmull_rom_tangents(list(self.points), list(self.times),
+                                                      self.start_velocity, self.end_velocity))
+
+
 class RestToRestSpline(_PiecewiseSpline):
     """Minimum-jerk rest-to-rest primitives: a straight line per segment, at rest at every q_i."""
 
@@ -179,11 +191,12 @@ class RestToRestSpline(_PiecewiseSpline):
         return p, v, a
 
 
-SPLINES = {"catmull_rom": CatmullRomSpline, "rest_to_rest": RestToRestSpline}
+SPLINES = {"catmull_rom": CatmullRomSpline, "hermite": HermiteSpline, "rest_to_rest": RestToRestSpline}
 
 
 def make_spline(kind: str, points, times, **boundary) -> _PiecewiseSpline:
-    """boundary: start_velocity / end_velocity for Catmull-Rom (None: mirrored end points)."""
+    """boundary: start_velocity / end_velocity for Catmull-Rom (None: mirrored end points),
+    tangents for Hermite."""
     try:
         cls = SPLINES[kind]
     except KeyError:

@@ -14,6 +14,11 @@ mission's per-axis velocity and acceleration limits.
   given velocity and comes to rest at its last point; velocity is bounded on the control points
   of the derivative's Bezier form split in two (a sound bound) and acceleration at both ends of
   each segment (exact: it is linear along a cubic segment).
+* `HermiteTiming` (free tangents): as `FreeTiming`, and the velocities at the interior control
+  points are variables too, so the spline is a cubic Hermite spline rather than Catmull-Rom
+  (whose tangents are fixed by the neighbouring points and their times). Its hulls and limit
+  rows are FreeTiming's, on its own tangents. A segment can then start and end at the speeds a
+  tight deadline needs; Catmull-Rom's tangents are its starting point.
 * `RestToRestTiming`: durations are variables, segments are straight (their chords are their
   hulls), limits by (2.34)/(2.35).
 """
@@ -72,6 +77,15 @@ class Timing:
     def boundary(self, start_velocity):
         """(start_velocity, end_velocity) of the numeric spline (None: mirrored end points)."""
         return None, None
+
+    def tangent_variables(self, d: int, count: int):
+        """The tangent decision variables (d x count, count = N - 2 interior control points);
+        none unless the tangents are free."""
+        return ca.SX.sym("M", d, 0)
+
+    def initial_tangents(self, points, durations, v0) -> np.ndarray:
+        """Starting values of `tangent_variables` for a guess, column by column."""
+        return np.zeros(0)
 
     def scale_guess(self, points, durations, v0) -> np.ndarray:
         return durations
@@ -174,6 +188,29 @@ class FreeTiming(Timing):
         return durations
 
 
+class HermiteTiming(FreeTiming):
+    """FreeTiming whose interior tangents are decision variables (see the module docstring).
+    The spline still starts at the given velocity and comes to rest at its last point."""
+    name, spline = "hermite", "hermite"
+
+    def __init__(self, limits, delta: float):
+        super().__init__(limits, delta)
+        self._M = None
+
+    def tangent_variables(self, d: int, count: int):
+        self._M = ca.SX.sym("M", d, count)
+        return self._M
+
+    def _tangents(self, q, durations, v0):
+        d = q[0].shape[0]
+        return [v0] + [self._M[:, i] for i in range(len(q) - 2)] + [ca.DM.zeros(d)]
+
+    def initial_tangents(self, points, durations, v0) -> np.ndarray:
+        times = np.concatenate([[0.0], np.cumsum(durations)])
+        m = catmull_rom_tangents(list(points), list(times), v0, np.zeros_like(v0))
+        return np.array(m[1:-1], float).ravel()      # column by column: knot after knot
+
+
 def halved_quadratic(c0, c1, c2) -> list:
     """The interior control points of a quadratic Bezier split at s = 1/2 (de Casteljau); with
     c0 and c2 they contain the curve."""
@@ -215,4 +252,4 @@ class RestToRestTiming(Timing):
         return rows
 
 
-TIMINGS = ("free", "centripetal")
+TIMINGS = ("free", "centripetal", "hermite")

@@ -126,3 +126,17 @@ def test_the_solve_deadline_is_measured_on_the_clock_the_replanner_is_given():
     still.observe(0.2, start)
     second = still.replan(0.2, start)
     assert second.accepted and second.solve_time > 1e-9       # wall time, reported as such
+
+
+def test_hermite_timing_replans_follow_a_vehicle_along_its_plan():
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m, timing="hermite"), solve_deadline_s=1.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.plan.spline == "hermite"
+    spline = first.plan.make_spline()
+    for t in np.arange(0.1, 6.0, 0.1):
+        online.observe(t, spline(t)[0])
+    p, v, _ = spline.evaluate([6.0])
+    r = online.replan(6.0, p[0])
+    assert r.accepted and r.predicted_robustness > 0
+    assert np.allclose(r.plan.control_points[0], p[0]) and np.allclose(r.plan.tangents[0], v[0], atol=1e-6)

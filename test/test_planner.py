@@ -6,7 +6,7 @@ from stl_planner.bench import THESIS
 from stl_planner.mission import load_mission, mission_from_dict, missions_dir
 from stl_planner.planner import PlannerOptions, SplinePlanner, options_for
 from stl_planner.robustness import robustness
-from stl_planner.splines import CatmullRomSpline, RestToRestSpline
+from stl_planner.splines import CatmullRomSpline, HermiteSpline, RestToRestSpline
 
 SCENARIOS = ["two_target_25", "two_target_50", "many_target_50", "timed_delivery",
              "persistent_surveillance"]
@@ -252,3 +252,35 @@ def test_extra_ipopt_options_may_ask_for_a_quasi_newton_hessian():
     m = mission("stlpy_reach_avoid")
     plan = SplinePlanner(m, options_for(m, ipopt={"hessian_approximation": "limited-memory"})).solve()
     assert plan.ok and plan.robustness > 0
+
+
+@pytest.mark.parametrize("name", ["two_target_50", "timed_delivery", "stlpy_either_or", "stlpy_reach_avoid"])
+def test_hermite_timing_plans_are_within_the_limits_and_rebuild_from_their_arrays(name):
+    m = mission(name)
+    plan = SplinePlanner(m, PlannerOptions(timing="hermite")).solve()
+    assert plan.ok and plan.timing == "hermite" and plan.spline == "hermite", plan.status
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+    record = plan.to_dict()
+    spline = HermiteSpline(record["control_points"], record["times"], record["tangents"])
+    assert np.allclose(spline.tangents[0], 0.0) and np.allclose(spline.tangents[-1], 0.0)   # rest to rest
+    assert robustness(m.formula, spline, m.regions, dt=0.005) == pytest.approx(plan.robustness, abs=0.01)
+    hulls = spline.segment_hulls()
+    for i in range(len(plan.times) - 1):
+        pts = spline(np.linspace(plan.times[i], plan.times[i + 1], 101))
+        assert np.all(pts >= hulls[i].min(axis=0) - 1e-9) and np.all(pts <= hulls[i].max(axis=0) + 1e-9)
+
+
+def test_hermite_tangents_are_decision_variables():
+    """The solved tangents are not the Catmull-Rom tangents of the solved points (they would be
+    if the tangents were not free), and a warm start after passing points shifts them along."""
+    m = mission("stlpy_reach_avoid")
+    planner = SplinePlanner(m, PlannerOptions(timing="hermite"))
+    plan = planner.solve()
+    assert plan.ok
+    catmull_rom = CatmullRomSpline(plan.control_points, plan.times, start_velocity=plan.tangents[0],
+                                   end_velocity=plan.tangents[-1])
+    assert not np.allclose(catmull_rom.tangents, plan.tangents, atol=1e-3)
+    x = planner.shifted(plan, 1)
+    M = x[planner._tangent_slice()].reshape(-1, m.dim)
+    assert np.allclose(M[:-1], plan.tangents[2:-1]) and np.allclose(M[-1], 0.0)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from stl_planner.splines import (CatmullRomSpline, RestToRestSpline, centripetal_times,
-                                 hull_halfwidths)
+from stl_planner.splines import (CatmullRomSpline, HermiteSpline, RestToRestSpline, centripetal_times,
+                                 hull_halfwidths, make_spline)
 
 
 def barry_goldman(P, t, x):
@@ -108,3 +108,22 @@ def test_bad_input():
         CatmullRomSpline([[0, 0]], [0])
     with pytest.raises(ValueError):
         CatmullRomSpline([[0, 0], [1, 1]], [1, 1])
+
+
+def test_hermite_spline_has_its_tangents_and_catmull_rom_is_the_special_case():
+    rng = np.random.default_rng(8)
+    P = random_polygon(rng, 6, 2)
+    t = np.cumsum(rng.uniform(0.5, 2.0, 6))
+    M = rng.normal(size=(6, 2))
+    H = HermiteSpline(P, t, M)
+    p, v, _ = H.evaluate(t)
+    assert np.allclose(p, P) and np.allclose(v, M)
+    x = np.linspace(t[0] + 0.01, t[-1] - 0.01, 50)
+    assert np.allclose(H.evaluate(x)[1], (H(x + 1e-5) - H(x - 1e-5)) / 2e-5, atol=1e-4)
+    hulls = H.segment_hulls()
+    for i in range(5):
+        pts = H(np.linspace(t[i], t[i + 1], 101))
+        assert np.all(pts >= hulls[i].min(axis=0) - 1e-9) and np.all(pts <= hulls[i].max(axis=0) + 1e-9)
+    C = CatmullRomSpline(P, t, start_velocity=M[0], end_velocity=np.zeros(2))
+    same = make_spline("hermite", P, t, tangents=C.tangents)
+    assert np.allclose(same(x), C(x)) and np.allclose(same.evaluate(x)[2], C.evaluate(x)[2])
