@@ -39,13 +39,17 @@ from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLE
                          spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, HermiteTiming,
-                     RestToRestTiming, Timing)
+                     RestToRestTiming, Timing, segment_limit_ratios)
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
 N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, automatic N's range
 AUTO_N_SPARE = 2
+# An iterate that IPOPT left outside the limits by at most this factor (e.g. at its iteration cap)
+# is slowed down uniformly until it is within them, then judged like any other (_stretched)
+LIMIT_REPAIR_MAX = 1.05
 N_GROWTH = 3    # a cold solve whose automatic N fails every candidate retries with this many more
 DONE_VALUE = 10.0   # metres: a switched-off conjunct's robustness (far above any depth)
+FEASIBILITY_TOL = 1e-6    # summed constraint violation below which an iterate counts as feasible
 # IPOPT statuses: any return with a feasible iterate is judged by the exact monitor (so
 # Maximum_Iterations_Exceeded or Maximum_WallTime_Exceeded can still give an ok plan, reported
 # with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
@@ -616,6 +620,10 @@ class SplinePlanner:
         solve_time = time.perf_counter() - t_solve
         stats = solver.stats()
         x = np.asarray(sol["x"]).ravel()
+        if not stats.get("success") and self._violation(x, p) >= FEASIBILITY_TOL:
+            stretched = self._stretched(x, p)
+            if stretched is not None and self._violation(stretched, p) < FEASIBILITY_TOL:
+                x = stretched
         plan = self._plan_from(x, p, stats.get("return_status", "unknown"),
                                int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")),
                                verify)
@@ -640,15 +648,9 @@ class SplinePlanner:
 
     def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True) -> Plan:
         nq = (self.N - 1) * self.d
-        points = np.vstack([p[:self.d], x[:nq].reshape(self.N - 1, self.d)])
-        times = np.asarray(self._times(x, p)).ravel()
+        points, times, boundary, tangents = self._spline_arrays(x, p)
         aux = x[nq:nq + len(self._aux_tasks)]
         smooth = float(self._rho(x, p))
-        start_v, end_v = self.timing.boundary(self._start_velocity(p))
-        boundary = dict(start_velocity=start_v, end_velocity=end_v)
-        tangents = None
-        if self._n_M:
-            tangents = np.vstack([start_v, x[self._tangent_slice()].reshape(self.N - 2, self.d), end_v])
         spline_args = boundary if tangents is None else {"tangents": tangents}
         if not verify:
             rho, relaxed = math.nan, None
@@ -662,7 +664,7 @@ class SplinePlanner:
                        if self.avoid else None)
         else:
             rho, relaxed = -math.inf, None
-        feasible = success or self._violation(x, p) < 1e-6
+        feasible = success or self._violation(x, p) < FEASIBILITY_TOL
         unsafe = float(x[self._unsafe_index()]) if self._n_unsafe else 0.0
         peer_distance = self._peer_distance(points, times, spline_args)
         if not feasible or solver_status in INTERRUPTED:
@@ -680,6 +682,39 @@ class SplinePlanner:
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
                     timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)
+
+    def _stretched(self, x, p) -> np.ndarray | None:
+        """x slowed down just enough for its spline to be within the limits: every duration
+        times the largest ratio of `segment_limit_ratios` (the constraints' own bounds), every
+        free tangent divided by it. From rest that is a pure time scaling (speeds scale with
+        1/s, accelerations with 1/s^2, the path and its Bezier hulls stay); None for a timing
+        without duration variables or an iterate further out than LIMIT_REPAIR_MAX."""
+        if not self._n_T or not np.all(np.isfinite(x)):
+            return None
+        factor = float(np.max(segment_limit_ratios(self._spline_of(x, p), self.mission.limits)))
+        if not 1.0 < factor <= LIMIT_REPAIR_MAX:
+            return None
+        x = x.copy()
+        factor *= 1.0 + 1e-6
+        nT = slice(self._tangent_slice().start - self._n_T, self._tangent_slice().start)
+        x[nT] *= factor
+        x[self._tangent_slice()] /= factor
+        return np.clip(x, self._lbx, self._ubx)
+
+    def _spline_arrays(self, x, p) -> tuple[np.ndarray, np.ndarray, dict, np.ndarray | None]:
+        """(control points, times, end velocities, tangents or None) of the primal point x."""
+        nq = (self.N - 1) * self.d
+        points = np.vstack([p[:self.d], x[:nq].reshape(self.N - 1, self.d)])
+        times = np.asarray(self._times(x, p)).ravel()
+        start_v, end_v = self.timing.boundary(self._start_velocity(p))
+        tangents = None
+        if self._n_M:
+            tangents = np.vstack([start_v, x[self._tangent_slice()].reshape(self.N - 2, self.d), end_v])
+        return points, times, dict(start_velocity=start_v, end_velocity=end_v), tangents
+
+    def _spline_of(self, x, p):
+        points, times, boundary, tangents = self._spline_arrays(x, p)
+        return make_spline(self.timing.spline, points, times, **(boundary if tangents is None else {"tangents": tangents}))
 
     def _peer_distance(self, points, times, spline_args) -> float:
         """The dense spline's smallest distance to the peers' plans, from its start to the

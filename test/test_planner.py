@@ -284,3 +284,35 @@ def test_hermite_tangents_are_decision_variables():
     x = planner.shifted(plan, 1)
     M = x[planner._tangent_slice()].reshape(-1, m.dim)
     assert np.allclose(M[:-1], plan.tangents[2:-1]) and np.allclose(M[-1], 0.0)
+
+
+@pytest.mark.parametrize("timing", ["free", "hermite"])
+def test_an_iterate_just_outside_the_limits_is_slowed_down_into_them(timing):
+    """IPOPT may stop (at its iteration cap) with an iterate a little outside the velocity or
+    acceleration limits: it is slowed down uniformly into them and judged by the monitor, not
+    thrown away (obstacle_field:23806544 failed that way with exact rho 0.31)."""
+    m = mission("timed_delivery")
+    planner = SplinePlanner(m, PlannerOptions(N=8, timing=timing))
+    plan = planner.solve()
+    assert plan.ok
+    x = plan._warm["x"].copy()
+    p, _ = planner._with_reference(planner._params(m.start, 0.0), x)
+    tangents = planner._tangent_slice()
+    durations = slice(tangents.start - planner._n_T, tangents.start)
+    x[durations] /= 1.03                         # the same path, 3 % too fast
+    x[tangents] *= 1.03
+    assert planner._violation(x, p) > 1e-3
+
+    class CappedSolver:
+        def __call__(self, **args):
+            return {"x": x, "lam_x": np.zeros_like(x), "lam_g": np.zeros(planner.n_g)}
+
+        def stats(self):
+            return {"return_status": "Maximum_Iterations_Exceeded", "iter_count": 60, "success": False}
+
+    repaired = planner._run(CappedSolver(), p, {})
+    assert repaired.ok, repaired.status
+    assert repaired.solver_status == "Maximum_Iterations_Exceeded"
+    assert _limits_hold(m, repaired)[0]
+    assert np.allclose(repaired.control_points, plan.control_points)
+    assert repaired.robustness == pytest.approx(plan.robustness, abs=0.02)
