@@ -188,9 +188,11 @@ class Plan:
 
 
 class SplinePlanner:
-    def __init__(self, mission: Mission, options: PlannerOptions = PlannerOptions()):
+    def __init__(self, mission: Mission, options: PlannerOptions = PlannerOptions(), fall_back: bool = True):
+        """fall_back: a verified cold solve that fails tries `_fallback_options` (False for
+        those fallback planners themselves)."""
         t_build = time.perf_counter()
-        self.mission, self.opt = mission, options
+        self.mission, self.opt, self.fall_back = mission, options, fall_back
         self.d = mission.dim
         self.timing = make_timing(mission, options)
         self.gamma = getattr(self.timing, "gamma", None)
@@ -205,7 +207,7 @@ class SplinePlanner:
                                   self.gamma or default_gamma(mission.limits), options.delta, clearance,
                                   free_timing=self.timing.has_duration_variables and options.spline == "catmull_rom")
         self.N = int(options.N) if options.N else self.automatic_N()
-        self._grown: SplinePlanner | None = None   # the same planner with more points (solve())
+        self._fallbacks: dict = {}     # name -> the planners of _fallback_options, built on demand
         self._peers: tuple = ()                       # the other vehicles' plans (solve(peers=))
         self._build()
         self.build_time = time.perf_counter() - t_build
@@ -595,21 +597,41 @@ class SplinePlanner:
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
         best.guess_time, best.solve_time = guess_time, spent
-        if not best.ok and verify and x0 is None and self.opt.N is None and self.N + N_GROWTH <= N_MAX:
-            # automatic N was too small for every candidate: one more try with N_GROWTH more
-            # points (the larger NLP is built once, on demand; its build counts as solve time)
+        if best.ok or not verify or x0 is not None:
+            return best
+        # every candidate failed: the larger or freer NLPs of `_fallback_options`, in turn (each
+        # built once, on demand; its build counts as solve time); the first ok plan, else the
+        # most robust
+        for key, options in self._fallback_options():
             t_build = time.perf_counter()
-            if self._grown is None:
-                self._grown = SplinePlanner(self.mission, replace(self.opt, N=self.N + N_GROWTH))
+            if key not in self._fallbacks:
+                self._fallbacks[key] = SplinePlanner(self.mission, options, fall_back=False)
             built = time.perf_counter() - t_build
-            retry = self._grown.solve(start, t0, done=done, verify=True, first_duration=first_duration,
-                                      start_velocity=start_velocity, peers=self._peers)
+            retry = self._fallbacks[key].solve(start, t0, done=done, verify=True, first_duration=first_duration,
+                                               start_velocity=start_velocity, peers=self._peers)
             retry.guess_time += best.guess_time
             retry.solve_time += best.solve_time + built
             if retry.ok or retry.robustness > best.robustness:
-                return retry
-            best.solve_time = retry.solve_time
+                best = retry
+            else:
+                best.solve_time = retry.solve_time
+            if best.ok:
+                break
         return best
+
+    def _fallback_options(self) -> list[tuple[str, PlannerOptions]]:
+        """What a verified cold solve tries when every candidate failed: with automatic N,
+        N_GROWTH more points (N was too small for the tour); with free timing, free tangents
+        at the same N (HermiteTiming: a segment can then leave and reach its control points at
+        the speeds a tight deadline needs). A fallback planner has none of its own."""
+        out = []
+        if not self.fall_back:
+            return out
+        if self.opt.N is None and self.N + N_GROWTH <= N_MAX:
+            out.append(("more points", replace(self.opt, N=self.N + N_GROWTH)))
+        if self.opt.timing == "free" and self.opt.spline == "catmull_rom":
+            out.append(("free tangents", replace(self.opt, timing="hermite", N=self.N)))
+        return out
 
     def _run(self, solver, p, args, verify: bool = True, relinearise: bool = True) -> Plan:
         t_solve = time.perf_counter()

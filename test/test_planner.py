@@ -316,3 +316,26 @@ def test_an_iterate_just_outside_the_limits_is_slowed_down_into_them(timing):
     assert _limits_hold(m, repaired)[0]
     assert np.allclose(repaired.control_points, plan.control_points)
     assert repaired.robustness == pytest.approx(plan.robustness, abs=0.02)
+
+
+def test_a_mission_free_timing_fails_falls_back_to_free_tangents():
+    """sequenced:4225537697 (random family, seed 0 batch): free timing fails it at automatic N
+    and at N + 3; free tangents at the same N satisfy it. The fallback planners are built once."""
+    from stl_planner.random_missions import generate
+
+    m = generate("sequenced", 4225537697).mission
+    planner = SplinePlanner(m, options_for(m))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    assert plan.timing == "hermite" and len(plan.times) == planner.N
+    assert set(planner._fallbacks) == {"more points", "free tangents"}
+    assert not any(fallback._fallback_options() for fallback in planner._fallbacks.values())
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+
+
+def test_fallbacks_are_only_for_verified_cold_solves_of_their_own_options():
+    m = mission("timed_delivery")
+    assert [key for key, _ in SplinePlanner(m, PlannerOptions(N=8))._fallback_options()] == ["free tangents"]
+    assert [key for key, _ in SplinePlanner(m, PlannerOptions(timing="hermite"))._fallback_options()] == ["more points"]
+    assert SplinePlanner(m, PlannerOptions(N=8, timing="centripetal"))._fallback_options() == []
