@@ -39,7 +39,7 @@ from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLE
                          spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, HermiteTiming,
-                     RestToRestTiming, Timing, segment_limit_ratios)
+                     RestToRestTiming, Timing)
 
 SPLINE_KINDS = ("catmull_rom", "rest_to_rest")
 N_MIN_USER, N_MIN, N_MAX = 2, 4, 40   # control points: any N the user sets, automatic N's range
@@ -707,13 +707,15 @@ class SplinePlanner:
 
     def _stretched(self, x, p) -> np.ndarray | None:
         """x slowed down just enough for its spline to be within the limits: every duration
-        times the largest ratio of `segment_limit_ratios` (the constraints' own bounds), every
+        times the largest of the timing's `limit_ratios` (the constraints' own bounds), every
         free tangent divided by it. From rest that is a pure time scaling (speeds scale with
         1/s, accelerations with 1/s^2, the path and its Bezier hulls stay); None for a timing
-        without duration variables or an iterate further out than LIMIT_REPAIR_MAX."""
+        that cannot say (centripetal, rest-to-rest) or an iterate further out than
+        LIMIT_REPAIR_MAX."""
         if not self._n_T or not np.all(np.isfinite(x)):
             return None
-        factor = float(np.max(segment_limit_ratios(self._spline_of(x, p), self.mission.limits)))
+        ratios = self.timing.limit_ratios(self._spline_of(x, p))
+        factor = -math.inf if ratios is None else float(np.max(ratios))
         if not 1.0 < factor <= LIMIT_REPAIR_MAX:
             return None
         x = x.copy()

@@ -90,6 +90,12 @@ class Timing:
     def scale_guess(self, points, durations, v0) -> np.ndarray:
         return durations
 
+    def limit_ratios(self, spline) -> np.ndarray | None:
+        """Per segment, how far the numeric spline is outside the limits as its limit rows
+        bound them (<= 1: within), for slowing down an iterate just outside them; None if this
+        timing cannot say."""
+        return None
+
     def positions(self, q, times, durations, v0, fractions) -> list:
         """[(time, position)] of the spline at each fraction of every segment (symbolic): where
         fleets check their separation from other vehicles' plans (separation.py)."""
@@ -172,6 +178,9 @@ class FreeTiming(Timing):
 
     def boundary(self, start_velocity):
         return start_velocity, np.zeros_like(start_velocity)
+
+    def limit_ratios(self, spline) -> np.ndarray:
+        return segment_limit_ratios(spline, self.limits)
 
     def scale_guess(self, points, durations, v0) -> np.ndarray:
         """Stretch each segment of the guess until the spline is within the limits (speeds

@@ -339,3 +339,17 @@ def test_fallbacks_are_only_for_verified_cold_solves_of_their_own_options():
     assert [key for key, _ in SplinePlanner(m, PlannerOptions(N=8))._fallback_options()] == ["free tangents"]
     assert [key for key, _ in SplinePlanner(m, PlannerOptions(timing="hermite"))._fallback_options()] == ["more points"]
     assert SplinePlanner(m, PlannerOptions(N=8, timing="centripetal"))._fallback_options() == []
+
+
+def test_a_rest_to_rest_iterate_outside_the_limits_is_reported_not_repaired():
+    """Only the timings whose limit rows are Bezier bounds can say how far out an iterate is;
+    a rest-to-rest one (its limits are (2.34)/(2.35)) stays infeasible, without an error."""
+    m = mission("timed_delivery")
+    planner = SplinePlanner(m, PlannerOptions(spline="rest_to_rest", N=8))
+    plan = planner.solve()
+    x = plan._warm["x"].copy()
+    p, _ = planner._with_reference(planner._params(m.start, 0.0), x)
+    x[slice(planner._tangent_slice().start - planner._n_T, planner._tangent_slice().start)] /= 1.03
+    assert planner._violation(x, p) > 1e-3
+    assert planner._stretched(x, p) is None
+    assert planner._plan_from(x, p, "Maximum_Iterations_Exceeded", 60, 0.01, False).status == "Maximum_Iterations_Exceeded"
