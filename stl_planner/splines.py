@@ -1,8 +1,8 @@
 """The spline classes the planner places control points on (numpy; no solver involved).
 
 Each is defined by control points q_0..q_{N-1} and their time stamps t_0..t_{N-1} (a Hermite
-spline also by its tangents), so anyone can rebuild a plan from those arrays. Before t_0 and after t_{N-1} a spline holds its end
-position with zero velocity (the vehicle hovers there).
+spline also by its tangents), so anyone can rebuild a plan from those arrays. Before t_0 and
+after t_{N-1} a spline holds its end position with zero velocity (the vehicle hovers there).
 
 * `CatmullRomSpline`: centripetal Catmull-Rom (section 2.4.2), segment i interpolates q_i, q_{i+1}
   on [t_i, t_{i+1}]. The virtual end points mirror their neighbours, P_-1 = 2 q_0 - q_1 and
