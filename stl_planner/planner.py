@@ -541,7 +541,9 @@ class SplinePlanner:
 
         warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
         warm solve not give a satisfying plan, a cold solve from the planner's own guess follows
-        (solve_time then counts both). x0: a primal start to use instead of the guess.
+        (solve_time then counts both). x0: a primal start near a solution (online: the
+        current plan shifted past its flown points), solved warm without multipliers, then cold
+        from the same start if that is not ok; it replaces the planner's own guess.
         done: one flag per top-level conjunct (`self.conjuncts`); 1 switches it off.
         verify: check the plan's exact robustness (over the formula from t0); an online caller
         that checks flown history + plan itself passes False.
@@ -562,11 +564,19 @@ class SplinePlanner:
         self._peers = tuple(peers)
         p = self._params(start, t0, done, first_duration, start_velocity)
         args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
+        # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
+        # past its flown points (online), from which the warm solver's small barrier parameter
+        # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
         if warm is not None and warm._warm is not None:
-            p_warm, x_warm = self._with_reference(p, warm._warm["x"], first_duration)
+            x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
+        elif x0 is not None:
+            x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)
+        else:
+            x_warm = None
+        if x_warm is not None:
+            p_warm, x_warm = self._with_reference(p, x_warm, first_duration)
             p_warm = self._with_peers(p_warm, x_warm)
-            plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, lam_x0=warm._warm["lam_x"],
-                                                      lam_g0=warm._warm["lam_g"]), verify)
+            plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
             plan.warm_started = True
             budget = self.opt.max_wall_time_s
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):

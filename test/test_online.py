@@ -140,3 +140,20 @@ def test_hermite_timing_replans_follow_a_vehicle_along_its_plan():
     r = online.replan(6.0, p[0])
     assert r.accepted and r.predicted_robustness > 0
     assert np.allclose(r.plan.control_points[0], p[0]) and np.allclose(r.plan.tangents[0], v[0], atol=1e-6)
+
+
+def test_a_replan_past_flown_points_is_solved_warm_from_the_shifted_plan():
+    """Past a control point the shifted plan starts the warm solver (small barrier parameter,
+    no multipliers): here 15 IPOPT iterations, where a cold start from it took 43 (and 3
+    against 13-33 on many_target_3d in lockstep)."""
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    first = online.replan(0.0, m.start).plan
+    spline = first.make_spline()
+    t = 6.5                                  # two control points flown, A visited
+    assert first.times[2] < t < first.times[3]
+    for s in np.arange(0.1, t, 0.1):
+        online.observe(s, spline(s)[0])
+    r = online.replan(t, spline(t)[0])
+    assert r.accepted and r.predicted_robustness > 0 and r.settled == {"F[0,10] A": "satisfied"}
+    assert r.plan.warm_started and r.plan.iterations < 30, r.plan.iterations
