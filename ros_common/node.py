@@ -188,6 +188,12 @@ def _run_node(node_class, args, interrupted: list) -> None:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ExternalShutdownException:   # SIGTERM (rclpy's handler), or shut down from elsewhere
         pass
+    except RCLError:
+        # rclpy's SIGTERM handler shuts the context down from its own thread: between the loop's
+        # check and the wait, spin_once then fails to make its timeout timer ("the given
+        # context is not valid"), which exited 1 with a traceback
+        if executor.context.ok():
+            raise
     finally:
         executor.shutdown(timeout_sec=0.0)
         node.destroy_node()

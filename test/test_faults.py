@@ -921,3 +921,32 @@ def test_run_node_defers_an_interrupt_that_lands_while_its_executor_is_made(monk
     ros_main.run_node(Quiet, args=[])
     gc.collect()
     assert not spun and "Traceback" not in capfd.readouterr().err
+
+
+def test_run_node_ends_cleanly_when_sigterm_shuts_the_context_down_mid_spin(monkeypatch, capfd):
+    """rclpy's SIGTERM handler shuts the context down from its own thread; landing between the
+    spin loop's check and the wait, spin_once raised RCLError making its timeout timer and the
+    node exited 1 with a traceback (seen: `kill -TERM` to a lockstep mpc_node). Here the
+    shutdown lands exactly there."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ros_common import node as ros_main
+
+    spins = []
+    real = SingleThreadedExecutor.spin_once
+
+    def spin_once(self, timeout_sec=None):
+        spins.append(timeout_sec)
+        if len(spins) == 3:
+            self.context.shutdown()          # as rclpy's SIGTERM handler does, from elsewhere
+        return real(self, timeout_sec=timeout_sec)
+
+    monkeypatch.setattr(SingleThreadedExecutor, "spin_once", spin_once)
+
+    class Idle(Node):
+        def __init__(self):
+            super().__init__("idle_until_sigterm")
+
+    ros_main.run_node(Idle, args=[])
+    assert len(spins) == 3
+    assert "Traceback" not in capfd.readouterr().err
