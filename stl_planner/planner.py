@@ -173,9 +173,7 @@ class Plan:
     @property
     def boundary(self) -> dict:
         """What the spline needs besides points and times (end velocities, or tangents)."""
-        if self.tangents is not None:
-            return {"tangents": self.tangents}
-        return {"start_velocity": self.start_velocity, "end_velocity": self.end_velocity}
+        return spline_arguments(self.start_velocity, self.end_velocity, self.tangents)
 
     def to_dict(self) -> dict:
         return {"spline": self.spline, "control_points": self.control_points.tolist(),
@@ -185,6 +183,14 @@ class Plan:
                 "iterations": self.iterations, "solve_time_s": self.solve_time,
                 "epsilon": self.epsilon, "gamma": self.gamma, "k": self.k, "timing": self.timing,
                 **({} if self.tangents is None else {"tangents": self.tangents.tolist()})}
+
+
+def spline_arguments(start_velocity, end_velocity, tangents) -> dict:
+    """make_spline's keyword arguments besides points and times: a Hermite spline's tangents, or
+    a Catmull-Rom spline's end velocities."""
+    if tangents is not None:
+        return {"tangents": tangents}
+    return {"start_velocity": start_velocity, "end_velocity": end_velocity}
 
 
 class SplinePlanner:
@@ -427,8 +433,12 @@ class SplinePlanner:
     def _unsafe_index(self) -> int:
         return self._tangent_slice().stop
 
+    def _duration_slice(self) -> slice:
+        k = (self.N - 1) * self.d + len(self._aux_tasks)
+        return slice(k, k + self._n_T)
+
     def _tangent_slice(self) -> slice:
-        k = (self.N - 1) * self.d + len(self._aux_tasks) + self._n_T
+        k = self._duration_slice().stop
         return slice(k, k + self._n_M)
 
     def _start_velocity(self, p) -> np.ndarray:
@@ -446,11 +456,12 @@ class SplinePlanner:
         the last one, and the flight slows down without end)."""
         if not self._n_T:
             return p, x
-        nq, na = (self.N - 1) * self.d, len(self._aux_tasks)
+        durations = self._duration_slice()
+        first = durations.start
         p, x = p.copy(), np.array(x, float)
         if first_duration is not None:
-            x[nq + na] = np.clip(first_duration, self._lbx[nq + na], self._ubx[nq + na])
-        p[self._T_ref_slice()] = x[nq + na:nq + na + self._n_T]
+            x[first] = np.clip(first_duration, self._lbx[first], self._ubx[first])
+        p[self._T_ref_slice()] = x[durations]
         return p, x
 
     def _pack(self, points, durations, aux, p) -> np.ndarray:
@@ -516,11 +527,10 @@ class SplinePlanner:
         Q = x[:nq].reshape(self.N - 1, self.d)
         passed = min(passed, self.N - 2)
         x[:nq] = np.vstack([Q[passed:], np.repeat(Q[-1:], passed, axis=0)]).ravel()
-        if self.timing.has_duration_variables:
-            na = len(self._aux_tasks)
-            T = x[nq + na:nq + na + self.N - 1]
-            lowest = self._lbx[nq + na:nq + na + passed]
-            x[nq + na:nq + na + self.N - 1] = np.concatenate([T[passed:], lowest])
+        if self._n_T:
+            durations = self._duration_slice()
+            lowest = self._lbx[durations][:passed]
+            x[durations] = np.concatenate([x[durations][passed:], lowest])
         if self._n_M:        # the passed points' tangents go with them; the repeated end rests
             M = x[self._tangent_slice()].reshape(self.N - 2, self.d)
             x[self._tangent_slice()] = np.vstack([M[passed:], np.zeros((passed, self.d))]).ravel()
@@ -683,7 +693,7 @@ class SplinePlanner:
         points, times, boundary, tangents = self._spline_arrays(x, p)
         aux = x[nq:nq + len(self._aux_tasks)]
         smooth = float(self._rho(x, p))
-        spline_args = boundary if tangents is None else {"tangents": tangents}
+        spline_args = spline_arguments(**boundary, tangents=tangents)
         if not verify:
             rho, relaxed = math.nan, None
         elif np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
@@ -730,8 +740,7 @@ class SplinePlanner:
             return None
         x = x.copy()
         factor *= 1.0 + 1e-6
-        nT = slice(self._tangent_slice().start - self._n_T, self._tangent_slice().start)
-        x[nT] *= factor
+        x[self._duration_slice()] *= factor
         x[self._tangent_slice()] /= factor
         return np.clip(x, self._lbx, self._ubx)
 
@@ -748,7 +757,7 @@ class SplinePlanner:
 
     def _spline_of(self, x, p):
         points, times, boundary, tangents = self._spline_arrays(x, p)
-        return make_spline(self.timing.spline, points, times, **(boundary if tangents is None else {"tangents": tangents}))
+        return make_spline(self.timing.spline, points, times, **spline_arguments(**boundary, tangents=tangents))
 
     def _peer_distance(self, points, times, spline_args) -> float:
         """The dense spline's smallest distance to the peers' plans, from its start to the

@@ -297,8 +297,7 @@ def test_an_iterate_just_outside_the_limits_is_slowed_down_into_them(timing):
     assert plan.ok
     x = plan._warm["x"].copy()
     p, _ = planner._with_reference(planner._params(m.start, 0.0), x)
-    tangents = planner._tangent_slice()
-    durations = slice(tangents.start - planner._n_T, tangents.start)
+    tangents, durations = planner._tangent_slice(), planner._duration_slice()
     x[durations] /= 1.03                         # the same path, 3 % too fast
     x[tangents] *= 1.03
     assert planner._violation(x, p) > 1e-3
@@ -349,7 +348,7 @@ def test_a_rest_to_rest_iterate_outside_the_limits_is_reported_not_repaired():
     plan = planner.solve()
     x = plan._warm["x"].copy()
     p, _ = planner._with_reference(planner._params(m.start, 0.0), x)
-    x[slice(planner._tangent_slice().start - planner._n_T, planner._tangent_slice().start)] /= 1.03
+    x[planner._duration_slice()] /= 1.03
     assert planner._violation(x, p) > 1e-3
     assert planner._stretched(x, p) is None
     assert planner._plan_from(x, p, "Maximum_Iterations_Exceeded", 60, 0.01, False).status == "Maximum_Iterations_Exceeded"
