@@ -29,7 +29,10 @@ Ctrl-C during a solve: OSQP installs its own SIGINT handler while it iterates, s
 landing there never reaches the process's handler; OSQP stops with status "interrupted" and
 CasADi raises (printing every input of the QP on stderr). `solve` swallows that print, reports
 the tick as failed with status "interrupted", and raises SIGINT again once OSQP has restored the
-process's handler, so the interrupt ends the program exactly as one landing anywhere else.
+process's handler, so the interrupt ends the program exactly as one landing anywhere else. That
+is for an MPC run in a process that does not hold SIGINT (stl-mission, scripts): a signal
+landing after OSQP's last look at its flag is lost there. The node executables hold SIGINT, so
+OSQP never sees it (ros_common/interrupts.py).
 """
 import contextlib
 import io

@@ -15,6 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from .interrupts import sigint_held, take_held_sigint
 from .params import Spec, usage
 
 RCLError = _rclpy.RCLError
@@ -145,7 +146,10 @@ def run_node(node_class, args=None) -> None:
     printed AttributeError tracebacks at exit (seen after Ctrl-C in `ros2 run` and `ros2
     launch`), or came out of spin() as rclpy's RuntimeError while a message was converted; and
     rclpy's own SIGINT handler shut the context down under a constructor that was still making
-    entities. Now a node is made, spun and ended whole; a second SIGINT is noted and ignored."""
+    entities. Now a node is made, spun and ended whole; a second SIGINT is noted and ignored.
+
+    Run from the package's executables, SIGINT is held (ros_common.interrupts): no handler runs,
+    and the spin loop takes the pending signal at its next turn, so no solver can swallow it."""
     argv = sys.argv if args is None else args
     if wants_help(argv):
         specs = getattr(sys.modules[node_class.__module__], "PARAMETERS", {})
@@ -181,10 +185,17 @@ def _run_node(node_class, args, interrupted: list) -> None:
     except KeyboardInterrupt:           # not from this SIGINT handler (it raises nothing)
         shutdown()
         return
+    held = sigint_held()
+
+    def interrupt_noted() -> bool:
+        if held and take_held_sigint():
+            interrupted.append(signal.SIGINT)
+        return bool(interrupted)
+
     executor = SingleThreadedExecutor()
     try:
         executor.add_node(node)
-        while not interrupted and executor.context.ok():
+        while not interrupt_noted() and executor.context.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ExternalShutdownException:   # SIGTERM (rclpy's handler), or shut down from elsewhere
         pass

@@ -10,7 +10,7 @@ one on 2 cores), stops when the mission horizon is over (or on Ctrl-C), closes t
 writes the report, computed from the bag by stl_planner.analysis (so stl-analyze agrees).
 
 Where the planner runs (`--planner-executor`): `process` (the default in real time) starts
-planner_node as a process of its own (`python -m stl_planner.planner_node`, same ROS domain), so
+planner_node as a process of its own (`python -m stl_planner.executables planner_node`, same ROS domain), so
 no planner solve, and no serialising of its references, can delay an MPC tick or a
 simulator step, which spin on this process's executor; `thread` gives planner_node an executor
 in a thread of this process (IPOPT releases the GIL, but building and serialising the plan's
@@ -180,7 +180,7 @@ class PlannerWatch(NodeWithoutPublisherEvents):
 
 
 class PlannerProcess:
-    """planner_node as a process of its own (python -m stl_planner.planner_node), in the same
+    """planner_node as a process of its own (python -m stl_planner.executables planner_node), in the same
     ROS domain, its parameters from a parameter file (typed as YAML)."""
 
     def __init__(self, parameters: dict, domain_id: int):
@@ -190,7 +190,7 @@ class PlannerProcess:
         self.params_file = self.workdir / "planner_params.yaml"
         self.params_file.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": parameters}}))
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-        self.proc = subprocess.Popen([sys.executable, "-m", "stl_planner.planner_node", "--ros-args",
+        self.proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "planner_node", "--ros-args",
                                       "--params-file", str(self.params_file)], env=env)
 
     def check(self):

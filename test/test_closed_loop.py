@@ -133,11 +133,11 @@ def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     cfg = ROOT / "config"
     common = ["-p", "use_sim_time:=true"]
-    mpc = [sys.executable, "-m", "mpc_tracker.mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
+    mpc = [sys.executable, "-m", "stl_planner.executables", "mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
            *common, "-p", "run_on_odometry:=true", "-p", f"mission:={SHORT}"]
-    planner = [sys.executable, "-m", "stl_planner.planner_node", "--ros-args", "--params-file",
+    planner = [sys.executable, "-m", "stl_planner.executables", "planner_node", "--ros-args", "--params-file",
                str(cfg / "planner.yaml"), *common, "-p", f"mission:={SHORT}"]
-    sim = [sys.executable, "-m", "crazyflie_sim.sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
+    sim = [sys.executable, "-m", "stl_planner.executables", "sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
            "-p", "lockstep:=true", "-p", "initial_position:=[-1.0, -1.0, 0.5]"]
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)

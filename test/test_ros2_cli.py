@@ -297,34 +297,14 @@ def wait_for(predicate, timeout: float, what: str, groups=()):
         time.sleep(0.01)
 
 
-# Node failures on SIGINT that depend on where the signal lands (seen here, each a race of rclpy's
-# SIGINT handling, which shuts the context down from its own thread, with the node's main thread).
-# A strict xfail cannot hold a race (it passes most runs), so a case that hits one of these is
-# reported as xfail naming it; any other failure fails.
-KNOWN_RACES = {
-    r"RuntimeError: Unable to convert call argument '0' to Python object":
-        "rclpy.spin() raised RuntimeError from Subscription.take_message "
-        "(rclpy.executors._take_subscription): the SIGINT landed while a message was converted",
-    r"RCLError.*context is (invalid|not valid)":
-        "RCLError on the context rclpy's SIGINT handler shut down, while __init__ still created "
-        "entities (create_publisher/create_timer) or a publish ran outside LastLine",
-}
-
-
 def judge(results: list):
-    """results: (name, exit code, output, failed). Pass, xfail on a known race (naming the
-    process and the exact line), or fail with the output."""
-    known = []
+    """results: (name, exit code, output, failed): fail with the output of the first that failed.
+    (Until the executables held SIGINT, races of where the signal landed were reported as xfail
+    here: rclpy's SIGINT handler shutting the context down under the main thread, and OSQP's
+    handler taking the signal. Neither can happen now: ros_common.interrupts.)"""
     for n, rc, out, bad in results:
-        if not bad:
-            continue
-        hits = [(re.search(f".*{pattern}.*", out).group(0).strip(), text)
-                for pattern, text in KNOWN_RACES.items() if re.search(pattern, out)]
-        if not hits:
+        if bad:
             raise AssertionError(f"{n} exited with {rc} after SIGINT:\n{out[-6000:]}")
-        known.append(f"{n} exited with {rc}: {hits[0][1]}: {hits[0][0]}")
-    if known:
-        pytest.xfail("known SIGINT race: " + "; ".join(known))
 
 
 def ros2_run_failed(rc: int, out: str) -> bool:

@@ -1,0 +1,31 @@
+"""Ctrl-C that no solver can swallow.
+
+OSQP (the MPC's QP) and IPOPT (the planner's NLP) swap in their own SIGINT handler while they
+iterate and put the process's back when they return. A SIGINT landing in there after the
+solver's last look at its flag is taken by the solver's handler and lost: the node never hears
+it and runs on (about 1 Ctrl-C in 400 in a tight loop here; 3 of 10 suite runs failed a `ros2
+run` Ctrl-C test). Blocking SIGINT only in the main thread around a solve is not enough: the
+kernel then hands the signal to any other thread that has it unblocked (numpy's OpenBLAS pool,
+started at import; the DDS threads, started by rclpy.init), which runs the solver's handler all
+the same.
+
+So the node executables hold SIGINT (`hold_sigint`) before they import anything that starts a
+thread: every thread inherits the blocked mask, no handler ever runs, and the signal waits in
+the process's pending set until the spin loop takes it (`take_held_sigint`) between callbacks.
+This module imports nothing but `signal`, so that holding it comes first."""
+import signal
+
+
+def hold_sigint() -> None:
+    """Block SIGINT in the calling thread and so in every thread it starts from now on."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def sigint_held() -> bool:
+    """Whether SIGINT is blocked in the calling thread (hold_sigint ran before it)."""
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+
+
+def take_held_sigint() -> bool:
+    """Whether a held SIGINT is pending (for the process or this thread); takes it if so."""
+    return signal.sigtimedwait({signal.SIGINT}, 0) is not None

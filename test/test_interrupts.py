@@ -1,0 +1,166 @@
+"""A Ctrl-C no solver can swallow (ros_common.interrupts): the node executables hold SIGINT in
+every thread, so a solver's own SIGINT handler, swapped in during a solve, never runs, and the
+spin loop takes the pending signal between callbacks.
+
+The defect (about 3 in 10 suite runs): OSQP's handler took a SIGINT that landed after its last
+look at its flag, and `ros2 run stl_planner mpc_node` ran on after Ctrl-C. Each test runs its
+node in a process of its own, so this pytest process keeps its own SIGINT."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from rosutil import domain_id
+
+ROOT = Path(__file__).resolve().parent.parent
+SIGINT_BIT = 1 << (signal.SIGINT - 1)
+
+
+def _env(offset: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str((domain_id() + offset) % 200 + 20),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+
+
+def _read_until(proc, marker: str, timeout: float) -> str:
+    """The process's output up to the first line holding `marker` (AssertionError if it ends or
+    the deadline passes first)."""
+    out, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out.append(line)
+        if marker in line:
+            return "".join(out)
+    raise AssertionError(f"no {marker!r} in the output:\n{''.join(out)}")
+
+
+def _threads_without_sigint_blocked(pid: int) -> list:
+    """The threads of `pid` whose signal mask lets SIGINT in (from /proc/PID/task/*/status)."""
+    open_threads = []
+    for status in Path(f"/proc/{pid}/task").glob("*/status"):
+        try:
+            fields = dict(line.split(":", 1) for line in status.read_text().splitlines() if ":" in line)
+        except FileNotFoundError:           # the thread ended meanwhile
+            continue
+        if not int(fields["SigBlk"].strip(), 16) & SIGINT_BIT:
+            open_threads.append(f"{fields['Name'].strip()} ({status.parent.name})")
+    return open_threads
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("node", ["sim_node", "mpc_node", "planner_node"])
+def test_every_thread_of_a_node_executable_holds_sigint_and_ctrl_c_ends_it(node):
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", node], cwd=ROOT,
+                            env=_env(3), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = _read_until(proc, "[INFO]", 90)
+        threads = list((Path(f"/proc/{proc.pid}/task")).iterdir())
+        assert len(threads) > 1, "the node runs a single thread: nothing here to check"
+        assert _threads_without_sigint_blocked(proc.pid) == [], out
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0, out + rest
+        assert "Traceback" not in out + rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+# A node whose callback does what OSQP does in the window of the defect: its own handler swapped
+# in, a SIGINT arriving (after the solver's last look at its flag), the node's handler put back.
+# The sleep gives a delivered signal every chance to reach the swapped-in handler.
+SWALLOWING_NODE = textwrap.dedent("""
+    import os, signal, sys, time
+    from ros_common.interrupts import hold_sigint
+    if sys.argv[1] == "held":
+        hold_sigint()
+    import numpy                                  # its thread pool starts here
+    from rclpy.node import Node
+    from ros_common.node import run_node
+
+    class SwapsInItsOwnHandler(Node):
+        def __init__(self):
+            super().__init__("swaps_in_its_own_handler")
+            self.ticks = 0
+            self.create_timer(0.01, self.tick)
+
+        def tick(self):
+            self.ticks += 1
+            if self.ticks != 3:
+                return
+            swallowed = []
+            node_handler = signal.signal(signal.SIGINT, lambda *_: swallowed.append(1))
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            signal.signal(signal.SIGINT, node_handler)
+            print("swallowed" if swallowed else "not swallowed", flush=True)
+
+    run_node(SwapsInItsOwnHandler)
+    print("ended", flush=True)
+""")
+
+
+@pytest.mark.timeout(120)
+def test_a_sigint_landing_while_a_solver_handler_is_in_is_not_lost_when_held():
+    proc = subprocess.Popen([sys.executable, "-c", SWALLOWING_NODE, "held"], cwd=ROOT, env=_env(4),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert "not swallowed" in out and "ended" in out and proc.returncode == 0, out
+
+
+@pytest.mark.timeout(120)
+def test_without_the_hold_the_swapped_in_handler_takes_the_sigint():
+    """The model of the defect above is faithful: not held, the signal is lost to the handler
+    swapped in (the node then runs on; it is killed here)."""
+    proc = subprocess.Popen([sys.executable, "-c", SWALLOWING_NODE, "not held"], cwd=ROOT, env=_env(5),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = _read_until(proc, "swallowed", 90)
+        assert "not swallowed" not in out, out
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+OSQP_SOLVE = textwrap.dedent("""
+    import sys
+    from ros_common.interrupts import hold_sigint, take_held_sigint
+    hold_sigint()
+    sys.path.insert(0, "test")
+    import numpy as np
+    from mpc_tracker.mpc import DoubleIntegratorMPC, Limits, MPCConfig
+    from test_faults_interrupt import interrupt_inside_osqp
+
+    # OSQP iterating long enough that the signal is surely sent inside its solve
+    options = {"osqp": {"verbose": False, "eps_abs": 1e-14, "eps_rel": 1e-14, "max_iter": 20000,
+                        "check_termination": 0, "polish": False, "scaling": 0}}
+    mpc = DoubleIntegratorMPC(MPCConfig(solver_options=options))
+    N = mpc.N
+    sol, inside = interrupt_inside_osqp(lambda: mpc.solve(
+        np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0]), np.tile([1.0, 0.0, 0.5], (N + 1, 1)),
+        np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), Limits()))
+    print(f"inside={inside} status={sol.status} pending={take_held_sigint()}")
+""")
+
+
+@pytest.mark.timeout(120)
+def test_osqp_cannot_take_a_held_sigint():
+    """The real solver: a SIGINT sent while OSQP's handler is installed stays pending for the
+    node (not held, OSQP stops with "interrupted": test_faults_interrupt.py)."""
+    done = subprocess.run([sys.executable, "-c", OSQP_SOLVE], cwd=ROOT, env=_env(6),
+                          capture_output=True, text=True, timeout=100)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "inside=True status=" in done.stdout and "status=interrupted" not in done.stdout, done.stdout
+    assert "pending=True" in done.stdout, done.stdout
