@@ -12,6 +12,7 @@ best smooth robustness.
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,30 +33,38 @@ class Goal:
     guards: tuple = ()   # boxes to keep out of until this goal is reached (phi U psi, phi = !R)
 
 
-class _TargetBox(stl.Semantics):
-    """A box where a state formula holds, if any: a positive atom's box, the intersection of a
-    conjunction's boxes (or its first, if they do not meet), a disjunction's first box."""
+MAX_ALTERNATIVES = 16   # alternatives of one group the first stage may choose from
+
+
+class _TargetBoxes(stl.Semantics):
+    """The boxes where a state formula holds, one per way of making it true: a positive atom's
+    box; a disjunction's boxes, each (F (A | B) can be met in A or in B); a conjunction's
+    intersections that are not empty (or its first box, if none is)."""
 
     def __init__(self, regions: dict):
         self.regions = regions
 
-    def atom(self, atom: stl.Atom) -> Box | None:
-        return None if atom.negated else self.regions[atom.region]
+    def atom(self, atom: stl.Atom) -> list[Box]:
+        return [] if atom.negated else [self.regions[atom.region]]
 
-    def disjunction(self, values: list) -> Box | None:
-        return next((box for box in values if box is not None), None)
+    def disjunction(self, values: list) -> list[Box]:
+        return [box for boxes in values for box in boxes]
 
-    def conjunction(self, values: list) -> Box | None:
-        boxes = [box for box in values if box is not None]
-        if not boxes:
-            return None
-        lo = np.max([box.lo for box in boxes], axis=0)
-        hi = np.min([box.hi for box in boxes], axis=0)
-        return Box(lo, hi) if np.all(hi > lo) else boxes[0]
+    def conjunction(self, values: list) -> list[Box]:
+        choices = [boxes for boxes in values if boxes]
+        if not choices:
+            return []
+        met = []
+        for combination in itertools.islice(itertools.product(*choices), MAX_ALTERNATIVES):
+            lo = np.max([box.lo for box in combination], axis=0)
+            hi = np.min([box.hi for box in combination], axis=0)
+            if np.all(hi > lo):
+                met.append(Box(lo, hi))
+        return met or [choices[0][0]]
 
 
-def _target_box(state: stl.Formula, regions: dict) -> Box | None:
-    return state.evaluate(_TargetBox(regions))
+def _target_boxes(state: stl.Formula, regions: dict) -> list[Box]:
+    return state.evaluate(_TargetBoxes(regions))
 
 
 def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[list[list[Goal]]]:
@@ -72,19 +81,21 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
         alts = part.children if isinstance(part, stl.Junction) and part.op == "|" else (part,)
         options = []
         for alt in alts:
-            goals = []
+            # each task's goals, one per box it can be met in; the alternative's choices are
+            # their combinations (the first: every task's first box)
+            choices = []
             for task in stl.fragment_tasks(alt):
-                box = _target_box(task.state, regions)
-                if box is None:
+                boxes = _target_boxes(task.state, regions)
+                if not boxes:
                     continue
                 idx = tasks.index(task)
                 earliest, latest, dwell = task.visit()
                 guards = (tuple(regions[at.region] for at in stl.atoms(task.hold) if at.negated)
                           if task.hold is not None else ())
                 # (a negative dwell: repeated visits, scheduled by cycling, see _cycle)
-                goals.append(Goal(box, earliest, latest, dwell, idx, guards))
-            if goals:
-                options.append(goals)
+                choices.append([Goal(box, earliest, latest, dwell, idx, guards) for box in boxes])
+            if choices:
+                options += [list(goals) for goals in itertools.islice(itertools.product(*choices), MAX_ALTERNATIVES)]
         groups.append(options)
     return groups
 

@@ -62,6 +62,10 @@ SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (pla
 # The cap: 40 dropped stl-bench's centripetal two_target_25 to 0.149 and free-timing persistent
 # surveillance to 0.237 (from 0.230 and 0.300 at 60).
 COLD_ORACLES = (("quality-function", 60), ("probing", 300))
+# a guess within the limits that misses the formula by taking too long: its durations times
+# these, in turn, down to SQUEEZE_FLOOR of the time left (SplinePlanner._squeezed)
+GUESS_SQUEEZES = (0.9, 0.8, 0.7, 0.6)
+SQUEEZE_FLOOR = 0.9
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 MODES = ("robust", "boolean")
 
@@ -464,13 +468,14 @@ class SplinePlanner:
         p[self._T_ref_slice()] = x[durations]
         return p, x
 
-    def _pack(self, points, durations, aux, p) -> np.ndarray:
+    def _pack(self, points, durations, aux, p, squeeze: float = 1.0) -> np.ndarray:
         avals = [aux.get(self.tasks.index(task), 0.5 * (lo + hi))
                  for task, lo, hi in zip(self._aux_tasks, self._lbx[(self.N - 1) * self.d:],
                                          self._ubx[(self.N - 1) * self.d:])]
         parts = [points[1:].reshape(-1), np.array(avals, float)]
         if self.timing.has_duration_variables:
-            durations = self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
+            durations = squeeze * self.timing.scale_guess(points, np.asarray(durations, float),
+                                                          self._start_velocity(p))
             parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
             parts.append(self.timing.initial_tangents(points, parts[-1], self._start_velocity(p)))
         parts.append(np.zeros(self._n_unsafe + self._n_crowd))
@@ -499,7 +504,11 @@ class SplinePlanner:
 
     def _guesses(self, p) -> list[np.ndarray]:
         """Primal starts from the first stage, best first: its tours, and the greedy tour with
-        each dwell group moved last, ranked by smooth robustness less 10 x constraint violation."""
+        each dwell group moved last. Ranked by smooth robustness less 10 x constraint
+        violation, after those whose smooth robustness is positive.
+
+        A guess that misses the formula because it takes longer than the mission has left may
+        start squeezed instead (`_squeezed`)."""
         start, t0 = p[:self.d], float(p[self.d])
         flags = p[self.d + 1:self.d + 1 + len(self.conjuncts)]
         skip = {g for g in range(len(self.guess.groups)) if flags[g] > 0}
@@ -514,10 +523,35 @@ class SplinePlanner:
         for order in orders:
             pts, durs, aux = self.guess.build(start, t0, self.N, skip=skip, order=order)
             x = self._pack(pts, durs, aux, p)
-            scored.append((float(self._rho(x, p)) - 10.0 * self._violation(x, self._with_peers(p, x)),
-                           len(scored), x))
-        scored.sort(key=lambda item: (-item[0], item[1]))
-        return [x for _, _, x in scored]
+            rho = float(self._rho(x, p))
+            if rho <= 0:
+                x, rho = self._squeezed(pts, durs, aux, p, x, rho)
+            scored.append((rho > 0, rho - 10.0 * self._violation(x, self._with_peers(p, x)), len(scored), x))
+        scored.sort(key=lambda item: (not item[0], -item[1], item[2]))
+        return [x for *_, x in scored]
+
+    def _squeezed(self, pts, durs, aux, p, x, rho) -> tuple[np.ndarray, float]:
+        """A guess x within the limits that misses the formula (smooth robustness rho <= 0)
+        and takes longer than the mission has left: the same tour with its durations times the
+        first of GUESS_SQUEEZES that meets the formula (none shorter than SQUEEZE_FLOOR of the
+        time left), else x as it was. IPOPT then starts outside the limits, on the tour's
+        timing, and repairs the limits. From the guess within them, whose last goals were
+        past their deadline, it stopped at a local optimum that misses them
+        (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
+        horizon, smooth robustness -3.4). Squeezing every guess that missed the formula, or
+        squeezing it further, made sequenced random missions slower (p95 210 -> 303-350 ms)."""
+        if not self._n_T:
+            return x, rho
+        total = float(np.sum(x[self._duration_slice()]))
+        left = self.mission.horizon - float(p[self.d])
+        for factor in GUESS_SQUEEZES:
+            if factor * total < SQUEEZE_FLOOR * left:
+                break
+            squeezed = self._pack(pts, durs, aux, p, squeeze=factor)
+            squeezed_rho = float(self._rho(squeezed, p))
+            if squeezed_rho > 0:
+                return squeezed, squeezed_rho
+        return x, rho
 
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:

@@ -352,3 +352,38 @@ def test_a_rest_to_rest_iterate_outside_the_limits_is_reported_not_repaired():
     assert planner._violation(x, p) > 1e-3
     assert planner._stretched(x, p) is None
     assert planner._plan_from(x, p, "Maximum_Iterations_Exceeded", 60, 0.01, False).status == "Maximum_Iterations_Exceeded"
+
+
+def test_the_first_stage_meets_a_state_disjunction_in_either_of_its_boxes():
+    """F (A | B): the first stage took A, the disjunction's first box, always; stlpy's random
+    multitarget missions are written so (F (T1_1 | T1_2) & ...). Here only B, the nearer
+    one, can be reached by the deadline."""
+    from stl_planner.initial_guess import requirements
+
+    m = mission_from_dict({
+        "name": "near_or_far", "horizon": 8, "start": [1, 1], "workspace": {"min": [0, 0], "max": [10, 10]},
+        "limits": {"velocity": 1.0, "acceleration": 0.5},
+        "regions": {"A": {"min": [8, 8], "max": [9, 9]}, "B": {"min": [3, 1], "max": [4, 2]}},
+        "spec": "F[0,8] (A | B)"})
+    planner = SplinePlanner(m, options_for(m))
+    (group,) = requirements(planner.rest, planner.tasks, m.regions)
+    assert [alt[0].box for alt in group] == [m.regions["A"], m.regions["B"]]
+    assert planner.guess.tours(np.asarray(m.start, float), 0.0)[0] == [(0, 1)]
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+
+
+def test_a_guess_that_meets_the_deadlines_only_faster_than_the_limits_starts_squeezed():
+    """stlpy_random_multitarget: the Catmull-Rom guess through 5 targets, stretched into the
+    limits, takes ~30 s of the 25 and misses the last target (smooth robustness -3.4), and
+    IPOPT stopped at a local optimum missing it. Squeezed into the horizon it meets them all
+    outside the limits, and IPOPT repairs the limits."""
+    m = mission("stlpy_random_multitarget")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    first = planner._guesses(p)[0]
+    assert float(planner._rho(first, p)) > 0 and planner._violation(first, p) > 0     # squeezed
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
