@@ -161,6 +161,7 @@ class Plan:
     end_velocity: np.ndarray | None = None     # free timing: zero (at rest at the last point)
     tangents: np.ndarray | None = None         # hermite timing: the velocity at every control point
     peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
+    repaired: bool = False       # IPOPT's iterate was just outside the limits, slowed down into them
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -645,8 +646,9 @@ class SplinePlanner:
                 if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
                     best = plan
                 # (unverified, an ok plan is only a feasible one: one that used up its cap goes
-                # on, and is kept if the next one does worse)
-                if plan.ok and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
+                # on, and is kept if the next one does worse; so does a repaired one: many_target
+                # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
+                if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
                     break
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
@@ -696,13 +698,15 @@ class SplinePlanner:
         solve_time = time.perf_counter() - t_solve
         stats = solver.stats()
         x = np.asarray(sol["x"]).ravel()
+        repaired = False
         if not stats.get("success") and self._violation(x, p) >= FEASIBILITY_TOL:
             stretched = self._stretched(x, p)
             if stretched is not None and self._violation(stretched, p) < FEASIBILITY_TOL:
-                x = stretched
+                x, repaired = stretched, True
         plan = self._plan_from(x, p, stats.get("return_status", "unknown"),
                                int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")),
                                verify)
+        plan.repaired = repaired
         plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
                       "lam_g": np.asarray(sol["lam_g"]).ravel()}
         if self._peers and relinearise and plan.status.startswith("separation_violated"):

@@ -387,3 +387,14 @@ def test_a_guess_that_meets_the_deadlines_only_faster_than_the_limits_starts_squ
     assert plan.ok and plan.robustness > 0, plan.status
     ok, (v, a) = _limits_hold(m, plan)
     assert ok, (v, a)
+
+
+def test_a_repaired_iterate_does_not_end_the_cold_solve_before_the_next_oracle():
+    """many_target_25 at the thesis's N = 9: the first barrier oracle ends at its iteration
+    cap just outside the limits; repaired, that plan is ok at rho 0.250, and the cold solve
+    stopped there. The next oracle gives 0.299 (as before the repair existed); the more
+    robust plan wins."""
+    m = mission("many_target_25")
+    planner = SplinePlanner(m, options_for(m, N=9))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.29, (plan.robustness, plan.solver_status)
