@@ -7,12 +7,12 @@ from setuptools import setup
 PACKAGE = "stl_planner"
 
 # console scripts: ament_python (setup.cfg) puts them in lib/stl_planner, where `ros2 run` looks;
-# the nodes' hold SIGINT before they import anything (stl_planner/executables.py)
+# the nodes and stl-mission hold SIGINT before they import anything (stl_planner/executables.py)
 CONSOLE_SCRIPTS = [
     "sim_node = stl_planner.executables:sim_node",
     "mpc_node = stl_planner.executables:mpc_node",
     "planner_node = stl_planner.executables:planner_node",
-    "stl-mission = stl_planner.mission_runner:main",
+    "stl-mission = stl_planner.executables:stl_mission",
     "stl-analyze = stl_planner.analyze:main",
     "stl-replay = stl_planner.replay:main",
     "stl-bench = stl_planner.bench:main",

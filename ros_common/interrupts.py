@@ -29,3 +29,21 @@ def sigint_held() -> bool:
 def take_held_sigint() -> bool:
     """Whether a held SIGINT is pending (for the process or this thread); takes it if so."""
     return signal.sigtimedwait({signal.SIGINT}, 0) is not None
+
+
+class InterruptFlag:
+    """A Ctrl-C as a flag that the loops of a program poll (stl-mission's flight): set by the
+    process's SIGINT handler (`set`, to install with signal.signal), or, in a program that holds
+    SIGINT, taken from the pending set when polled (`is_set`)."""
+
+    def __init__(self):
+        self._set = False
+        self._held = sigint_held()
+
+    def set(self, *_signal_handler_arguments) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        if not self._set and self._held and take_held_sigint():
+            self._set = True
+        return self._set

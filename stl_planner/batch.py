@@ -43,6 +43,7 @@ from pathlib import Path
 import yaml
 
 from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
+from ros_common.interrupts import sigint_held
 from ros_common.params import ParameterError, coerce
 
 from .mission import MissionError, load_mission, resolve_mission
@@ -169,7 +170,7 @@ def _inline(value) -> str:
 
 def run_command(run: Run, report: Path, bag: Path | None = None, extra=()) -> list[str]:
     """The stl-mission command line of one run."""
-    cmd = [sys.executable, "-m", "stl_planner.mission_runner", run.mission, "--lockstep",
+    cmd = [sys.executable, "-m", "stl_planner.executables", "stl-mission", run.mission, "--lockstep",
            "--report", str(report), *extra]
     if bag is not None:
         cmd += ["--bag", str(bag)]
@@ -285,12 +286,19 @@ def fly_batch(runs: list[Run], jobs: int = 1, bag_dir=None, extra=(), progress: 
     flight = _Flight(runs, jobs, workdir, keep, tuple(extra), progress)
     previous = signal.getsignal(signal.SIGINT)
     in_main = threading.current_thread() is threading.main_thread()
+    # stl-mission holds SIGINT (ros_common.interrupts); the batch runs no solver and waits on its
+    # workers, so here the signal is let in again, for the handler below
+    held = in_main and sigint_held()
     try:
         if in_main:
             signal.signal(signal.SIGINT, lambda *_: flight.stop())
+        if held:              # (after the handler: a SIGINT already pending lands in it)
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="batch") as pool:
             rows = list(pool.map(flight.fly, runs))
     finally:
+        if held:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         if in_main:
             signal.signal(signal.SIGINT, previous)
         shutil.rmtree(workdir, ignore_errors=True)

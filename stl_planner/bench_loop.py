@@ -59,7 +59,7 @@ def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = N
     bag, report, figures = workdir / "bag", workdir / "report.json", workdir / "analysis"
     what = [mission] if fleet is None else ["--fleet", fleet]
     start = time.perf_counter()
-    run = subprocess.run([sys.executable, "-m", "stl_planner.mission_runner", *what, "--lockstep",
+    run = subprocess.run([sys.executable, "-m", "stl_planner.executables", "stl-mission", *what, "--lockstep",
                           "--bag", str(bag), "--report", str(report), *extra], env=_env(),
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
     process_wall = time.perf_counter() - start

@@ -19,9 +19,13 @@ one executor: in lockstep simulated time waits for every node anyway, and a repl
 the state it was timed for, which keeps lockstep runs reproducible.
 
 An interrupt (Ctrl-C, SIGINT) at any moment ends the run the same way: before the first plan,
-between two control ticks, inside an MPC solve (OSQP takes the signal; the MPC hands it on) or
-inside a planner solve, the bag is closed, the report written, and the exit status is the
-verdict's.
+between two control ticks, inside an MPC solve or inside a planner solve, the bag is closed, the
+report written, and the exit status is the verdict's. The stl-mission executable holds SIGINT
+(stl_planner/executables.py): the flight's loops take it from the pending set between two spins
+(ros_common.interrupts.InterruptFlag). Run in a process that does not hold it (run_mission from
+a script, `python -m stl_planner.mission_runner`), the handler raises the flag instead, and a
+signal OSQP takes inside its solve is handed on by the MPC; one landing after OSQP's last look
+at its flag is lost.
 """
 from __future__ import annotations
 
@@ -56,6 +60,7 @@ from .mission import MissionError, load_mission, mission_from_yaml, resolve_miss
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
+from ros_common.interrupts import InterruptFlag
 from ros_common.node import DEFAULT_ROBOT_NAME, NodeWithoutPublisherEvents, shutdown
 from ros_common.params import ParameterError, coerce
 
@@ -80,7 +85,7 @@ plus `vehicles` (each vehicle's report, with its `namespace`), `separation_m` an
 `min_separation_m` (from the recorded poses); see stl_planner/fleet.py."""
 
 
-def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: dict | None = None):
+def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptFlag | None = None):
     """Until every publisher of ours is matched by every subscription of ours on its topic
     (or an interrupt arrives)."""
     wanted = {}
@@ -92,7 +97,7 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: dict | Non
     while time.monotonic() < deadline:
         if all(p.get_subscription_count() >= wanted[p.topic_name] for p in pubs):
             return
-        if stop is not None and stop["flag"]:
+        if stop is not None and stop.is_set():
             return
         executor.spin_once(timeout_sec=0.01)
     missing = [p.topic_name for p in pubs if p.get_subscription_count() < wanted[p.topic_name]]
@@ -216,7 +221,7 @@ class PlannerProcess:
         shutil.rmtree(self.workdir, ignore_errors=True)
 
 
-def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop: dict,
+def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop: InterruptFlag,
                       timeout: float = PROCESS_START_TIMEOUT_S):
     """Until the planner process has latched its mission and hears the odometry and the clock."""
     local = {topic: sum(1 for node in (recorder, mpc) for sub in node.subscriptions if sub.topic_name == topic)
@@ -225,7 +230,7 @@ def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-        if stop["flag"]:                      # a terminal's Ctrl-C reaches the child too
+        if stop.is_set():                     # a terminal's Ctrl-C reaches the child too
             return
         child.check()
         if (recorder.counts[f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"] > 0
@@ -234,34 +239,34 @@ def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop:
     raise RuntimeError(f"the planner process was not ready after {timeout:g} s")
 
 
-def start_when_recorded(executor, recorder, latched: list, sims: list, stop: dict, timeout: float = 10.0):
+def start_when_recorded(executor, recorder, latched: list, sims: list, stop: InterruptFlag, timeout: float = 10.0):
     """Spin until the latched topics are in the bag (recorded before anything moves, so a
     replay has them), then start the simulators (unless interrupted)."""
     deadline = time.monotonic() + timeout
-    while not stop["flag"] and any(recorder.counts[t] == 0 for t in latched) and time.monotonic() < deadline:
+    while not stop.is_set() and any(recorder.counts[t] == 0 for t in latched) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.01)
-    if not stop["flag"]:
+    if not stop.is_set():
         for sim in sims:
             sim.start()
 
 
-def fly_until_covered(executor, recorder, planners: dict, stop: dict, wall_timeout: float | None,
+def fly_until_covered(executor, recorder, planners: dict, stop: InterruptFlag, wall_timeout: float | None,
                       keep_going=None) -> tuple[float, float | None]:
     """Spin the flight until the recorded poses of every vehicle (planners: namespace -> its
     planner, or a PlannerWatch) cover its mission, from the planner's mission_start over the
-    mission's horizon (so the report can judge all of it); or until an interrupt (stop["flag"],
+    mission's horizon (so the report can judge all of it); or until an interrupt (stop.is_set(),
     or a KeyboardInterrupt out of a callback), or keep_going() is false (it may raise instead,
     to say why). TimeoutError after wall_timeout seconds. Returns (the wall time flown [s], the
     earliest mission start [ROS s], None if no mission started)."""
     wall_start = time.monotonic()
     first_start = None
-    while not stop["flag"]:
+    while not stop.is_set():
         try:
             executor.spin_once(timeout_sec=0.1)
         except KeyboardInterrupt:         # an interrupt raised from inside a callback
-            stop["flag"] = True
+            stop.set()
             break
-        if stop["flag"] or (keep_going is not None and not keep_going()):
+        if stop.is_set() or (keep_going is not None and not keep_going()):
             break
         if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
             raise TimeoutError(f"the mission did not finish within {wall_timeout:g} s of wall time")
@@ -347,7 +352,7 @@ def world_start(start, altitude_2d: float) -> list:
 def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet: bool = False,
                 summary=None) -> dict:
     """What every flight shares around `fly(ctx, bag_dir, stop, domain_id) -> report`: a ROS
-    context, SIGINT as a flag (stop["flag"]) so every path out closes the bag, a fresh bag name
+    context, SIGINT as a flag (`stop`, an InterruptFlag) so every path out closes the bag, a fresh bag name
     if `bag` exists (a temporary bag without one), the report written to `report` and printed
     (`summary`, default print_summary)."""
     keep_bag = bag is not None
@@ -358,16 +363,16 @@ def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet:
             print(f"stl-mission: {bag} exists, recording to {bag_dir}")
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
     domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    stop = {"flag": False}
+    stop = InterruptFlag()
     previous = signal.getsignal(signal.SIGINT)
     try:
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)
         # from here on an interrupt only raises the flag: every path out closes the bag
-        signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
+        signal.signal(signal.SIGINT, stop.set)
         result = fly(ctx, bag_dir, stop, domain)
         result["bag"] = str(bag_dir) if keep_bag else None
-        result["interrupted"] = stop["flag"]
+        result["interrupted"] = stop.is_set()
         if report:
             Path(report).parent.mkdir(parents=True, exist_ok=True)
             Path(report).write_text(json.dumps(result, indent=1))
@@ -422,7 +427,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             planner_thread, stopping = None, planner_thread
             stopping.stop()
         if child is not None:
-            child.stop(grace=2.0 if stop["flag"] else 0.0)
+            child.stop(grace=2.0 if stop.is_set() else 0.0)
         _drain(executor, recorder, [n for n in nodes if n is not recorder and n in executor.get_nodes()])
         flown = sim.sim.time - (first_start if first_start is not None else sim.sim.time)
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,

@@ -29,7 +29,7 @@ def test_a_fleet_is_flown_with_stl_mission_fleet(monkeypatch, capsys):
     commands = []
     fake_runs(monkeypatch, commands)
     assert bench_loop.main(["--fleet", "config/fleets/three_many_target.yaml", "--repeat", "2"]) == 0
-    flights = [c for c in commands if "stl_planner.mission_runner" in c]
+    flights = [c for c in commands if "stl-mission" in c]
     assert len(flights) == 2 and all(c[c.index("--fleet") + 1] == "config/fleets/three_many_target.yaml"
                                      and "--lockstep" in c for c in flights)
     assert not any("many_target_2d" in c for c in flights)           # no mission unless given
@@ -42,7 +42,7 @@ def test_without_arguments_the_one_mission_as_before(monkeypatch, capsys):
     commands = []
     fake_runs(monkeypatch, commands)
     assert bench_loop.main(["--repeat", "1"]) == 0
-    flights = [c for c in commands if "stl_planner.mission_runner" in c]
+    flights = [c for c in commands if "stl-mission" in c]
     assert len(flights) == 1 and "many_target_2d" in flights[0] and "--fleet" not in flights[0]
     out = capsys.readouterr().out
     assert "many_target_2d: 50.0 s flown (satisfied)\n  whole loop (simulator + MPC + planner + recorder)" in out

@@ -164,3 +164,54 @@ def test_osqp_cannot_take_a_held_sigint():
     assert done.returncode == 0, done.stdout + done.stderr
     assert "inside=True status=" in done.stdout and "status=interrupted" not in done.stdout, done.stdout
     assert "pending=True" in done.stdout, done.stdout
+
+
+@pytest.mark.timeout(180)
+def test_stl_mission_holds_sigint_in_every_thread_and_ctrl_c_ends_the_flight_as_interrupted(tmp_path):
+    """stl-mission flies the MPC (OSQP) and the planner (IPOPT) in its own process: it holds
+    SIGINT too, and its flight loops take the pending signal (InterruptFlag); the run ends as
+    an interrupted one, with its report and the exit status of its verdict."""
+    from stl_planner.mission_runner import EXIT_CODES
+
+    report = tmp_path / "report.json"
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "stl-mission",
+                             str(ROOT / "test" / "data" / "short_mission.yaml"), "--lockstep",
+                             "--report", str(report), "--bag", str(tmp_path / "bag")],
+                            cwd=ROOT, env=_env(7), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = _read_until(proc, "[planner_node]: mission '", 120)     # its NLP is built
+        assert _threads_without_sigint_blocked(proc.pid) == [], out
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    import json
+
+    r = json.loads(report.read_text())
+    assert r["interrupted"], out + rest
+    assert proc.returncode == EXIT_CODES[r["verdict"]] and "Traceback" not in out + rest, out + rest
+
+
+@pytest.mark.timeout(300)
+def test_a_batch_from_the_held_stl_mission_still_ends_on_ctrl_c(tmp_path):
+    """`stl-mission --batch` runs no solver and waits on its workers: it lets SIGINT in again for
+    its handler. Ctrl-C after the first run: the run in flight is interrupted (or not started)
+    and the last one is not run."""
+    short = ROOT / "test" / "data" / "short_mission.yaml"
+    batch = tmp_path / "batch.yaml"
+    batch.write_text("".join(f"- mission: {short}\n" for _ in range(3)))
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "stl-mission", "--batch",
+                             str(batch), "--jobs", "1"], cwd=ROOT, env=_env(8),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = _read_until(proc, "[1/3]", 200)
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert "not run: the batch was interrupted" in out + rest, out + rest
+    assert "Traceback" not in out + rest, out + rest
