@@ -27,8 +27,8 @@ HOLD_AFTER_END_S = 1.0   # the reference repeats the final point this long after
 # (five 20 ms MPC steps, 20 points per 2 s horizon) keeps even a consumer that interpolates
 # linearly within a_max h^2 / 8 = 0.3 mm of the plan (0.25 m/s^2), at a fifth of the points of
 # one per MPC step (511 instead of 2,551 for a 50 s mission).
-REFERENCE_SPACING_S = 0.1
-PATH_SPACING_S = 0.1     # stl_plan/path (RViz)
+REFERENCE_SPACING_S = 0.5
+PATH_SPACING_S = 0.25    # stl_plan/path (RViz)
 KNOT_GAP_S = 1e-3        # no two points closer than this (time_from_start is in nanoseconds)
 
 

@@ -1,5 +1,5 @@
 """The reference as the planner sends it and the MPC reads it (issue 12, "a loop fast enough"):
-the points are few (every 0.1 s and on each control point's time) and the MPC's cubic Hermite
+the points are few (every 0.5 s and on each control point's time) and the MPC's cubic Hermite
 interpolation between them gives back the planner's spline itself."""
 from types import SimpleNamespace
 
@@ -79,7 +79,11 @@ def test_a_planned_mission_is_read_back_exactly_at_the_shipped_spacing(capsys):
     """bench_loop --spacing on a real first plan (the planner's, not a hand-made spline)."""
     from stl_planner.bench_loop import reference_errors
 
+    from stl_planner.mission import load_mission, missions_dir
+
     (row,) = reference_errors("many_target_2d", [REFERENCE_SPACING_S])
     assert row["hermite_position_m"] < 1e-6 and row["hermite_velocity_mps"] < 1e-4
-    assert row["linear_position_m"] < 1e-3                       # a_max h^2 / 8 at h = 0.1 s
+    # a reader interpolating linearly is off by at most a_max h^2 / 8 (16 mm at h = 0.5 s)
+    a_max = load_mission(missions_dir() / "many_target_2d.yaml").limits.acceleration
+    assert row["linear_position_m"] < a_max * REFERENCE_SPACING_S ** 2 / 8
     assert "many_target_2d" in capsys.readouterr().out
