@@ -9,9 +9,11 @@ kernel then hands the signal to any other thread that has it unblocked (numpy's 
 started at import; the DDS threads, started by rclpy.init), which runs the solver's handler all
 the same.
 
-So the node executables hold SIGINT (`hold_sigint`) before they import anything that starts a
-thread: every thread inherits the blocked mask, no handler ever runs, and the signal waits in
-the process's pending set until the spin loop takes it (`take_held_sigint`) between callbacks.
+So the package's executables (the three nodes and stl-mission: stl_planner/executables.py) hold
+SIGINT (`hold_sigint`) before they import anything that starts a thread: every thread inherits
+the blocked mask, no handler ever runs, and the signal waits in the process's pending set until
+a loop takes it between callbacks (`take_held_sigint`: run_node's spin loop; `InterruptFlag`:
+stl-mission's flight).
 This module imports nothing but `signal`, so that holding it comes first."""
 import signal
 
