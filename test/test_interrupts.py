@@ -197,11 +197,11 @@ def test_stl_mission_holds_sigint_in_every_thread_and_ctrl_c_ends_the_flight_as_
 @pytest.mark.timeout(300)
 def test_a_batch_from_the_held_stl_mission_still_ends_on_ctrl_c(tmp_path):
     """`stl-mission --batch` runs no solver and waits on its workers: it lets SIGINT in again for
-    its handler. Ctrl-C after the first run: the run in flight is interrupted (or not started)
-    and the last one is not run."""
+    its handler. Ctrl-C after the first run: the second (200 s of flight, about half a minute of
+    wall time here) is interrupted or not started, and the last one is not run."""
     short = ROOT / "test" / "data" / "short_mission.yaml"
     batch = tmp_path / "batch.yaml"
-    batch.write_text("".join(f"- mission: {short}\n" for _ in range(3)))
+    batch.write_text(f"- mission: {short}\n- mission: many_target_200\n- mission: {short}\n")
     proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "stl-mission", "--batch",
                              str(batch), "--jobs", "1"], cwd=ROOT, env=_env(8),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
