@@ -541,10 +541,10 @@ class SplinePlanner:
         (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
         horizon, smooth robustness -3.4). Squeezing every guess that missed the formula, or
         squeezing it further, made sequenced random missions slower (p95 210 -> 303-350 ms)."""
-        if not self._n_T:
+        left = self.mission.horizon - float(p[self.d])
+        if not self._n_T or left <= 0:
             return x, rho
         total = float(np.sum(x[self._duration_slice()]))
-        left = self.mission.horizon - float(p[self.d])
         for factor in GUESS_SQUEEZES:
             if factor * total < SQUEEZE_FLOOR * left:
                 break
