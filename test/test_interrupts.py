@@ -5,6 +5,7 @@ spin loop takes the pending signal between callbacks.
 The defect (about 3 in 10 suite runs): OSQP's handler took a SIGINT that landed after its last
 look at its flag, and `ros2 run stl_planner mpc_node` ran on after Ctrl-C. Each test runs its
 node in a process of its own, so this pytest process keeps its own SIGINT."""
+import json
 import os
 import signal
 import subprocess
@@ -53,24 +54,35 @@ def _threads_without_sigint_blocked(pid: int) -> list:
     return open_threads
 
 
-@pytest.mark.timeout(120)
-@pytest.mark.parametrize("node", ["sim_node", "mpc_node", "planner_node"])
-def test_every_thread_of_a_node_executable_holds_sigint_and_ctrl_c_ends_it(node):
-    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", node], cwd=ROOT,
-                            env=_env(3), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def _interrupted(program_args, marker: str, env_offset: int, start_s: float, exit_s: float,
+                 while_running=lambda pid, out: None) -> tuple[int, str]:
+    """`python -m stl_planner.executables PROGRAM_ARGS`: read its output up to the first line
+    holding `marker`, call while_running(pid, output so far), send it SIGINT and wait for its
+    end. Returns (exit status, the whole output); the process is killed if it outlives this."""
+    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", *program_args], cwd=ROOT,
+                            env=_env(env_offset), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        out = _read_until(proc, "[INFO]", 90)
-        threads = list((Path(f"/proc/{proc.pid}/task")).iterdir())
-        assert len(threads) > 1, "the node runs a single thread: nothing here to check"
-        assert _threads_without_sigint_blocked(proc.pid) == [], out
+        out = _read_until(proc, marker, start_s)
+        while_running(proc.pid, out)
         proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=60)
-        assert proc.returncode == 0, out + rest
-        assert "Traceback" not in out + rest
+        rest, _ = proc.communicate(timeout=exit_s)
+        return proc.returncode, out + rest
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def _all_threads_hold_sigint(pid: int, out: str) -> None:
+    assert len(list(Path(f"/proc/{pid}/task").iterdir())) > 1, "a single thread: nothing here to check"
+    assert _threads_without_sigint_blocked(pid) == [], out
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("node", ["sim_node", "mpc_node", "planner_node"])
+def test_every_thread_of_a_node_executable_holds_sigint_and_ctrl_c_ends_it(node):
+    code, out = _interrupted([node], "[INFO]", 3, 90, 60, _all_threads_hold_sigint)
+    assert code == 0 and "Traceback" not in out, out
 
 
 # A node whose callback does what OSQP does in the window of the defect: its own handler swapped
@@ -174,24 +186,12 @@ def test_stl_mission_holds_sigint_in_every_thread_and_ctrl_c_ends_the_flight_as_
     from stl_planner.mission_runner import EXIT_CODES
 
     report = tmp_path / "report.json"
-    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "stl-mission",
-                             str(ROOT / "test" / "data" / "short_mission.yaml"), "--lockstep",
-                             "--report", str(report), "--bag", str(tmp_path / "bag")],
-                            cwd=ROOT, env=_env(7), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        out = _read_until(proc, "[planner_node]: mission '", 120)     # its NLP is built
-        assert _threads_without_sigint_blocked(proc.pid) == [], out
-        proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    import json
-
+    code, out = _interrupted(["stl-mission", str(ROOT / "test" / "data" / "short_mission.yaml"), "--lockstep",
+                              "--report", str(report), "--bag", str(tmp_path / "bag")],
+                             "[planner_node]: mission '", 7, 120, 120, _all_threads_hold_sigint)  # NLP built
     r = json.loads(report.read_text())
-    assert r["interrupted"], out + rest
-    assert proc.returncode == EXIT_CODES[r["verdict"]] and "Traceback" not in out + rest, out + rest
+    assert r["interrupted"], out
+    assert code == EXIT_CODES[r["verdict"]] and "Traceback" not in out, out
 
 
 @pytest.mark.timeout(300)
@@ -202,16 +202,5 @@ def test_a_batch_from_the_held_stl_mission_still_ends_on_ctrl_c(tmp_path):
     short = ROOT / "test" / "data" / "short_mission.yaml"
     batch = tmp_path / "batch.yaml"
     batch.write_text(f"- mission: {short}\n- mission: many_target_200\n- mission: {short}\n")
-    proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "stl-mission", "--batch",
-                             str(batch), "--jobs", "1"], cwd=ROOT, env=_env(8),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        out = _read_until(proc, "[1/3]", 200)
-        proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert "not run: the batch was interrupted" in out + rest, out + rest
-    assert "Traceback" not in out + rest, out + rest
+    _, out = _interrupted(["stl-mission", "--batch", str(batch), "--jobs", "1"], "[1/3]", 8, 200, 90)
+    assert "not run: the batch was interrupted" in out and "Traceback" not in out, out
