@@ -469,14 +469,14 @@ class SplinePlanner:
         p[self._T_ref_slice()] = x[durations]
         return p, x
 
-    def _pack(self, points, durations, aux, p, squeeze: float = 1.0) -> np.ndarray:
+    def _pack(self, points, durations, aux, p) -> np.ndarray:
+        """The primal point of a guess: its points, start times, durations (already fitted to
+        the timing: `_fitted_durations`), tangents and just enough elastic slack."""
         avals = [aux.get(self.tasks.index(task), 0.5 * (lo + hi))
                  for task, lo, hi in zip(self._aux_tasks, self._lbx[(self.N - 1) * self.d:],
                                          self._ubx[(self.N - 1) * self.d:])]
         parts = [points[1:].reshape(-1), np.array(avals, float)]
         if self.timing.has_duration_variables:
-            durations = squeeze * self.timing.scale_guess(points, np.asarray(durations, float),
-                                                          self._start_velocity(p))
             parts.append(np.clip(durations, MIN_DURATION_S, self.mission.horizon))
             parts.append(self.timing.initial_tangents(points, parts[-1], self._start_velocity(p)))
         parts.append(np.zeros(self._n_unsafe + self._n_crowd))
@@ -523,6 +523,7 @@ class SplinePlanner:
         scored = []
         for order in orders:
             pts, durs, aux = self.guess.build(start, t0, self.N, skip=skip, order=order)
+            durs = self._fitted_durations(pts, durs, p)
             x = self._pack(pts, durs, aux, p)
             rho = float(self._rho(x, p))
             if rho <= 0:
@@ -531,11 +532,18 @@ class SplinePlanner:
         scored.sort(key=lambda item: (not item[0], -item[1], item[2]))
         return [x for *_, x in scored]
 
+    def _fitted_durations(self, points, durations, p) -> np.ndarray:
+        """The first stage's segment durations fitted to the timing (stretched into the limits:
+        Timing.scale_guess)."""
+        if not self.timing.has_duration_variables:
+            return durations
+        return self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
+
     def _squeezed(self, pts, durs, aux, p, x, rho) -> tuple[np.ndarray, float]:
-        """A guess x within the limits that misses the formula (smooth robustness rho <= 0)
-        and takes longer than the mission has left: the same tour with its durations times the
-        first of GUESS_SQUEEZES that meets the formula (none shorter than SQUEEZE_FLOOR of the
-        time left), else x as it was. IPOPT then starts outside the limits, on the tour's
+        """A guess x (durations `durs`, within the limits) that misses the formula (smooth
+        robustness rho <= 0) and takes longer than the mission has left: the same tour with its
+        durations times the first of GUESS_SQUEEZES that meets the formula (none shorter than
+        SQUEEZE_FLOOR of the time left), else x as it was. IPOPT then starts outside the limits, on the tour's
         timing, and repairs the limits. From the guess within them, whose last goals were
         past their deadline, it stopped at a local optimum that misses them
         (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
@@ -548,7 +556,7 @@ class SplinePlanner:
         for factor in GUESS_SQUEEZES:
             if factor * total < SQUEEZE_FLOOR * left:
                 break
-            squeezed = self._pack(pts, durs, aux, p, squeeze=factor)
+            squeezed = self._pack(pts, factor * durs, aux, p)
             squeezed_rho = float(self._rho(squeezed, p))
             if squeezed_rho > 0:
                 return squeezed, squeezed_rho
