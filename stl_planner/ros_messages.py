@@ -23,10 +23,10 @@ from .splines import hull_halfwidths
 HOLD_AFTER_END_S = 1.0   # the reference repeats the final point this long after the plan ends
 # Reference point spacing the MPC needs (the default of planner_node's sample_period_s): the MPC
 # interpolates between points by cubic Hermite (mpc_tracker.reference), exact on a cubic, and
-# every control point's time is a point too, so the spacing is not what makes it exact; 0.1 s
-# (five 20 ms MPC steps, 20 points per 2 s horizon) keeps even a consumer that interpolates
-# linearly within a_max h^2 / 8 = 0.3 mm of the plan (0.25 m/s^2), at a fifth of the points of
-# one per MPC step (511 instead of 2,551 for a 50 s mission).
+# every control point's time is a point too, so the spacing is not what makes it exact; 0.5 s
+# (25 MPC steps, at least 4 points per 2 s horizon) keeps a consumer that interpolates linearly
+# within a_max h^2 / 8 = 16 mm of the plan at 0.5 m/s^2 (7 mm measured on many_target_2d), at a
+# fourth of the points of 0.1 s (57 instead of 219 for many_target_2d's first plan).
 REFERENCE_SPACING_S = 0.5
 PATH_SPACING_S = 0.25    # stl_plan/path (RViz)
 KNOT_GAP_S = 1e-3        # no two points closer than this (time_from_start is in nanoseconds)
