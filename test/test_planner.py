@@ -150,11 +150,14 @@ def test_free_timing_keeps_every_plan_within_the_limits(name):
 def test_free_timing_hulls_contain_their_segments():
     m = mission("timed_delivery")
     plan = SplinePlanner(m, PlannerOptions(N=8, timing="free")).solve()
-    spline = plan.make_spline()
+    _assert_segments_inside_their_hulls(plan.make_spline())
+
+
+def _assert_segments_inside_their_hulls(spline):
+    """Every segment, sampled densely, within the bounding box of its segment hull."""
     hulls = spline.segment_hulls()
-    for i in range(len(plan.times) - 1):
-        t = np.linspace(plan.times[i], plan.times[i + 1], 101)
-        pts = spline(t)
+    for i in range(len(spline.times) - 1):
+        pts = spline(np.linspace(spline.times[i], spline.times[i + 1], 101))
         assert np.all(pts >= hulls[i].min(axis=0) - 1e-9) and np.all(pts <= hulls[i].max(axis=0) + 1e-9)
 
 
@@ -265,10 +268,7 @@ def test_hermite_timing_plans_are_within_the_limits_and_rebuild_from_their_array
     spline = HermiteSpline(record["control_points"], record["times"], record["tangents"])
     assert np.allclose(spline.tangents[0], 0.0) and np.allclose(spline.tangents[-1], 0.0)   # rest to rest
     assert robustness(m.formula, spline, m.regions, dt=0.005) == pytest.approx(plan.robustness, abs=0.01)
-    hulls = spline.segment_hulls()
-    for i in range(len(plan.times) - 1):
-        pts = spline(np.linspace(plan.times[i], plan.times[i + 1], 101))
-        assert np.all(pts >= hulls[i].min(axis=0) - 1e-9) and np.all(pts <= hulls[i].max(axis=0) + 1e-9)
+    _assert_segments_inside_their_hulls(spline)
 
 
 def test_hermite_tangents_are_decision_variables():
