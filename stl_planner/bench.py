@@ -79,7 +79,7 @@ def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, rep
     med, p95 = _stats(times)
     return {
         "scenario": scenario, "T": mission.horizon, "N": planner.N, "spline": spline, "mode": mode,
-        "timing": plan.timing if spline == "catmull_rom" else "rest_to_rest",
+        "timing": plan.timing if spline == "catmull_rom" else "rest_to_rest", "refined": plan.refined,
         "status": plan.status, "solver_status": plan.solver_status, "iterations": plan.iterations,
         "smooth_robustness": plan.smooth_robustness, "robustness": plan.robustness,
         "relaxed_robustness": plan.relaxed_robustness,

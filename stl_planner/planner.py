@@ -34,7 +34,7 @@ from .encoding import Encoder, Smooth, always_eventually_windows
 from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
-from .robustness import DEFAULT_DT, robustness
+from .robustness import DEFAULT_DT, robustness, robustness_ceiling
 from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLERANCE_M, linearised_peers,
                          spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
@@ -66,6 +66,9 @@ COLD_ORACLES = (("quality-function", 60), ("probing", 300))
 # these, in turn, down to SQUEEZE_FLOOR of the time left (SplinePlanner._squeezed)
 GUESS_SQUEEZES = (0.9, 0.8, 0.7, 0.6)
 SQUEEZE_FLOOR = 0.9
+# a satisfying free-timing plan below this share of the formula's ceiling (robustness_ceiling)
+# is refined with free tangents too (SplinePlanner._refined)
+REFINE_BELOW = 0.95
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 MODES = ("robust", "boolean")
 
@@ -122,6 +125,8 @@ class PlannerOptions:
     # plans at the same moment (0: no peers, nothing built)
     max_peers: int = 0
     separation_m: float = DEFAULT_SEPARATION_M
+    # a verified cold solve with free timing refines its plan with free tangents (_refined)
+    refine: bool = True
 
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
@@ -162,6 +167,7 @@ class Plan:
     tangents: np.ndarray | None = None         # hermite timing: the velocity at every control point
     peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
     repaired: bool = False       # IPOPT's iterate was just outside the limits, slowed down into them
+    refined: bool = False        # a free-timing plan re-solved with free tangents (hermite timing)
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -200,8 +206,8 @@ def spline_arguments(start_velocity, end_velocity, tangents) -> dict:
 
 class SplinePlanner:
     def __init__(self, mission: Mission, options: PlannerOptions = PlannerOptions(), fall_back: bool = True):
-        """fall_back: a verified cold solve that fails tries `_fallback_options` (False for
-        those fallback planners themselves)."""
+        """fall_back: a verified cold solve that fails tries `_fallback_options`, and one that
+        succeeds may be refined (`_refined`); False for those fallback planners themselves."""
         t_build = time.perf_counter()
         self.mission, self.opt, self.fall_back = mission, options, fall_back
         self.d = mission.dim
@@ -218,6 +224,7 @@ class SplinePlanner:
                                   self.gamma or default_gamma(mission.limits), options.delta, clearance,
                                   free_timing=self.timing.has_duration_variables and options.spline == "catmull_rom")
         self.N = int(options.N) if options.N else self.automatic_N()
+        self.ceiling = robustness_ceiling(mission.formula, mission.regions, mission.workspace)
         self._fallbacks: dict = {}     # name -> the planners of _fallback_options, built on demand
         self._peers: tuple = ()                       # the other vehicles' plans (solve(peers=))
         self._build()
@@ -369,6 +376,9 @@ class SplinePlanner:
             lbx.append([0.0])
             ubx.append([ca.inf])
         self._lbx, self._ubx = np.concatenate(lbx), np.concatenate(ubx)
+        # which NLP a plan's primal-dual solution belongs to: a fallback's or a refined plan
+        # (another timing or N) cannot warm-start this one
+        self._nlp_shape = (self.timing.name, self.N, self._lbx.size, self.n_g)
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
         """Fleets: at SAMPLE_FRACTIONS of every segment and over the final hover, the distance
@@ -592,7 +602,8 @@ class SplinePlanner:
               first_duration: float | None = None, start_velocity=None, peers=()) -> Plan:
         """Plan from `start` at mission time `t0`.
 
-        warm: a previous plan of this planner; its primal-dual solution starts IPOPT. Should the
+        warm: a previous plan of this planner's NLP (not a fallback's or a refined one: those
+        are ignored); its primal-dual solution starts IPOPT. Should the
         warm solve not give a satisfying plan, a cold solve from the planner's own guess follows
         (solve_time then counts both). x0: a primal start near a solution (online: the
         current plan shifted past its flown points), solved warm without multipliers, then cold
@@ -620,7 +631,7 @@ class SplinePlanner:
         # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
         # past its flown points (online), from which the warm solver's small barrier parameter
         # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
-        if warm is not None and warm._warm is not None:
+        if warm is not None and warm._warm is not None and warm._warm["nlp"] == self._nlp_shape:
             x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
         elif x0 is not None:
             x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)
@@ -661,6 +672,8 @@ class SplinePlanner:
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
         best.guess_time, best.solve_time = guess_time, spent
+        if best.ok and verify and x0 is None:
+            return self._refined(best, p)
         if best.ok or not verify or x0 is not None:
             return best
         # every candidate failed: the larger or freer NLPs of `_fallback_options`, in turn (each
@@ -668,10 +681,9 @@ class SplinePlanner:
         # most robust
         for key, options in self._fallback_options():
             t_build = time.perf_counter()
-            if key not in self._fallbacks:
-                self._fallbacks[key] = SplinePlanner(self.mission, options, fall_back=False)
+            fallback = self._fallback(key, options)
             built = time.perf_counter() - t_build
-            retry = self._fallbacks[key].solve(start, t0, done=done, verify=True, first_duration=first_duration,
+            retry = fallback.solve(start, t0, done=done, verify=True, first_duration=first_duration,
                                                start_velocity=start_velocity, peers=self._peers)
             retry.guess_time += best.guess_time
             retry.solve_time += best.solve_time + built
@@ -682,6 +694,42 @@ class SplinePlanner:
             if best.ok:
                 break
         return best
+
+    def _fallback(self, key: str, options: PlannerOptions) -> "SplinePlanner":
+        if key not in self._fallbacks:
+            self._fallbacks[key] = SplinePlanner(self.mission, options, fall_back=False)
+        return self._fallbacks[key]
+
+    def _refined(self, plan: Plan, p) -> Plan:
+        """A satisfying free-timing plan below REFINE_BELOW of the formula's ceiling, solved
+        again with its interior tangents free too: HermiteTiming at the same N, whose family
+        holds every Catmull-Rom spline, so IPOPT starts at this very plan with its multipliers
+        (the two NLPs have the same constraint rows). The more robust ok plan of the two. On the
+        stlpy scenarios with free timing a cubic segment cannot accelerate, cruise and brake: a
+        reach-avoid plan arrived at its goal's edge at the deadline (rho 0.006; 0.322 refined,
+        in 29 more iterations). The refiner's build counts as build time (once per mission)."""
+        if not (self.fall_back and self.opt.refine and self.timing.name == "free"
+                and plan.robustness < REFINE_BELOW * self.ceiling):
+            return plan
+        t_build = time.perf_counter()
+        refiner = self._fallback("free tangents", replace(self.opt, timing="hermite", N=self.N))
+        self.build_time += time.perf_counter() - t_build
+        at = refiner._tangent_slice().start
+        tangents = refiner.timing.initial_tangents(plan.control_points, np.diff(plan.times),
+                                                    self._start_velocity(p))
+        x = np.clip(np.insert(plan._warm["x"], at, tangents), refiner._lbx, refiner._ubx)
+        lam_x = np.insert(plan._warm["lam_x"], at, np.zeros(tangents.size))
+        p, x = refiner._with_reference(p, x)
+        p = refiner._with_peers(p, x)
+        args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
+                    x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
+        refined = refiner._run(refiner._warm, p, args)
+        if refined.ok and refined.robustness > plan.robustness:
+            refined.refined = True
+            refined.guess_time, refined.solve_time = plan.guess_time, plan.solve_time + refined.solve_time
+            return refined
+        plan.solve_time += refined.solve_time
+        return plan
 
     def _fallback_options(self) -> list[tuple[str, PlannerOptions]]:
         """What a verified cold solve tries when every candidate failed: with automatic N,
@@ -716,7 +764,7 @@ class SplinePlanner:
                                verify)
         plan.repaired = repaired
         plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                      "lam_g": np.asarray(sol["lam_g"]).ravel()}
+                      "lam_g": np.asarray(sol["lam_g"]).ravel(), "nlp": self._nlp_shape}
         if self._peers and relinearise and plan.status.startswith("separation_violated"):
             # the peers were linearised about the start's sample times, and the plan moved
             # them: linearise about the plan's own and go on from it (a few outer steps)

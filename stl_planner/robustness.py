@@ -143,6 +143,42 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
             float(signal(phi, positions, dt, regions, unknown, np.inf)[0]))
 
 
+class _Ceiling(stl.Semantics):
+    """The largest value each operator can take over positions in the workspace, ignoring
+    dynamics and time: an atom's deepest point (half its box's shortest side), a negated one's
+    farthest corner of the workspace; min/max combine them, and a temporal operator keeps its
+    child's (until: its right side's, the whole requirement when t' = a)."""
+
+    def __init__(self, regions: dict, workspace):
+        self.regions, self.workspace = regions, workspace
+
+    def atom(self, atom: stl.Atom) -> float:
+        box = self.regions[atom.region]
+        if atom.negated:
+            return float(np.max(np.maximum(box.lo - self.workspace.lo, self.workspace.hi - box.hi)))
+        return float(np.min(box.hi - box.lo)) / 2.0
+
+    def conjunction(self, values: list) -> float:
+        return min(values)
+
+    def disjunction(self, values: list) -> float:
+        return max(values)
+
+    def eventually(self, a, b, value) -> float:
+        return value
+
+    def always(self, a, b, value) -> float:
+        return value
+
+    def until(self, a, b, left, right) -> float:
+        return right
+
+
+def robustness_ceiling(phi: stl.Formula, regions: dict, workspace) -> float:
+    """An upper bound of phi's robustness over every trajectory inside the workspace."""
+    return phi.evaluate(_Ceiling(regions, workspace))
+
+
 class SampledTrajectory:
     """A recorded trajectory (e.g. flown poses): linear interpolation, held at both ends."""
 

@@ -4,7 +4,7 @@ from stl_planner import bench
 
 FIELDS = {"scenario", "T", "N", "spline", "mode", "status", "iterations", "smooth_robustness",
           "robustness", "relaxed_robustness", "solve_time_median_s", "solve_time_p95_s",
-          "build_time_s", "control_points", "times", "gamma", "k", "timing", "solver_status"}
+          "build_time_s", "control_points", "times", "gamma", "k", "timing", "refined", "solver_status"}
 
 
 def test_bench_rows_have_exactly_the_contract_fields(tmp_path, capsys):

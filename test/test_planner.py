@@ -398,3 +398,34 @@ def test_a_repaired_iterate_does_not_end_the_cold_solve_before_the_next_oracle()
     planner = SplinePlanner(m, options_for(m, N=9))
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.29, (plan.robustness, plan.solver_status)
+
+
+def test_a_free_timing_plan_below_the_ceiling_is_refined_with_free_tangents():
+    """stlpy reach-avoid (T = 10): the free-timing plan's cubic segments cannot accelerate,
+    cruise and brake, and it reached the goal's edge at the deadline (rho 0.006 of the
+    formula's ceiling 0.5). Refined with its tangents free too (hermite timing, the same N,
+    started at that plan with its multipliers) it goes deep into the goal."""
+    m = mission("stlpy_reach_avoid")
+    unrefined = SplinePlanner(m, options_for(m, refine=False)).solve()
+    assert unrefined.ok and unrefined.robustness < 0.05 and not unrefined.refined
+    planner = SplinePlanner(m, options_for(m))
+    plan = planner.solve()
+    assert plan.ok and plan.refined and plan.timing == "hermite", plan.status
+    assert plan.robustness > 0.2 and len(plan.times) == planner.N
+    assert plan.robustness == pytest.approx(robustness(m.formula, plan.make_spline(), m.regions, dt=0.005), abs=0.01)
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+    _assert_segments_inside_their_hulls(plan.make_spline())
+    # a refined plan belongs to the refiner's NLP: it cannot warm-start the free one
+    again = planner.solve(warm=plan)
+    assert again.ok and not again.warm_started
+
+
+def test_a_plan_at_its_formulas_ceiling_is_not_refined():
+    """many_target_50's free-timing plan is at 0.299 of the ceiling 0.3 (its targets' half
+    width): nothing to gain, and no refiner is built."""
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, options_for(m))
+    plan = planner.solve()
+    assert plan.ok and not plan.refined and plan.timing == "free"
+    assert planner.ceiling == pytest.approx(0.3) and not planner._fallbacks

@@ -69,3 +69,34 @@ def test_window_not_on_the_grid_is_never_optimistic():
     f = robustness(stl.parse("F[0,12.5] A"), line(), REGIONS, dt=1.0)
     g = robustness(stl.parse("G[12.5,18] A"), line(), REGIONS, dt=1.0)
     assert f == pytest.approx(0.2) and g == pytest.approx(0.2)
+
+
+CEILING_FORMULAS = ["A", "!O", "A & !O", "A | !O", "F[0,5] A & G[0,5] !O", "!O U[0,4] A",
+                    "G[0,3] (A | O) & F[1,2] !A"]
+
+
+@pytest.mark.parametrize("text", CEILING_FORMULAS)
+def test_no_trajectory_in_the_workspace_beats_the_ceiling(text):
+    """robustness_ceiling bounds the exact robustness of every trajectory inside the workspace
+    (here: random piecewise-linear ones, and points parked at every box's centre and corner)."""
+    from stl_planner.robustness import robustness_ceiling
+
+    workspace = Box(np.array([0.0, 0.0]), np.array([3.0, 3.0]))
+    phi = stl.parse(text)
+    ceiling = robustness_ceiling(phi, REGIONS, workspace)
+    rng = np.random.default_rng(0)
+    parked = [0.5 * (b.lo + b.hi) for b in REGIONS.values()] + [workspace.lo, workspace.hi]
+    trajectories = [SampledTrajectory([0.0], [p]) for p in parked]
+    trajectories += [SampledTrajectory(np.linspace(0, 8, 9), rng.uniform(workspace.lo, workspace.hi, (9, 2)))
+                     for _ in range(200)]
+    best = max(robustness(phi, traj, REGIONS) for traj in trajectories)
+    assert best <= ceiling + 1e-9
+
+
+def test_the_ceiling_of_an_atom_is_its_centre_and_of_its_negation_the_farthest_corner():
+    from stl_planner.robustness import robustness_ceiling
+
+    workspace = Box(np.array([0.0, 0.0]), np.array([3.0, 3.0]))
+    assert robustness_ceiling(stl.parse("A"), REGIONS, workspace) == pytest.approx(0.5)
+    assert robustness_ceiling(stl.parse("!O"), REGIONS, workspace) == pytest.approx(2.0)    # x = 3
+    assert robustness_ceiling(stl.parse("F[0,1] A & G[0,1] !O"), REGIONS, workspace) == pytest.approx(0.5)
