@@ -69,9 +69,11 @@ def _stats(times: list[float]) -> tuple[float, float]:
 
 
 def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, repeats: int,
-              timing: str | None = None) -> dict:
-    """Build once, solve `repeats` times cold; the record of the last solve. N None: automatic."""
-    planner = SplinePlanner(mission, options_for(mission, spline=spline, mode=mode, N=N, timing=timing))
+              timing: str | None = None, refine: bool = True) -> dict:
+    """Build once, solve `repeats` times cold; the record of the last solve. N None: automatic.
+    refine: PlannerOptions.refine (free-timing plans refined with free tangents)."""
+    planner = SplinePlanner(mission, options_for(mission, spline=spline, mode=mode, N=N, timing=timing,
+                                                 refine=refine))
     times, plan = [], None
     for _ in range(repeats):
         plan = planner.solve()
@@ -159,7 +161,7 @@ def _verdict(row: dict) -> bool:
 
 
 def random_study(count: int, seed: int, families, spline: str, mode: str, timing: str, N,
-                 out=None) -> list[dict]:
+                 out=None, refine: bool = True) -> list[dict]:
     """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
     median and p95 solve time (guess included), and every failure's status."""
     from .random_missions import FAMILIES, generate_batch
@@ -168,7 +170,7 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
     missions = generate_batch(count, seed, tuple(families or FAMILIES))
     rows = []
     for rm in missions:
-        row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing)
+        row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing, refine)
         row.update(seed=rm.seed, family=rm.family)
         rows.append(row)
     print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing or 'the hint, else free'}, "
@@ -188,7 +190,8 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
     return rows
 
 
-def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None) -> list[dict]:
+def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
+               refine: bool = True) -> list[dict]:
     """Ours and a peer on the same missions in one run: satisfied, exact robustness (both judged
     by our monitor), solve time and the ratio."""
     from .peers import peer_available, solve_with_stlpy
@@ -204,7 +207,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None)
           f"{'own rho':>7s} {'ms':>8s} | {'time ratio':>10s}", file=out)
     rows = []
     for name, mission in missions:
-        ours = bench_row(mission, name, spline, "robust", N, 1, timing)
+        ours = bench_row(mission, name, spline, "robust", N, 1, timing, refine)
         theirs = solve_with_stlpy(mission)
         t_ours, t_peer = ours["solve_time_median_s"], theirs.solve_time_s
         row = {"scenario": name, "ours_satisfied": _verdict(ours), "ours_robustness": ours["robustness"],
@@ -264,6 +267,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="solves per row (>= 5 for the tables)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list")
     ap.add_argument("--no-studies", action="store_true", help="skip the warm-start and horizon studies")
+    ap.add_argument("--no-refine", action="store_true",
+                    help="return free-timing plans as they are, not refined with free tangents")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
@@ -274,7 +279,7 @@ def main(argv=None) -> int:
         unknown = [f for f in args.family if f not in FAMILIES]
         if unknown:
             ap.error(f"unknown family {unknown[0]!r}; choose from {', '.join(FAMILIES)}")
-    rows = []
+    rows, refine = [], not args.no_refine
     try:
         if args.random is not None:
             from .random_missions import FAMILIES, generate_batch
@@ -283,20 +288,22 @@ def main(argv=None) -> int:
             if args.peer:
                 missions = [(f"{rm.family}:{rm.seed}", rm.mission)
                             for rm in generate_batch(args.random, args.seed, tuple(args.family or FAMILIES))]
-                rows = peer_study(missions, spline, args.timing, args.N, args.peer)
+                rows = peer_study(missions, spline, args.timing, args.N, args.peer, refine=refine)
             else:
-                rows = random_study(args.random, args.seed, args.family, spline, args.mode[0], args.timing, args.N)
+                rows = random_study(args.random, args.seed, args.family, spline, args.mode[0], args.timing, args.N,
+                                    refine=refine)
         elif args.peer:
             names = args.scenario or SUITES[args.suite]
             missions = ([(load_mission(args.mission).name, load_mission(args.mission))] if args.mission else
                         [(n, load_mission(missions_dir() / f"{n}.yaml")) for n in names])
-            rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer)
+            rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer, refine=refine)
         elif args.mission:
             mission = load_mission(args.mission)
             for spline in args.spline:
                 for mode in args.mode:
                     N = (args.N or None) if args.N is not None else mission.planner.get("N")
-                    rows.append(bench_row(mission, mission.name, spline, mode, N, args.repeats, args.timing))
+                    rows.append(bench_row(mission, mission.name, spline, mode, N, args.repeats, args.timing,
+                                          refine))
         else:
             for spline in args.spline:
                 for scenario in args.scenario or SUITES[args.suite]:
@@ -304,7 +311,8 @@ def main(argv=None) -> int:
                     for mode in args.mode:
                         thesis = THESIS.get((scenario, spline))
                         N = (args.N or None) if args.N is not None else (thesis.N if thesis else mission.planner.get("N"))
-                        rows.append(bench_row(mission, scenario, spline, mode, N, args.repeats, args.timing))
+                        rows.append(bench_row(mission, scenario, spline, mode, N, args.repeats, args.timing,
+                                              refine))
     except MissionError as err:
         print(f"stl-bench: {err}", file=sys.stderr)
         return 2

@@ -4,7 +4,7 @@
     python -m stl_planner.random_missions --family sequenced --seed 7 --yaml   # one document
     python -m stl_planner.random_missions --count 30 --seed 0 --out DIR  # DIR/<name>.yaml
 
-Three families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
+Four families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
 (1 m/s, 0.5 m/s^2 per axis), at most 10 targets:
 
 * multitarget: k = 2..4 groups of m = 1..3 targets, 1-3 obstacles: reach one target of every
@@ -13,6 +13,10 @@ Three families of 2D missions in a 10 m x 10 m workspace with the limits of stlp
   the witness meets in order, 1-3 obstacles.
 * obstacle_field: 3-8 obstacles between the start and a goal G: `F[0,T] G` (or the dwell
   `F[0,T-5] G[0,3] G`) and `G[0,T] (!O1 & ...)`.
+* doors (until, after stlpy's door puzzle): 1-2 doors D_i that may be entered only once their
+  key K_i has been visited, `(!D_i U[0,T] K_i)`, the first one across the straight line from the
+  start to a goal G (`F[0,T] G`), and 1-2 obstacles. The witness visits the keys in order, each
+  door an obstacle until its key.
 
 Every mission comes with a *witness*: a rest-to-rest minimum-jerk spline that satisfies it within
 the limits, checked with the exact monitor (robustness.py), so a planner that fails on one of
@@ -50,7 +54,7 @@ from .mission import Box, Mission, mission_from_dict
 from .robustness import robustness
 from .splines import RestToRestSpline
 
-FAMILIES = ("multitarget", "sequenced", "obstacle_field")
+FAMILIES = ("multitarget", "sequenced", "obstacle_field", "doors")
 
 # stlpy benchmark settings
 WORKSPACE_LO = (0.0, 0.0)
@@ -429,7 +433,43 @@ def _obstacle_field(rng):
     return start, regions, spec, T, points, times
 
 
-_BUILDERS = {"multitarget": _multitarget, "sequenced": _sequenced, "obstacle_field": _obstacle_field}
+def _doors(rng):
+    n_doors = int(rng.integers(1, 2, endpoint=True))
+    n_obs = int(rng.integers(1, 2, endpoint=True))
+    start = _draw_start(rng)
+    goal = _place(lambda: _uniform_box(rng, TARGET_SIZE),
+                  lambda b: point_box_gap(start, b) >= 0.5 and 5.0 <= np.linalg.norm(b.center - start) <= 9.0)
+    doors: list[Box] = []
+
+    def across() -> Box:          # the first door sits across the straight line to the goal
+        size = _draw_size(rng, TARGET_SIZE)
+        centre = start + rng.uniform(0.3, 0.7) * (goal.center - start)
+        return _box_at(_clip_lo(centre - size / 2, size), size)
+
+    for i in range(n_doors):
+        doors.append(_place(across if i == 0 else (lambda: _uniform_box(rng, TARGET_SIZE)),
+                            lambda b: _inside(b) and _target_ok(b, start, [], [goal] + doors)))
+    obstacles = _place_obstacles(rng, n_obs, start, keep_clear=[goal] + doors)
+    keys: list[Box] = []
+    for _ in range(n_doors):
+        keys.append(_place(lambda: _uniform_box(rng, TARGET_SIZE),
+                           lambda b: _target_ok(b, start, obstacles, [goal] + doors + keys)))
+    # the witness: key after key, each door closed (an obstacle) until its key is reached
+    route, closed = [start], list(doors)
+    for key, door in list(zip(keys, doors)) + [(goal, None)]:
+        route += list(_witness_path(route[-1], obstacles + closed, [key.center])[0][1:])
+        closed = [d for d in closed if d is not door]
+    points, times = _timed(route)
+    T = _horizon(rng, times[-1])
+    obs_names = [f"O{i}" for i in range(1, n_obs + 1)]
+    parts = [f"(!D{i} U[0,{_fmt(T)}] K{i})" for i in range(1, n_doors + 1)] + [f"F[0,{_fmt(T)}] G"]
+    regions = (dict(zip(obs_names, obstacles)) | {"G": goal}
+               | {f"D{i}": d for i, d in enumerate(doors, 1)} | {f"K{i}": k for i, k in enumerate(keys, 1)})
+    return start, regions, " & ".join(parts + _avoid(obs_names, T)), T, points, times
+
+
+_BUILDERS = {"multitarget": _multitarget, "sequenced": _sequenced, "obstacle_field": _obstacle_field,
+             "doors": _doors}
 
 
 # --------------------------------------------------------------------------- public API

@@ -77,3 +77,17 @@ def test_bench_N_auto_lets_the_planner_choose(tmp_path, missions_path):
     (row,) = json.loads(out.read_text())
     automatic = SplinePlanner(load_mission(missions_path / "timed_delivery.yaml"), PlannerOptions()).N
     assert row["N"] == automatic
+
+
+def test_bench_no_refine_returns_the_free_timing_plan(tmp_path, missions_path):
+    """stlpy reach-avoid's free-timing plan is below its ceiling: refined by default (a
+    hermite plan), as it is with --no-refine."""
+    rows = {}
+    for flag in ([], ["--no-refine"]):
+        out = tmp_path / f"rows{len(flag)}.json"
+        assert bench.main(["--mission", str(missions_path / "stlpy_reach_avoid.yaml"), "--spline", "catmull_rom",
+                           "--mode", "robust", "--repeats", "1", "--json", str(out), *flag]) == 0
+        (rows[bool(flag)],) = json.loads(out.read_text())
+    assert rows[False]["refined"] and rows[False]["timing"] == "hermite"
+    assert not rows[True]["refined"] and rows[True]["timing"] == "free"
+    assert rows[False]["robustness"] > rows[True]["robustness"] > 0

@@ -109,6 +109,18 @@ def test_family_shapes(missions):
                    for o in obstacles.values())     # the field is in the way
         dwell += "G[0,3] G" in rm.document["spec"]
     assert 0 < dwell < len(SEEDS)
+    two_doors = 0
+    for rm in missions["doors"]:
+        obstacles, others = _split(rm)
+        doors = sorted(n for n in others if n.startswith("D"))
+        assert 1 <= len(doors) <= 2 and 1 <= len(obstacles) <= 2
+        assert set(others) == {"G", *doors, *(f"K{n[1:]}" for n in doors)}
+        tasks = [t for t in stl.fragment_tasks(rm.mission.fragment) if t.kind == "U"]
+        assert sorted(str(t) for t in tasks) == sorted(f"(!{d} U[0,{rm.mission.horizon:g}] K{d[1:]})"
+                                                       for d in doors)
+        assert rmod.segment_hits_box(rm.mission.start, others["G"].center, others["D1"], rmod.CLEARANCE)
+        two_doors += len(doors) == 2
+    assert 0 < two_doors < len(SEEDS)
 
 
 def test_same_seed_same_mission_and_seeds_differ(missions):
@@ -127,7 +139,7 @@ def test_same_seed_same_mission_and_seeds_differ(missions):
 
 def test_batch_is_deterministic_and_cycles_families():
     batch = generate_batch(7, 42)
-    assert [rm.family for rm in batch] == [FAMILIES[i % 3] for i in range(7)]
+    assert [rm.family for rm in batch] == [FAMILIES[i % len(FAMILIES)] for i in range(7)]
     assert [rm.document for rm in batch] == [rm.document for rm in generate_batch(7, 42)]
     assert batch[4].document == generate(batch[4].family, batch_seed(42, 4)).document
     assert batch[0].seed != generate_batch(1, 43)[0].seed
