@@ -123,7 +123,8 @@ def warm_study(scenarios, spline: str, repeats: int, out=None):
     for scenario in scenarios:
         mission = load_mission(missions_dir() / f"{scenario}.yaml")
         N = THESIS[(scenario, spline)].N
-        planner = SplinePlanner(mission, options_for(mission, spline=spline, N=N))
+        # (not refined: a refined plan is of another NLP, and would not warm-start this one)
+        planner = SplinePlanner(mission, options_for(mission, spline=spline, N=N, refine=False))
         base = planner.solve()
         times, its, rhos, cold = [], [], [], 0
         for _ in range(repeats):
