@@ -684,7 +684,7 @@ class SplinePlanner:
             fallback = self._fallback(key, options)
             built = time.perf_counter() - t_build
             retry = fallback.solve(start, t0, done=done, verify=True, first_duration=first_duration,
-                                               start_velocity=start_velocity, peers=self._peers)
+                                   start_velocity=start_velocity, peers=self._peers)
             retry.guess_time += best.guess_time
             retry.solve_time += best.solve_time + built
             if retry.ok or retry.robustness > best.robustness:
@@ -696,6 +696,7 @@ class SplinePlanner:
         return best
 
     def _fallback(self, key: str, options: PlannerOptions) -> "SplinePlanner":
+        """The planner of a fallback or of the refinement, built on first use."""
         if key not in self._fallbacks:
             self._fallbacks[key] = SplinePlanner(self.mission, options, fall_back=False)
         return self._fallbacks[key]

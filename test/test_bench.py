@@ -80,8 +80,8 @@ def test_bench_N_auto_lets_the_planner_choose(tmp_path, missions_path):
 
 
 def test_bench_no_refine_returns_the_free_timing_plan(tmp_path, missions_path):
-    """stlpy reach-avoid's free-timing plan is below its ceiling: refined by default (a
-    hermite plan), as it is with --no-refine."""
+    """stlpy reach-avoid's free-timing plan is below its ceiling: refined by default (then a
+    hermite plan), returned as it is with --no-refine."""
     rows = {}
     for flag in ([], ["--no-refine"]):
         out = tmp_path / f"rows{len(flag)}.json"
