@@ -101,3 +101,18 @@ def test_first_stage_never_routes_through_a_door_before_its_key():
                       if any(goal.box is m.regions["GOAL"] for alt in alts for goal in alt))
     for order in planner.guess.tours(m.start, 0.0):
         assert [g for g, _ in order][-1] == goal_group, order
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_doors_missions_are_planned_key_before_door(seed):
+    """The random doors family (1-2 doors across the way, each to be entered only after its
+    key): a cold plan satisfies the whole formula by the exact monitor, every until included."""
+    from stl_planner.planner import options_for
+    from stl_planner.random_missions import generate
+
+    m = generate("doors", seed).mission
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    spline = plan.make_spline()
+    untils = [t for t in stl.fragment_tasks(m.fragment) if t.kind == "U"]
+    assert untils and all(robustness(t.to_formula(), spline, m.regions) > 0 for t in untils)
