@@ -318,6 +318,7 @@ class GuessBuilder:
         obstacles, worst first; the rest hover at the end.
         """
         self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
+        self.arrival_point: dict = {}    # task index -> (the point its visit arrives at, the window's opening)
         now = t0
         order = self.greedy_order(start, last_groups, skip) if order is None else order
         self.guards = tuple(gd for g, a in order for goal in self.groups[g][a] for gd in goal.guards)
@@ -342,13 +343,26 @@ class GuessBuilder:
                 break
             pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
             stay.insert(i + 1, 0.0)
+            self.arrival_point = {task: (k + (k > i), a) for task, (k, a) in self.arrival_point.items()}
         while len(pts) < N:       # spare points hover at the end
             pts.append(pts[-1] + 1e-3 * (len(pts) % 2))
             stay.append(0.0)
+        self.arrival_point = {task: (min(k, N - 1), a) for task, (k, a) in self.arrival_point.items()}
         points = np.clip(np.array(pts), self.ws_lo, self.ws_hi)
         points[0] = start
         durs = np.array([max(self.seg_time(points[i], points[i + 1]), stay[i + 1]) for i in range(N - 1)])
         return points, durs, self.aux
+
+    def retimed_aux(self, times) -> dict:
+        """The last build's auxiliary start times for the control points' times `times` (the
+        guess's durations once fitted to the limits, or squeezed): each visit's start variable
+        right after its arrival, as build() set it on its own clock (0.25 s after the arrival,
+        not before the window opens)."""
+        out = {}
+        for task_index, (k, opens) in self.arrival_point.items():
+            task = self.tasks[task_index]
+            out[task_index] = float(np.clip(max(times[k], opens) + 0.25, task.a, task.b))
+        return out
 
     def _go(self, target, now) -> float:
         waypoints, seconds = self.route(self.pts[-1], target)
@@ -378,6 +392,7 @@ class GuessBuilder:
         dwell = goal.dwell + (0.5 if goal.dwell > 0 else 0.0)
         if task.has_start_variable:
             self.aux[goal.task] = float(np.clip(max(now, goal.a) + 0.25, task.a, task.b))
+            self.arrival_point[goal.task] = (len(self.pts) - 1, goal.a)
         if final:                      # the hover after the last point does the dwelling
             return now + dwell
         need = wait + dwell

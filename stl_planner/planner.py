@@ -534,6 +534,7 @@ class SplinePlanner:
         for order in orders:
             pts, durs, aux = self.guess.build(start, t0, self.N, skip=skip, order=order)
             durs = self._fitted_durations(pts, durs, p)
+            aux = self._retimed(durs, t0, aux)
             x = self._pack(pts, durs, aux, p)
             rho = float(self._rho(x, p))
             if rho <= 0:
@@ -548,6 +549,13 @@ class SplinePlanner:
         if not self.timing.has_duration_variables:
             return durations
         return self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
+
+    def _retimed(self, durations, t0: float, aux: dict) -> dict:
+        """The guess's start variables on its fitted clock (durations: the control points' time
+        steps from t0); unchanged where the timing keeps the first stage's clock."""
+        if not self.timing.has_duration_variables:
+            return aux
+        return {**aux, **self.guess.retimed_aux(t0 + np.concatenate([[0.0], np.cumsum(durations)]))}
 
     def _squeezed(self, pts, durs, aux, p, x, rho) -> tuple[np.ndarray, float]:
         """A guess x (durations `durs`, within the limits) that misses the formula (smooth
@@ -566,7 +574,7 @@ class SplinePlanner:
         for factor in GUESS_SQUEEZES:
             if factor * total < SQUEEZE_FLOOR * left:
                 break
-            squeezed = self._pack(pts, factor * durs, aux, p)
+            squeezed = self._pack(pts, factor * durs, self._retimed(factor * durs, float(p[self.d]), aux), p)
             squeezed_rho = float(self._rho(squeezed, p))
             if squeezed_rho > 0:
                 return squeezed, squeezed_rho

@@ -429,3 +429,25 @@ def test_a_plan_at_its_formulas_ceiling_is_not_refined():
     plan = planner.solve()
     assert plan.ok and not plan.refined and plan.timing == "free"
     assert planner.ceiling == pytest.approx(0.3) and not planner._fallbacks
+
+
+def test_a_guess_keeps_its_dwell_start_on_the_clock_its_durations_were_fitted_to():
+    """obstacle_field:2628596262 (random family, seed 1 batch): F[0,41] G[0,3] G. The first
+    stage set the dwell's start variable t' on its own clock (0.25 s after arriving at G), then
+    the guess's durations were stretched into the limits, and t' was left 4 s before the
+    stretched arrival: the guess missed the formula (smooth rho -1.47) and IPOPT never found it
+    (rho -0.19 after every fallback). On the fitted clock the guess satisfies it."""
+    from stl_planner.random_missions import generate
+
+    m = generate("obstacle_field", 2628596262).mission
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    (x,) = planner._guesses(p)
+    guess = planner._plan_from(x, p, "guess", 0, 0.0, True)
+    (task,) = planner._aux_tasks
+    t_start = x[(planner.N - 1) * m.dim]
+    arrival = guess.times[int(np.argmin(np.linalg.norm(guess.control_points - m.regions["G"].center, axis=1)))]
+    assert arrival < t_start <= arrival + 0.5
+    assert float(planner._rho(x, p)) > 0 and guess.robustness > 0
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.3, plan.status
