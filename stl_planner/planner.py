@@ -108,10 +108,12 @@ class PlannerOptions:
     max_wall_time_s: float | None = None   # IPOPT's max_wall_time (online: the replan deadline)
     # the first stage (initial_guess.GuessBuilder.tours): candidate tours, the partial tours
     # its search may extend (a count, not seconds: the same mission gives the same plan), and
-    # how many candidates a cold solve may polish with the NLP
+    # how many candidates a cold solve may polish with the NLP before its fallbacks (4:
+    # sequenced:3082055100 failed from the first three at N and at N + 3, every fallback too,
+    # and is solved from the fourth at N + 3)
     first_stage_candidates: int = 4
     first_stage_budget: int = 2000
-    first_stage_polish: int = 3
+    first_stage_polish: int = 4
     tol: float = 1e-6
     warm_mu_init: float = 1e-4
     robustness_dt: float = DEFAULT_DT

@@ -451,3 +451,18 @@ def test_a_guess_keeps_its_dwell_start_on_the_clock_its_durations_were_fitted_to
     assert float(planner._rho(x, p)) > 0 and guess.robustness > 0
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.3, plan.status
+
+
+def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too():
+    """sequenced:3082055100 (random family, seed 1 batch of 800): at automatic N and at N + 3
+    (the more-points fallback) its first three guesses end in local optima that miss two
+    windows, and the free-tangent fallback does too (rho -0.105); polishing up to four
+    candidates, the more-points fallback's fourth is solved (rho 0.218)."""
+    from stl_planner.random_missions import generate
+
+    m = generate("sequenced", 3082055100).mission
+    planner = SplinePlanner(m, options_for(m))
+    assert planner.opt.first_stage_polish == 4
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
+    assert len(plan.times) == planner._fallbacks["more points"].N
