@@ -563,8 +563,8 @@ class SplinePlanner:
         """A guess x (durations `durs`, within the limits) that misses the formula (smooth
         robustness rho <= 0) and takes longer than the mission has left: the same tour with its
         durations times the first of GUESS_SQUEEZES that meets the formula (none shorter than
-        SQUEEZE_FLOOR of the time left), else x as it was. IPOPT then starts outside the limits, on the tour's
-        timing, and repairs the limits. From the guess within them, whose last goals were
+        SQUEEZE_FLOOR of the time left), else x as it was. IPOPT then starts outside the
+        limits, on the tour's timing, and repairs the limits. From the guess within them, whose last goals were
         past their deadline, it stopped at a local optimum that misses them
         (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
         horizon, smooth robustness -3.4). Squeezing every guess that missed the formula, or
@@ -723,7 +723,7 @@ class SplinePlanner:
                 and plan.robustness < REFINE_BELOW * self.ceiling):
             return plan
         t_build = time.perf_counter()
-        refiner = self._fallback("free tangents", replace(self.opt, timing="hermite", N=self.N))
+        refiner = self._fallback(*self._free_tangents())
         self.build_time += time.perf_counter() - t_build
         at = refiner._tangent_slice().start
         tangents = refiner.timing.initial_tangents(plan.control_points, np.diff(plan.times),
@@ -742,6 +742,10 @@ class SplinePlanner:
         plan.solve_time += refined.solve_time
         return plan
 
+    def _free_tangents(self) -> tuple[str, PlannerOptions]:
+        """The free-tangent planner's key and options (the refiner and a fallback: one planner)."""
+        return "free tangents", replace(self.opt, timing="hermite", N=self.N)
+
     def _fallback_options(self) -> list[tuple[str, PlannerOptions]]:
         """What a verified cold solve tries when every candidate failed: with automatic N,
         N_GROWTH more points (N was too small for the tour); with free timing, free tangents
@@ -753,7 +757,7 @@ class SplinePlanner:
         if self.opt.N is None and self.N + N_GROWTH <= N_MAX:
             out.append(("more points", replace(self.opt, N=self.N + N_GROWTH)))
         if self.opt.timing == "free" and self.opt.spline == "catmull_rom":
-            out.append(("free tangents", replace(self.opt, timing="hermite", N=self.N)))
+            out.append(self._free_tangents())
         return out
 
     def _run(self, solver, p, args, verify: bool = True, relinearise: bool = True) -> Plan:
