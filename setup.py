@@ -7,7 +7,7 @@ from setuptools import setup
 PACKAGE = "stl_planner"
 
 # console scripts: ament_python (setup.cfg) puts them in lib/stl_planner, where `ros2 run` looks;
-# the nodes and stl-mission hold SIGINT before they import anything (stl_planner/executables.py)
+# the nodes, stl-mission and stl-bench hold SIGINT before they import anything (stl_planner/executables.py)
 CONSOLE_SCRIPTS = [
     "sim_node = stl_planner.executables:sim_node",
     "mpc_node = stl_planner.executables:mpc_node",
@@ -15,7 +15,7 @@ CONSOLE_SCRIPTS = [
     "stl-mission = stl_planner.executables:stl_mission",
     "stl-analyze = stl_planner.analyze:main",
     "stl-replay = stl_planner.replay:main",
-    "stl-bench = stl_planner.bench:main",
+    "stl-bench = stl_planner.executables:stl_bench",
 ]
 # mpc_node's `mission` parameter reads a mission's workspace and limits through this entry point
 # (ros_common.boundary.mission_limits), so mpc_tracker does not import stl_planner

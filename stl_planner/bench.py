@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ros_common.interrupts import sigint_held, take_held_sigint
+
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
 from .timing import TIMINGS
@@ -62,6 +64,15 @@ SCENARIOS = list(dict.fromkeys(s for s, _ in THESIS))
 STLPY_SCENARIOS = ["stlpy_reach_avoid", "stlpy_either_or", "stlpy_either_or_25", "stlpy_narrow_passage",
                    "stlpy_door_puzzle", "stlpy_random_multitarget", "stlpy_stepping_stones"]
 SUITES = {"thesis": SCENARIOS, "stlpy": STLPY_SCENARIOS}
+EXIT_INTERRUPTED = 130    # 128 + SIGINT, as a shell reports a program a Ctrl-C ended
+
+
+def _interruption_point() -> None:
+    """Between two solves: a Ctrl-C held by the stl-bench executable (ros_common.interrupts)
+    ends the run here. Not held, IPOPT's and SNOPT's own SIGINT handlers took it during a solve,
+    the next oracle or fallback solved the mission, and the benchmark ran on to its end."""
+    if sigint_held() and take_held_sigint():
+        raise KeyboardInterrupt
 
 
 def _stats(times: list[float]) -> tuple[float, float]:
@@ -77,6 +88,7 @@ def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, rep
     times, plan = [], None
     for _ in range(repeats):
         plan = planner.solve()
+        _interruption_point()
         times.append(plan.guess_time + plan.solve_time)
     med, p95 = _stats(times)
     return {
@@ -133,6 +145,7 @@ def warm_study(scenarios, spline: str, repeats: int, out=None):
                 step[:2] = 0.05 * d2
                 start = np.clip(mission.start + step, mission.workspace.lo, mission.workspace.hi)
                 plan = planner.solve(start=start, warm=base)
+                _interruption_point()
                 times.append(plan.solve_time)
                 its.append(plan.iterations)
                 rhos.append(plan.robustness)
@@ -169,13 +182,14 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
 
     out = out or sys.stdout
     missions = generate_batch(count, seed, tuple(families or FAMILIES))
+    # the heading first: a long batch says what it is solving before it is done
+    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing or 'the hint, else free'}, "
+          f"cold, one solve each):", file=out, flush=True)
     rows = []
     for rm in missions:
         row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing, refine)
         row.update(seed=rm.seed, family=rm.family)
         rows.append(row)
-    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing or 'the hint, else free'}, "
-          f"cold, one solve each):", file=out)
     print(f"  {'family':16s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
           f"{'max ms':>8s}", file=out)
     for family in dict.fromkeys(r["family"] for r in rows):
@@ -210,6 +224,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
     for name, mission in missions:
         ours = bench_row(mission, name, spline, "robust", N, 1, timing, refine)
         theirs = solve_with_stlpy(mission)
+        _interruption_point()
         t_ours, t_peer = ours["solve_time_median_s"], theirs.solve_time_s
         row = {"scenario": name, "ours_satisfied": _verdict(ours), "ours_robustness": ours["robustness"],
                "ours_solve_time_s": t_ours, "ours_status": ours["status"],
@@ -244,6 +259,15 @@ def _n_argument(text: str):
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:        # (from _interruption_point, or Python's own handler)
+        print("stl-bench: interrupted (Ctrl-C); the rows not yet printed or written are lost",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv) -> int:
     ap = argparse.ArgumentParser(prog="stl-bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", nargs="+", choices=SCENARIOS + STLPY_SCENARIOS,
                     help="shipped scenarios (default: the suite's)")

@@ -1,5 +1,5 @@
 """The package's programs that run solvers: the three nodes (`ros2 run stl_planner sim_node |
-mpc_node | planner_node`) and stl-mission, also as `python -m stl_planner.executables PROGRAM
+mpc_node | planner_node`), stl-mission and stl-bench, also as `python -m stl_planner.executables PROGRAM
 [ARGS]`. Each holds SIGINT before it imports anything, that is before numpy, CasADi or rclpy
 start a thread, so that no solver's SIGINT handler can take a Ctrl-C meant for the program
 (ros_common.interrupts). `python -m stl_planner.planner_node` (and the others, and `python -m
@@ -34,8 +34,14 @@ def stl_mission():
     return main()
 
 
+def stl_bench():
+    hold_sigint()
+    from stl_planner.bench import main
+    return main()
+
+
 PROGRAMS = {"sim_node": sim_node, "mpc_node": mpc_node, "planner_node": planner_node,
-            "stl-mission": stl_mission}
+            "stl-mission": stl_mission, "stl-bench": stl_bench}
 
 if __name__ == "__main__":
     if len(sys.argv) < 2 or sys.argv[1] not in PROGRAMS:

@@ -204,3 +204,18 @@ def test_a_batch_from_the_held_stl_mission_still_ends_on_ctrl_c(tmp_path):
     batch.write_text(f"- mission: {short}\n- mission: many_target_200\n- mission: {short}\n")
     _, out = _interrupted(["stl-mission", "--batch", str(batch), "--jobs", "1"], "[1/3]", 8, 200, 90)
     assert "not run: the batch was interrupted" in out and "Traceback" not in out, out
+
+
+@pytest.mark.timeout(180)
+def test_stl_bench_holds_sigint_and_ctrl_c_ends_a_long_run():
+    """stl-bench solves with IPOPT in its own process. Not held, IPOPT's handler took a Ctrl-C
+    during a solve, the next barrier oracle solved the mission anyway, and a 60-mission run went
+    on to its table and exit 0. Held, the signal waits for the next point between two solves,
+    which ends the run: exit 130 and the reason, no table."""
+    from stl_planner.bench import EXIT_INTERRUPTED
+
+    code, out = _interrupted(["stl-bench", "--random", "300", "--seed", "3", "--spline", "catmull_rom",
+                              "--mode", "robust"], "Random missions (seed 3, 300 missions", 8, 90, 60,
+                             _all_threads_hold_sigint)
+    assert code == EXIT_INTERRUPTED and "interrupted (Ctrl-C)" in out, out
+    assert "family" not in out and "Traceback" not in out, out
