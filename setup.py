@@ -16,6 +16,7 @@ CONSOLE_SCRIPTS = [
     "stl-analyze = stl_planner.analyze:main",
     "stl-replay = stl_planner.replay:main",
     "stl-bench = stl_planner.executables:stl_bench",
+    "stl-certify = stl_planner.certificate:main",
 ]
 # mpc_node's `mission` parameter reads a mission's workspace and limits through this entry point
 # (ros_common.boundary.mission_limits), so mpc_tracker does not import stl_planner
