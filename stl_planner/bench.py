@@ -62,7 +62,8 @@ THESIS = {
 }
 SCENARIOS = list(dict.fromkeys(s for s, _ in THESIS))
 STLPY_SCENARIOS = ["stlpy_reach_avoid", "stlpy_either_or", "stlpy_either_or_25", "stlpy_narrow_passage",
-                   "stlpy_door_puzzle", "stlpy_random_multitarget", "stlpy_stepping_stones"]
+                   "stlpy_door_puzzle", "stlpy_door_puzzle_30", "stlpy_random_multitarget",
+                   "stlpy_stepping_stones"]
 SUITES = {"thesis": SCENARIOS, "stlpy": STLPY_SCENARIOS}
 EXIT_INTERRUPTED = 130    # 128 + SIGINT, as a shell reports a program a Ctrl-C ended
 
@@ -91,8 +92,11 @@ def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, rep
         _interruption_point()
         times.append(plan.guess_time + plan.solve_time)
     med, p95 = _stats(times)
+    # N: the returned plan's control points (a fallback may have more than `planner`); a refused
+    # mission's plan is its start alone, and reports the N it would have been planned with
+    n_points = len(plan.control_points) if len(plan.control_points) > 1 else planner.N
     return {
-        "scenario": scenario, "T": mission.horizon, "N": planner.N, "spline": spline, "mode": mode,
+        "scenario": scenario, "T": mission.horizon, "N": n_points, "spline": spline, "mode": mode,
         "timing": plan.timing if spline == "catmull_rom" else "rest_to_rest", "refined": plan.refined,
         "status": plan.status, "solver_status": plan.solver_status, "iterations": plan.iterations,
         "smooth_robustness": plan.smooth_robustness, "robustness": plan.robustness,

@@ -59,6 +59,7 @@ STLPY_EXAMPLES = {
     "stlpy_either_or_25": ExampleSettings(0.1, 1.0, True),
     "stlpy_narrow_passage": ExampleSettings(0.1, 0.1, True),      # examples/narrow_passage.py
     "stlpy_door_puzzle": ExampleSettings(0.001, 0.001, True),     # examples/door_puzzle.py
+    "stlpy_door_puzzle_30": ExampleSettings(0.001, 0.001, True),
     "stlpy_random_multitarget": ExampleSettings(0.001, 0.001, False),   # examples/multitarget.py
     "stlpy_stepping_stones": ExampleSettings(0.1, 0.1, True),     # examples/stepping_stones.py
 }

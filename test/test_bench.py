@@ -91,3 +91,15 @@ def test_bench_no_refine_returns_the_free_timing_plan(tmp_path, missions_path):
     assert rows[False]["refined"] and rows[False]["timing"] == "hermite"
     assert not rows[True]["refined"] and rows[True]["timing"] == "free"
     assert rows[False]["robustness"] > rows[True]["robustness"] > 0
+
+
+def test_a_rows_N_is_its_plans_when_a_fallback_with_more_points_gave_it():
+    """sequenced:3082055100 is solved by the more-points fallback (test_planner): the row's N
+    was the first planner's, not the returned plan's."""
+    from stl_planner.random_missions import generate
+
+    m = generate("sequenced", 3082055100).mission
+    row = bench.bench_row(m, "sequenced", "catmull_rom", "robust", None, 1)
+    assert row["status"] == "ok"
+    assert row["N"] == len(row["control_points"]) == len(row["times"])
+    assert row["N"] == bench.SplinePlanner(m, bench.options_for(m)).N + 3

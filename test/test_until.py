@@ -116,3 +116,19 @@ def test_random_doors_missions_are_planned_key_before_door(seed):
     spline = plan.make_spline()
     untils = [t for t in stl.fragment_tasks(m.fragment) if t.kind == "U"]
     assert untils and all(robustness(t.to_formula(), spline, m.regions) > 0 for t in untils)
+
+
+def test_the_door_puzzle_with_30_s_is_planned_keys_first():
+    """stlpy_door_puzzle_30 (the door puzzle, which has no solution at 25 s, with 30 s): a cold
+    plan satisfies it by the exact monitor, both untils included, within the limits."""
+    from stl_planner.mission import load_mission, missions_dir
+    from stl_planner.planner import options_for
+
+    m = load_mission(missions_dir() / "stlpy_door_puzzle_30.yaml")
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    spline = plan.make_spline()
+    untils = [t for t in stl.fragment_tasks(m.fragment) if t.kind == "U"]
+    assert len(untils) == 2 and all(robustness(t.to_formula(), spline, m.regions) > 0 for t in untils)
+    vmax, amax = spline.max_abs_derivatives(dt=0.005)
+    assert np.all(vmax <= m.limits.velocity * 1.001) and np.all(amax <= m.limits.acceleration * 1.001)
