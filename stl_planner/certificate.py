@@ -33,7 +33,7 @@ from scipy.sparse import coo_matrix
 
 from . import spec as stl
 
-_EPS = 1e-9        # window edges: F windows are widened and G windows shrunk by it
+_EPS = 1e-9        # seconds: F windows are widened and G windows shrunk by it (rounding)
 
 
 @dataclass(frozen=True)
@@ -117,8 +117,8 @@ class _Relaxation(stl.Semantics):
         return literal
 
     def _samples(self, lo_time: float, hi_time: float) -> range:
-        lo = max(0, math.ceil(lo_time / self.dt - _EPS))
-        hi = min(self.last, math.floor(hi_time / self.dt + _EPS))
+        lo = max(0, math.ceil(lo_time / self.dt))
+        hi = min(self.last, math.floor(hi_time / self.dt))
         return range(lo, hi + 1)
 
     def _widened(self, lo_time, hi_time) -> range:
