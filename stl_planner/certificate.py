@@ -40,16 +40,18 @@ _EPS = 1e-9        # seconds: F windows are widened and G windows shrunk by it (
 class Certificate:
     """The outcome of one relaxation: `infeasible` is a proof; otherwise nothing is proved."""
     infeasible: bool
-    status: str            # "infeasible", "relaxation feasible", "time limit", or HiGHS's message
+    status: str            # "infeasible", "relaxation feasible", "limit reached" (time or
+                           # nodes), or HiGHS's message
     dt: float
     samples: int
     binaries: int
     rows: int
     solve_time_s: float
+    start: tuple = ()      # where the vehicle starts, at rest
 
     def reason(self, mission) -> str:
         if self.infeasible:
-            return (f"no trajectory satisfies {mission.name}: from rest at {mission.start.tolist()}, "
+            return (f"no trajectory satisfies {mission.name}: from rest at {list(self.start)}, "
                     f"inside the workspace, within |v| <= {mission.limits.velocity:g} m/s and "
                     f"|a| <= {mission.limits.acceleration:g} m/s^2 per axis, even its relaxation "
                     f"on samples every {self.dt:g} s has no solution (HiGHS, {self.binaries} "
@@ -217,13 +219,15 @@ class _Relaxation(stl.Semantics):
         return self._memo(literal)
 
 
-def relaxation(mission, dt: float):
-    """The program of `mission` on samples every `dt`: (program, position columns (samples x
-    dim), the root's column). Exposed so a test can pin a known solution's samples on it."""
+def relaxation(mission, dt: float, start=None):
+    """The program of `mission` from rest at `start` (default: the mission's) on samples every
+    `dt`: (program, position columns (samples x dim), the root's column). Exposed so a test can
+    pin a known solution's samples on it."""
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
     v, acc = mission.limits.velocity, mission.limits.acceleration
-    ws, start = mission.workspace, np.asarray(mission.start, float)
+    ws = mission.workspace
+    start = np.asarray(mission.start if start is None else start, float)
     last = math.ceil(mission.formula.time_bound() / dt - _EPS) + 1
     p = _Program()
     x = np.array([[p.column(ws.lo[i], ws.hi[i], False) for i in range(len(start))]
@@ -240,26 +244,33 @@ def relaxation(mission, dt: float):
     return p, x, root
 
 
-def solve(program: _Program, time_limit_s: float):
-    """HiGHS on the program: scipy's OptimizeResult (status 0 a point, 1 time limit, 2 infeasible)."""
+def solve(program: _Program, time_limit_s: float, node_limit: int | None = None):
+    """HiGHS on the program: scipy's OptimizeResult (status 0 a point, 1 a limit, 2 infeasible)."""
     n = len(program.lb)
     a = coo_matrix((program.vals, (program.rows, program.cols)), shape=(len(program.lo), n)).tocsr()
+    options = {"time_limit": float(time_limit_s), "disp": False}
+    if node_limit is not None:
+        options["node_limit"] = int(node_limit)
     return milp(np.zeros(n), constraints=LinearConstraint(a, program.lo, program.hi),
                 bounds=Bounds(program.lb, program.ub), integrality=np.array(program.integer),
-                options={"time_limit": float(time_limit_s), "disp": False})
+                options=options)
 
 
-def certify(mission, dt: float = 0.25, time_limit_s: float = 300.0) -> Certificate:
-    """Try to prove that no trajectory satisfies `mission` (see the module docstring)."""
+def certify(mission, dt: float = 0.25, time_limit_s: float = 300.0, start=None,
+            node_limit: int | None = None) -> Certificate:
+    """Try to prove that no trajectory from rest at `start` (default: the mission's) satisfies
+    `mission` (see the module docstring). node_limit: a budget of branch-and-bound nodes (the
+    same mission then gets the same verdict on any machine, unless time_limit_s comes first)."""
     if not (time_limit_s > 0.0):
         raise ValueError(f"the time limit must be positive, got {time_limit_s!r}")
-    program, x, _ = relaxation(mission, dt)
+    program, x, _ = relaxation(mission, dt, start)
     started = time.perf_counter()
-    result = solve(program, time_limit_s)
-    status = {0: "relaxation feasible", 1: "time limit", 2: "infeasible"}.get(result.status, result.message)
+    result = solve(program, time_limit_s, node_limit)
+    status = {0: "relaxation feasible", 1: "limit reached", 2: "infeasible"}.get(result.status, result.message)
     return Certificate(infeasible=result.status == 2, status=status, dt=dt, samples=x.shape[0],
                        binaries=int(sum(program.integer)) - 2, rows=len(program.lo),
-                       solve_time_s=time.perf_counter() - started)
+                       solve_time_s=time.perf_counter() - started,
+                       start=tuple(float(v) for v in (mission.start if start is None else start)))
 
 EXIT_PROVED, EXIT_NOT_PROVED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from . import spec as stl
 from .encoding import Encoder, Smooth, always_eventually_windows
+from .certificate import certify
 from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
@@ -129,6 +130,14 @@ class PlannerOptions:
     separation_m: float = DEFAULT_SEPARATION_M
     # a verified cold solve with free timing refines its plan with free tangents (_refined)
     refine: bool = True
+    # a verified cold solve from rest at t = 0 that fails every candidate and fallback asks
+    # stl-certify's relaxation (samples every certify_dt_s, at most certify_nodes branch-and-
+    # bound nodes: a count, so the same mission gets the same verdict; certify_time_limit_s is
+    # only a backstop) whether the mission has any solution, and says "infeasible" if not
+    certify_failures: bool = True
+    certify_dt_s: float = 0.5
+    certify_nodes: int = 1000
+    certify_time_limit_s: float = 10.0
 
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
@@ -143,6 +152,8 @@ class PlannerOptions:
             raise ValueError("need k >= 1 and M > 0")
         if self.max_peers < 0 or not self.separation_m > 0:
             raise ValueError("need max_peers >= 0 and separation_m > 0")
+        if not (self.certify_dt_s > 0 and self.certify_nodes >= 1 and self.certify_time_limit_s > 0):
+            raise ValueError("need certify_dt_s > 0, certify_nodes >= 1 and certify_time_limit_s > 0")
 
 
 @dataclass
@@ -703,7 +714,25 @@ class SplinePlanner:
                 best.solve_time = retry.solve_time
             if best.ok:
                 break
+        if not best.ok:
+            self._certify_failure(best, start, t0, done, start_velocity)
         return best
+
+    def _certify_failure(self, plan: Plan, start, t0: float, done, start_velocity) -> None:
+        """After every candidate and fallback failed: if stl-certify's relaxation proves that no
+        trajectory from rest at `start` satisfies the mission, the plan's status says so (and
+        why) instead of "not_satisfying". Only for a cold solve from rest at t = 0 with every
+        conjunct live (the relaxation's assumptions); its time counts as solve time. A deadline
+        the limits cannot meet is proved at once; the door puzzle needs a finer dt than the
+        default (stl-certify, minutes)."""
+        at_rest = start_velocity is None or not np.any(np.asarray(start_velocity, float))
+        if not (self.fall_back and self.opt.certify_failures and t0 <= 0.0 and done is None and at_rest):
+            return
+        verdict = certify(self.mission, self.opt.certify_dt_s, self.opt.certify_time_limit_s, start,
+                          self.opt.certify_nodes)
+        plan.solve_time += verdict.solve_time_s
+        if verdict.infeasible:
+            plan.status = f"infeasible: {verdict.reason(self.mission)}"
 
     def _fallback(self, key: str, options: PlannerOptions) -> "SplinePlanner":
         """The planner of a fallback or of the refinement, built on first use."""

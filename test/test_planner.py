@@ -119,7 +119,8 @@ def test_impossible_mission_reports_instead_of_raising():
         for mode in ("robust", "boolean"):
             plan = SplinePlanner(m, PlannerOptions(N=4, spline=spline, mode=mode)).solve()
             assert not plan.ok and not plan.satisfied
-            assert plan.status in ("not_satisfying",) or plan.status == plan.solver_status
+            # (the failed solve's relaxation proves it: stl_planner.certificate)
+            assert plan.status.startswith("infeasible: no trajectory satisfies rush"), plan.status
 
 
 def test_relaxed_robustness_drops_only_the_avoidance():
@@ -331,6 +332,49 @@ def test_a_mission_free_timing_fails_falls_back_to_free_tangents():
     assert not any(fallback._fallback_options() for fallback in planner._fallbacks.values())
     ok, (v, a) = _limits_hold(m, plan)
     assert ok, (v, a)
+
+
+def _corridor(spec):
+    """From rest at x = 0: GOAL at x in [3.5, 4.5], a DOOR across the way at [2, 3], the KEY
+    behind the start at [-4.5, -3.5]; 1 m/s, 0.5 m/s^2."""
+    return mission_from_dict({"name": "corridor", "horizon": 10, "start": [0.0, 0.0],
+                              "workspace": {"min": [-5, -1], "max": [5, 1]},
+                              "limits": {"velocity": 1.0, "acceleration": 0.5},
+                              "regions": {"GOAL": {"min": [3.5, -1], "max": [4.5, 1]},
+                                          "DOOR": {"min": [2, -1], "max": [3, 1]},
+                                          "KEY": {"min": [-4.5, -1], "max": [-3.5, 1]}},
+                              "spec": spec})
+
+
+@pytest.mark.parametrize("spec", ["F[0,3.5] GOAL", "(!DOOR U[0,10] KEY) & F[0,10] GOAL"])
+def test_a_failed_cold_solve_of_a_mission_without_solution_says_infeasible_and_why(spec):
+    """3.5 m from rest take more than 3.5 s; the key first makes it 12 m in 10 s. Every
+    candidate and fallback fails; the relaxation proves that nothing could do better. Before
+    stl-certify the status was "not_satisfying"."""
+    m = _corridor(spec)
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert not plan.ok
+    assert plan.status.startswith("infeasible: no trajectory satisfies corridor: from rest at [0.0, 0.0]")
+    assert SplinePlanner(m, options_for(m, certify_failures=False)).solve().status == "not_satisfying"
+
+
+def test_a_failed_plan_of_a_mission_with_a_solution_keeps_its_status():
+    m = _corridor("F[0,10] GOAL")
+    planner = SplinePlanner(m, options_for(m))
+    failed = planner._failed(m.start, 0.0, "not_satisfying")
+    planner._certify_failure(failed, m.start, 0.0, None, None)
+    assert failed.status == "not_satisfying"
+    # not certified: a solve that starts moving, or later than t = 0 (online replans are not
+    # verified, so they never get here)
+    infeasible = _corridor("F[0,3.5] GOAL")
+    planner = SplinePlanner(infeasible, options_for(infeasible))
+    for t0, velocity in ((0.0, np.array([0.5, 0.0])), (1.0, None)):
+        failed = planner._failed(infeasible.start, t0, "not_satisfying")
+        planner._certify_failure(failed, infeasible.start, t0, None, velocity)
+        assert failed.status == "not_satisfying"
+    failed = planner._failed(infeasible.start, 0.0, "not_satisfying")
+    planner._certify_failure(failed, infeasible.start, 0.0, None, None)
+    assert failed.status.startswith("infeasible: ")
 
 
 def test_fallbacks_are_only_for_verified_cold_solves_of_their_own_options():
