@@ -164,7 +164,7 @@ class Plan:
     smooth_robustness: float
     robustness: float            # exact, of the dense spline, full formula from times[0]
     relaxed_robustness: float | None   # exact, without the always-avoid conjuncts (rho*)
-    status: str                  # "ok", "not_satisfying", or the solver's reason
+    status: str                  # "ok", "not_satisfying", "infeasible: why", or the solver's reason
     solver_status: str
     iterations: int
     solve_time: float            # seconds of wall time in IPOPT (incl. function evaluations)
