@@ -256,7 +256,7 @@ def solve(program: _Program, time_limit_s: float, node_limit: int | None = None)
                 options=options)
 
 
-def certify(mission, dt: float = 0.25, time_limit_s: float = 300.0, start=None,
+def certify(mission, dt: float = 0.25, time_limit_s: float = 1200.0, start=None,
             node_limit: int | None = None) -> Certificate:
     """Try to prove that no trajectory from rest at `start` (default: the mission's) satisfies
     `mission` (see the module docstring). node_limit: a budget of branch-and-bound nodes (the
@@ -291,7 +291,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="stl-certify", description=__doc__.split("\n\n")[0])
     ap.add_argument("mission", help="a mission file, or the name of a shipped mission")
     ap.add_argument("--dt", type=float, default=0.25, help="sample period of the relaxation, s (default 0.25)")
-    ap.add_argument("--time-limit", type=float, default=300.0, help="HiGHS's time limit, s (default 300)")
+    ap.add_argument("--time-limit", type=float, default=1200.0,
+                    help="HiGHS's time limit, s (default 1200; the door puzzle takes about 4 minutes)")
     ap.add_argument("--json", type=Path, help="write the verdict as a JSON object")
     args = ap.parse_args(argv)
     if not (args.dt > 0.0 and math.isfinite(args.dt)):
