@@ -263,14 +263,19 @@ def certify(mission, dt: float = 0.25, time_limit_s: float = 1200.0, start=None,
     same mission then gets the same verdict on any machine, unless time_limit_s comes first)."""
     if not (time_limit_s > 0.0):
         raise ValueError(f"the time limit must be positive, got {time_limit_s!r}")
-    program, x, _ = relaxation(mission, dt, start)
+    begin = np.asarray(mission.start if start is None else start, float)
+    if not np.all((begin >= mission.workspace.lo) & (begin <= mission.workspace.hi)):
+        # (the relaxation keeps every sample inside the workspace: it would prove nothing true)
+        return Certificate(infeasible=False, status="the start is outside the workspace", dt=dt,
+                           samples=0, binaries=0, rows=0, solve_time_s=0.0, start=tuple(begin.tolist()))
+    program, x, _ = relaxation(mission, dt, begin)
     started = time.perf_counter()
     result = solve(program, time_limit_s, node_limit)
     status = {0: "relaxation feasible", 1: "limit reached", 2: "infeasible"}.get(result.status, result.message)
     return Certificate(infeasible=result.status == 2, status=status, dt=dt, samples=x.shape[0],
                        binaries=int(sum(program.integer)) - 2, rows=len(program.lo),
                        solve_time_s=time.perf_counter() - started,
-                       start=tuple(float(v) for v in (mission.start if start is None else start)))
+                       start=tuple(begin.tolist()))
 
 EXIT_PROVED, EXIT_NOT_PROVED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 

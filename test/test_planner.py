@@ -372,6 +372,11 @@ def test_a_failed_plan_of_a_mission_with_a_solution_keeps_its_status():
         failed = planner._failed(infeasible.start, t0, "not_satisfying")
         planner._certify_failure(failed, infeasible.start, t0, None, velocity)
         assert failed.status == "not_satisfying"
+    # nor from a start outside the workspace (the relaxation keeps every sample inside it)
+    outside = np.array([-5.5, 0.0])
+    failed = planner._failed(outside, 0.0, "not_satisfying")
+    planner._certify_failure(failed, outside, 0.0, None, None)
+    assert failed.status == "not_satisfying"
     failed = planner._failed(infeasible.start, 0.0, "not_satisfying")
     planner._certify_failure(failed, infeasible.start, 0.0, None, None)
     assert failed.status.startswith("infeasible: ")
