@@ -30,8 +30,8 @@ import casadi as ca
 import numpy as np
 
 from . import spec as stl
-from .encoding import Encoder, Smooth, always_eventually_windows
 from .certificate import certify
+from .encoding import Encoder, Smooth, always_eventually_windows
 from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
