@@ -4,6 +4,7 @@ Soundness is what matters: a mission that some trajectory satisfies must never b
 infeasible. The tests pin known solutions (the random missions' witnesses, planned splines the
 monitor accepts) on the relaxation's samples, and check that small missions that are infeasible
 only by their timing, their ordering (until) or their start are proved so."""
+import dataclasses
 import json
 import signal
 import subprocess
@@ -69,7 +70,7 @@ def test_a_plan_the_monitor_accepts_is_a_point_of_its_relaxation():
 # A known solution that crosses region edges between the samples (dt = 0.5 s): rest to rest from
 # x = 0 to x = 6 in 12 s (|v| <= 0.94 m/s, |a| <= 0.24 m/s^2). Each case's regions are placed
 # from its positions so that reading the formula at the samples alone would reject it; the
-# relaxation's widened windows and grown boxes must keep it (each case failed with one of them
+# relaxation's widened windows and grown boxes must keep it (each case fails with one of them
 # removed).
 CROSSING = RestToRestSpline(np.array([[0.0, 0.0], [6.0, 0.0]]), np.array([0.0, 12.0]))
 
@@ -98,6 +99,8 @@ LANE_CASES = {
     # the key at 4.85-4.92 s and the door from 4.95 s: the sample at 5.0 s is nearest the key
     # and already in the door, so until's left side is needed only up to t_j - dt / 2
     "door right after the key": ("(!DOOR U[0,12] KEY)", {"KEY": (_x(4.85), _x(4.92)), "DOOR": (_x(4.95), 7)}),
+    # until's right side reached at 5.35 s for a deadline at 5.4 s, like the F case above
+    "key just before the deadline": ("(!DOOR U[0,5.4] KEY)", {"KEY": (_x(5.35), 7), "DOOR": (-1, -0.5)}),
 }
 
 
@@ -191,3 +194,74 @@ def test_cli_ctrl_c_during_a_long_solve_exits_130_at_once():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+# ------------------------------------------------------------------ property: soundness
+# Random formulas of every operator, nested, over boxes placed around a random trajectory within
+# the limits; whenever the exact monitor says the trajectory satisfies the formula, its samples
+# must be a point of the relaxation (the relaxation is sound for this trajectory).
+from hypothesis import HealthCheck, event, given, settings   # noqa: E402
+from hypothesis import strategies as st                       # noqa: E402
+
+from stl_planner import spec as stl                           # noqa: E402
+
+PROPERTY = settings(derandomize=True, max_examples=300, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+LIMITS = {"velocity": 1.0, "acceleration": 0.5}
+
+
+def _rest_to_rest(points):
+    """Rest-to-rest segments just slow enough for the limits (peak speed 1.875 d/T, peak
+    acceleration 5.77 d/T^2 per axis for a minimum-jerk segment)."""
+    d = np.abs(np.diff(points, axis=0)).max(axis=1)
+    durations = np.maximum(np.maximum(1.875 * d / LIMITS["velocity"],
+                                      np.sqrt(5.78 * d / LIMITS["acceleration"])), 0.2) * 1.02
+    return RestToRestSpline(points, np.r_[0.0, np.cumsum(durations)])
+
+
+@st.composite
+def formulas(draw, names, depth=0):
+    kind = draw(st.sampled_from(["atom", "atom", "and", "or", "F", "G", "U"] if depth < 3 else ["atom"]))
+    if kind == "atom":
+        return ("!" if draw(st.booleans()) else "") + draw(st.sampled_from(names))
+    if kind in ("and", "or"):
+        left, right = draw(formulas(names, depth + 1)), draw(formulas(names, depth + 1))
+        return f"({left} {'&' if kind == 'and' else '|'} {right})"
+    a = draw(st.sampled_from([0.0, 0.3, 1.0, 2.5]))
+    b = a + draw(st.sampled_from([0.4, 1.3, 3.0, 6.0]))
+    if kind == "U":
+        return f"({draw(formulas(names, depth + 1))} U[{a:g},{b:g}] {draw(formulas(names, depth + 1))})"
+    return f"{kind}[{a:g},{b:g}] {draw(formulas(names, depth + 1))}"
+
+
+@st.composite
+def satisfied_missions(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    points = np.r_[[[5.0, 5.0]], rng.uniform(1, 9, size=(draw(st.integers(1, 4)), 2))]
+    trajectory = _rest_to_rest(points)
+    names = ["A", "B", "C"]
+    regions = {}
+    for name in names:        # each box around where the trajectory is at some moment
+        centre = trajectory(np.array([rng.uniform(0, trajectory.t_end)]))[0] + rng.normal(0, 0.3, 2)
+        half = rng.uniform(0.05, 0.6, 2)
+        lo, hi = np.clip(centre - half, 0, 10), np.clip(centre + half, 0, 10)
+        regions[name] = {"min": lo.tolist(), "max": np.maximum(hi, lo + 0.05).tolist()}
+    formula = stl.parse(draw(formulas(names)))
+    # the certificate reads any formula (the planner's fragment is narrower: mission files
+    # refuse, say, three nested time operators), so the mission is loaded with a plain one
+    mission = mission_from_dict({"name": "random", "horizon": max(1.0, stl.time_bound(formula), trajectory.t_end),
+                                 "start": [5.0, 5.0], "workspace": {"min": [0, 0], "max": [10, 10]},
+                                 "limits": LIMITS, "regions": regions, "spec": "F[0,1] A"})
+    return dataclasses.replace(mission, formula=formula, spec_text=str(formula)), trajectory
+
+
+@PROPERTY
+@given(satisfied_missions(), st.sampled_from([1.0, 0.5]))
+def test_any_trajectory_the_monitor_accepts_is_a_point_of_the_relaxation(case, dt):
+    mission, trajectory = case
+    vmax, amax = trajectory.max_abs_derivatives(dt=0.005)
+    assert np.all(vmax <= LIMITS["velocity"]) and np.all(amax <= LIMITS["acceleration"])
+    satisfied = robustness(mission.formula, trajectory, mission.regions, dt=0.001) > 0
+    event("satisfied" if satisfied else "not satisfied (nothing to check)")
+    if satisfied:
+        assert _pinned_is_feasible(mission, trajectory, dt), mission.spec_text
