@@ -277,6 +277,7 @@ def certify(mission, dt: float = 0.25, time_limit_s: float = 1200.0, start=None,
                        solve_time_s=time.perf_counter() - started,
                        start=tuple(begin.tolist()))
 
+
 EXIT_PROVED, EXIT_NOT_PROVED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
