@@ -17,6 +17,11 @@ direction that keeps that implication:
   checked in B grown by v delta per axis, "outside B" outside B shrunk by v delta, and the
   windows of the time operators widen (F) or shrink (G) by delta.
 
+One bound that every trajectory keeps makes it smaller: a region further from the start (on
+some axis) than anything can go from rest by t_k + delta is not reached there, so its literal
+is false (here the door puzzle's proof went from 218-235 to 147 s, and finding its point at
+dt = 0.5 s from 2.0 to 0.7 s).
+
 Each (sub-formula, delta, sample) that the root needs gets one binary that may be 1 only if the
 relaxed condition holds (big-M rows); the root's binary at t_0 is fixed to 1. Finer dt is
 tighter and larger: the stlpy door puzzle needs dt = 0.25 s.
@@ -101,8 +106,8 @@ class _Program:
 class _Relaxation(stl.Semantics):
     """Each formula's value is a function (delta, k) -> the column of its binary literal."""
 
-    def __init__(self, mission, dt: float, program: _Program, positions: np.ndarray):
-        self.mission, self.dt, self.p, self.x = mission, dt, program, positions
+    def __init__(self, mission, dt: float, program: _Program, positions: np.ndarray, start: np.ndarray):
+        self.mission, self.dt, self.p, self.x, self.start = mission, dt, program, positions, start
         self.last = positions.shape[0] - 1
         self.v = mission.limits.velocity
         self.true = program.column(1.0, 1.0, True)
@@ -129,13 +134,21 @@ class _Relaxation(stl.Semantics):
     def _shrunk(self, lo_time, hi_time) -> range:
         return self._samples(lo_time + _EPS, hi_time - _EPS)
 
+    def _reach(self, t: float) -> float:
+        """How far (per axis) anything can be from its start after t seconds from rest."""
+        v, a = self.v, self.mission.limits.acceleration
+        return a * t * t / 2.0 if t <= v / a else v * t - v * v / (2.0 * a)
+
     def atom(self, atom: stl.Atom):
         box = self.mission.regions[atom.region]
         ws = self.mission.workspace
+        gap = float(np.max(np.maximum(box.lo - self.start, self.start - box.hi)))   # <= 0 inside
 
         def inside(delta, k):
             lo, hi = box.lo - self.v * delta, box.hi + self.v * delta
             if np.any(lo > ws.hi) or np.any(hi < ws.lo):
+                return self.false
+            if gap > self._reach(k * self.dt + delta):    # out of reach by t_k + delta
                 return self.false
             z = self.p.binary()
             for i in range(len(lo)):
@@ -239,7 +252,7 @@ def relaxation(mission, dt: float, start=None):
             p.row({x[k + 1, i]: 1.0, x[k, i]: -1.0}, -v * dt, v * dt)
         for k in range(1, last):
             p.row({x[k + 1, i]: 1.0, x[k, i]: -2.0, x[k - 1, i]: 1.0}, -acc * dt * dt, acc * dt * dt)
-    root = mission.formula.evaluate(_Relaxation(mission, dt, p, x))(0.0, 0)
+    root = mission.formula.evaluate(_Relaxation(mission, dt, p, x, start))(0.0, 0)
     p.lb[root] = 1.0
     return p, x, root
 
@@ -298,7 +311,8 @@ def main(argv=None) -> int:
     ap.add_argument("mission", help="a mission file, or the name of a shipped mission")
     ap.add_argument("--dt", type=float, default=0.25, help="sample period of the relaxation, s (default 0.25)")
     ap.add_argument("--time-limit", type=float, default=1200.0,
-                    help="HiGHS's time limit, s (default 1200; the door puzzle takes about 4 minutes)")
+                    help="HiGHS's time limit, s (default 1200; the door puzzle takes 2.5 minutes "
+                         "on 2 cores)")
     ap.add_argument("--json", type=Path, help="write the verdict as a JSON object")
     args = ap.parse_args(argv)
     if not (args.dt > 0.0 and math.isfinite(args.dt)):

@@ -112,6 +112,28 @@ def test_a_solution_that_crosses_edges_between_samples_is_a_point_of_its_relaxat
     assert _pinned_is_feasible(mission, CROSSING, 0.5)
 
 
+class _FastestStart:
+    """As fast as the limits allow along x from rest at 0: 0.5 m/s^2 for 2 s, 1 m/s for 1 s,
+    -0.5 m/s^2 for 2 s, at rest at x = 3 from t = 5 s (y = 0)."""
+    t_start, t_end = 0.0, 5.0
+
+    def __call__(self, times):
+        t = np.clip(np.asarray(times, float), 0.0, 5.0)
+        x = np.where(t <= 2, 0.25 * t ** 2, np.where(t <= 3, t - 1.0, 3.0 - 0.25 * (5.0 - t) ** 2))
+        return np.c_[x, np.zeros_like(x)]
+
+
+def test_a_target_reached_as_early_as_the_limits_allow_is_a_point_of_its_relaxation():
+    """Crossed during [2.1, 2.2] s at the limits, it is nearest the sample at 2.0 s, by when
+    nothing from rest could have reached it (1.0 m of 1.1): the reach bound must look as far as
+    t_k + delta (2.25 s: 1.25 m), or it drops the one sample that can stand for the visit."""
+    fastest = _FastestStart()
+    mission = _lane("F[0,5] GOAL", GOAL=(1.1, 1.2))
+    assert robustness(mission.formula, fastest, mission.regions, dt=0.001) > 0
+    assert _pinned_is_feasible(mission, fastest, 0.5)
+    assert not certify(mission, 0.5).infeasible
+
+
 def test_stepping_stones_is_proved_to_have_no_solution():
     mission = load_mission(resolve_mission("stlpy_stepping_stones"))
     verdict = certify(mission, 0.5)
