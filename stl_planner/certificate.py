@@ -28,6 +28,7 @@ tighter and larger: the stlpy door puzzle needs dt = 0.25 s.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -160,56 +161,53 @@ class _Relaxation(stl.Semantics):
             lo, hi = box.lo + self.v * delta, box.hi - self.v * delta
             if np.any(lo >= hi):
                 return self.true
-            z = self.p.binary()
-            faces = []
+            z, faces = self.p.binary(), []
             for i in range(len(lo)):
                 below, above = self.p.binary(), self.p.binary()
                 self.p.at_most_if(below, self.x[k, i], lo[i])
                 self.p.at_least_if(above, self.x[k, i], hi[i])
                 faces += [below, above]
-            self.p.row({z: 1.0, **{f: -1.0 for f in faces}}, -np.inf, 0.0)
-            return z
+            return self._any(faces, z)
         return self._memo(outside if atom.negated else inside)
 
-    def _junction(self, children, at_least_all: bool):
-        def literal(delta, k):
-            lits = [child(delta, k) for child in children]
-            z = self.p.binary()
-            if at_least_all:
-                for c in lits:
-                    self.p.row({z: 1.0, c: -1.0}, -np.inf, 0.0)
-            else:
-                self.p.row({z: 1.0, **{c: -1.0 for c in lits}}, -np.inf, 0.0)
-            return z
-        return self._memo(literal)
+    # HiGHS's search depends on the order of columns and rows (the door puzzle's point at dt = 0.5 s
+    # took 0.7 s in this order, 0.9-6.0 s in others): so _any and _all take a binary made before
+    # the literals it stands for where the program makes it first, and _all reads its literals
+    # one by one (a generator: each literal's rows, then the row tying it)
+    def _any(self, literals: list, z: int | None = None) -> int:
+        """A binary (z, or a new one) that may be 1 only if one of `literals` is (false if there
+        are none)."""
+        if not literals:
+            return self.false
+        z = self.p.binary() if z is None else z
+        self.p.row({z: 1.0, **{c: -1.0 for c in literals}}, -np.inf, 0.0)
+        return z
+
+    def _all(self, literals, z: int | None = None) -> int:
+        """A binary (z, or a new one) that may be 1 only if every one of `literals` is."""
+        z = self.p.binary() if z is None else z
+        for c in literals:
+            self.p.row({z: 1.0, c: -1.0}, -np.inf, 0.0)
+        return z
 
     def conjunction(self, values: list):
-        return self._junction(values, at_least_all=True)
+        return self._memo(lambda delta, k: self._all([child(delta, k) for child in values]))
 
     def disjunction(self, values: list):
-        return self._junction(values, at_least_all=False)
+        return self._memo(lambda delta, k: self._any([child(delta, k) for child in values]))
 
     def eventually(self, a, b, value):
         half = self.dt / 2.0
 
         def literal(delta, k):
             t = k * self.dt
-            choices = [value(half, j) for j in self._widened(t + a - delta - half, t + b + delta + half)]
-            if not choices:
-                return self.false
-            z = self.p.binary()
-            self.p.row({z: 1.0, **{c: -1.0 for c in choices}}, -np.inf, 0.0)
-            return z
+            return self._any([value(half, j) for j in self._widened(t + a - delta - half, t + b + delta + half)])
         return self._memo(literal)
 
     def always(self, a, b, value):
         def literal(delta, k):
             t = k * self.dt
-            needed = [value(0.0, j) for j in self._shrunk(t + a + delta, t + b - delta)]
-            z = self.p.binary()
-            for c in needed:
-                self.p.row({z: 1.0, c: -1.0}, -np.inf, 0.0)
-            return z
+            return self._all([value(0.0, j) for j in self._shrunk(t + a + delta, t + b - delta)])
         return self._memo(literal)
 
     def until(self, a, b, left, right):
@@ -219,16 +217,10 @@ class _Relaxation(stl.Semantics):
             t = k * self.dt
             ends = []
             for j in self._widened(t + a - delta - half, t + b + delta + half):
-                w = self.p.binary()             # right holds near t_j, left on every sample before
-                self.p.row({w: 1.0, right(half, j): -1.0}, -np.inf, 0.0)
-                for i in self._shrunk(t + delta, j * self.dt - half):
-                    self.p.row({w: 1.0, left(0.0, i): -1.0}, -np.inf, 0.0)
-                ends.append(w)
-            if not ends:
-                return self.false
-            z = self.p.binary()
-            self.p.row({z: 1.0, **{w: -1.0 for w in ends}}, -np.inf, 0.0)
-            return z
+                # right holds near t_j, and left on every sample from t to before it
+                end, lefts = self.p.binary(), (left(0.0, i) for i in self._shrunk(t + delta, j * self.dt - half))
+                ends.append(self._all(itertools.chain([right(half, j)], lefts), end))
+            return self._any(ends)
         return self._memo(literal)
 
 
