@@ -34,6 +34,7 @@ class Goal:
 
 
 MAX_ALTERNATIVES = 16   # alternatives of one group the first stage may choose from
+DWELL_START_AFTER_S = 0.25   # a dwell's start variable, this long after its arrival (or opening)
 
 
 class _TargetBoxes(stl.Semantics):
@@ -98,6 +99,12 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
                 options += [list(goals) for goals in itertools.islice(itertools.product(*choices), MAX_ALTERNATIVES)]
         groups.append(options)
     return groups
+
+
+def _dwell_start(arrival: float, opens: float, task) -> float:
+    """A dwell's start variable: DWELL_START_AFTER_S after the arrival, not before its window
+    opens, within the task's bounds."""
+    return float(np.clip(max(arrival, opens) + DWELL_START_AFTER_S, task.a, task.b))
 
 
 def _inside(p, box: Box) -> bool:
@@ -356,13 +363,9 @@ class GuessBuilder:
     def retimed_aux(self, times) -> dict:
         """The last build's auxiliary start times for the control points' times `times` (the
         guess's durations once fitted to the limits, or squeezed): each visit's start variable
-        right after its arrival, as build() set it on its own clock (0.25 s after the arrival,
-        not before the window opens)."""
-        out = {}
-        for task_index, (k, opens) in self.arrival_point.items():
-            task = self.tasks[task_index]
-            out[task_index] = float(np.clip(max(times[k], opens) + 0.25, task.a, task.b))
-        return out
+        right after its arrival, as build() set it on its own clock (`_dwell_start`)."""
+        return {task_index: _dwell_start(times[k], opens, self.tasks[task_index])
+                for task_index, (k, opens) in self.arrival_point.items()}
 
     def _go(self, target, now) -> float:
         waypoints, seconds = self.route(self.pts[-1], target)
@@ -391,7 +394,7 @@ class GuessBuilder:
         wait = max(0.0, goal.a - now + 0.5)
         dwell = goal.dwell + (0.5 if goal.dwell > 0 else 0.0)
         if task.has_start_variable:
-            self.aux[goal.task] = float(np.clip(max(now, goal.a) + 0.25, task.a, task.b))
+            self.aux[goal.task] = _dwell_start(now, goal.a, task)
             self.arrival_point[goal.task] = (len(self.pts) - 1, goal.a)
         if final:                      # the hover after the last point does the dwelling
             return now + dwell

@@ -575,8 +575,8 @@ class SplinePlanner:
         robustness rho <= 0) and takes longer than the mission has left: the same tour with its
         durations times the first of GUESS_SQUEEZES that meets the formula (none shorter than
         SQUEEZE_FLOOR of the time left), else x as it was. IPOPT then starts outside the
-        limits, on the tour's timing, and repairs the limits. From the guess within them, whose last goals were
-        past their deadline, it stopped at a local optimum that misses them
+        limits, on the tour's timing, and repairs the limits. From the guess within them, whose
+        last goals were past their deadline, it stopped at a local optimum that misses them
         (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
         horizon, smooth robustness -3.4). Squeezing every guess that missed the formula, or
         squeezing it further, made sequenced random missions slower (p95 210 -> 303-350 ms)."""
