@@ -17,6 +17,8 @@ stl-mission's flight).
 This module imports nothing but `signal`, so that holding it comes first."""
 import signal
 
+EXIT_INTERRUPTED = 130    # 128 + SIGINT: a program a Ctrl-C ended exits with it, as a shell reports it
+
 
 def hold_sigint() -> None:
     """Block SIGINT in the calling thread and so in every thread it starts from now on."""

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ros_common.interrupts import sigint_held, take_held_sigint
+from ros_common.interrupts import EXIT_INTERRUPTED, sigint_held, take_held_sigint
 
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
@@ -65,7 +65,6 @@ STLPY_SCENARIOS = ["stlpy_reach_avoid", "stlpy_either_or", "stlpy_either_or_25",
                    "stlpy_door_puzzle", "stlpy_door_puzzle_30", "stlpy_random_multitarget",
                    "stlpy_stepping_stones"]
 SUITES = {"thesis": SCENARIOS, "stlpy": STLPY_SCENARIOS}
-EXIT_INTERRUPTED = 130    # 128 + SIGINT, as a shell reports a program a Ctrl-C ended
 
 
 def _interruption_point() -> None:
@@ -323,8 +322,11 @@ def _main(argv) -> int:
                                     refine=refine)
         elif args.peer:
             names = args.scenario or SUITES[args.suite]
-            missions = ([(load_mission(args.mission).name, load_mission(args.mission))] if args.mission else
-                        [(n, load_mission(missions_dir() / f"{n}.yaml")) for n in names])
+            if args.mission:
+                mission = load_mission(args.mission)
+                missions = [(mission.name, mission)]
+            else:
+                missions = [(n, load_mission(missions_dir() / f"{n}.yaml")) for n in names]
             rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer, refine=refine)
         elif args.mission:
             mission = load_mission(args.mission)

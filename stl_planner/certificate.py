@@ -37,6 +37,8 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 
+from ros_common.interrupts import EXIT_INTERRUPTED
+
 from . import spec as stl
 
 _EPS = 1e-9        # seconds: F windows are widened and G windows shrunk by it (rounding)
@@ -283,7 +285,7 @@ def certify(mission, dt: float = 0.25, time_limit_s: float = 1200.0, start=None,
                        start=tuple(begin.tolist()))
 
 
-EXIT_PROVED, EXIT_NOT_PROVED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_PROVED, EXIT_NOT_PROVED, EXIT_USAGE = 0, 1, 2
 
 
 def main(argv=None) -> int:
