@@ -263,10 +263,48 @@ class GuessBuilder:
         then by its duration. The budget counts partial tours, not seconds, so the same mission
         always gives the same tours: past `budget` extensions the search stops and completes its
         best partial tours greedily.
+
+        Should the best tour miss a deadline, the search runs again with every partial tour also
+        ranked by the goals it can no longer reach in time (`_missed_by`), and its tours are
+        taken instead if its best one is better (sequenced:872833332: T1, due at 13 s, came last
+        in every tour of the first search, because partial tours that put it off looked best until
+        its deadline had passed; every plan missed it). Only then: ranking every search that way
+        changed the tours, and with them the automatic N, of stlpy_random_multitarget, whose
+        every goal is due at the horizon (N 10 -> 11, 91 -> 257 ms; measured once).
         """
-        extensions = 0
-        wanted = [g for g in self.wanted(skip) if any(goal.dwell >= 0 for alt in self.groups[g] for goal in alt)]
         start = np.asarray(start, float)
+        wanted = [g for g in self.wanted(skip) if any(goal.dwell >= 0 for alt in self.groups[g] for goal in alt)]
+        frontier = self._beam(start, t0, wanted, beam, budget, lambda t: np.inf)
+        if frontier and frontier[0][3] < 0:
+            retry = self._beam(start, t0, wanted, beam, budget, lambda t: self._missed_by(t, wanted))
+            if retry and self._tour_key(retry[0]) < self._tour_key(frontier[0]):
+                frontier = retry
+        out = []
+        for order, *_ in frontier:
+            order = list(order)
+            rest = [step for step in self.greedy_order(start, skip=skip) if step[0] not in {g for g, _ in order}]
+            out.append(order + rest)
+        greedy = self.greedy_order(start, skip=skip)
+        if greedy not in out:
+            out.append(greedy)
+        unique = []
+        for order in out:
+            if order not in unique:
+                unique.append(order)
+        return unique[:count]
+
+    @staticmethod
+    def _tour_key(partial, missed: float = np.inf):
+        """A (partial) tour's rank, lower first: worst slack capped at 2 s (and at `missed`),
+        then duration, then the order itself (so ties break the same way every time)."""
+        order, _, now, worst, _ = partial
+        return -min(worst, 2.0, missed), now, order
+
+    def _beam(self, start, t0, wanted, beam: int, budget: int, missed) -> list:
+        """The beam search of `tours`: its last frontier, best first. missed(partial): how late
+        the partial tour is already bound to be (see `_missed_by`), +inf to rank by the visited
+        goals alone."""
+        extensions = 0
         # partial tour: (order, position, time, worst slack, guards still active)
         all_guards = tuple(gd for g in wanted for alt in self.groups[g] for goal in alt for gd in goal.guards)
         frontier = [((), start, float(t0), np.inf, all_guards)]
@@ -281,23 +319,29 @@ class GuessBuilder:
                         grown.append(self._extend(order + ((g, a),), here, now, worst, guards, alt))
             grown = [t for t in grown if t is not None]
             extensions += len(grown)
-            grown.sort(key=lambda t: (-min(t[3], 2.0), t[2], t[0]))
+            grown.sort(key=lambda t: self._tour_key(t, missed(t)))
             frontier = grown[:beam] if grown else frontier
             if extensions > budget:
                 break
-        out = []
-        for order, *_ in frontier:
-            order = list(order)
-            rest = [step for step in self.greedy_order(start, skip=skip) if step[0] not in {g for g, _ in order}]
-            out.append(order + rest)
-        greedy = self.greedy_order(start, skip=skip)
-        if greedy not in out:
-            out.append(greedy)
-        unique = []
-        for order in out:
-            if order not in unique:
-                unique.append(order)
-        return unique[:count]
+        return frontier
+
+    def _missed_by(self, partial, wanted) -> float:
+        """How late a partial tour is already bound to be at a goal it has not visited yet (< 0),
+        else +inf: each such goal is reached no sooner than straight from where the tour is
+        (seg_time is subadditive, so no route through other goals is faster)."""
+        order, here, now = partial[0], partial[1], partial[2]
+        done = {g for g, _ in order}
+        bound = np.inf
+        for g in wanted:
+            if g in done:
+                continue
+            best = -np.inf
+            for alt in self.groups[g]:
+                slack = min((goal.b - (now + self.seg_time(here, goal.box.center))
+                             for goal in alt if goal.dwell >= 0), default=np.inf)
+                best = max(best, slack)
+            bound = min(bound, best)
+        return bound if bound < 0 else np.inf
 
     def _extend(self, order, here, now, worst, guards, alt):
         self.guards = guards

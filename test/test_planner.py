@@ -319,11 +319,11 @@ def test_an_iterate_just_outside_the_limits_is_slowed_down_into_them(timing):
 
 
 def test_a_mission_free_timing_fails_falls_back_to_free_tangents():
-    """sequenced:4225537697 (random family, seed 0 batch): free timing fails it at automatic N
-    and at N + 3; free tangents at the same N satisfy it. The fallback planners are built once."""
-    from stl_planner.random_missions import generate
-
-    m = generate("sequenced", 4225537697).mission
+    """stlpy_door_puzzle_30: free timing fails it at automatic N and at N + 3; free tangents at
+    the same N satisfy it. The fallback planners are built once. (Until 15 December the test's
+    mission was sequenced:4225537697, which the first stage's second search now solves without
+    a fallback.)"""
+    m = mission("stlpy_door_puzzle_30")
     planner = SplinePlanner(m, options_for(m))
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0, plan.status
@@ -515,3 +515,20 @@ def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too():
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
     assert len(plan.times) == planner._fallbacks["more points"].N
+
+
+def test_the_first_stage_keeps_tours_that_take_an_early_deadline_first():
+    """sequenced:872833332 (random family, seed 0): T1 is due at 13 s, the other four at 25.5-38 s.
+    The beam ranked partial tours by the slack of the goals they had visited only, so the ones that
+    put T1 off looked best until its deadline had passed, and T1 came last in every tour: every
+    plan missed it (rho -2.93, after every fallback). A partial tour is now ranked by what its
+    unvisited goals can still have too."""
+    from stl_planner.random_missions import generate
+
+    m = generate("sequenced", 872833332).mission
+    planner = SplinePlanner(m, options_for(m))
+    t1 = next(g for g, alts in enumerate(planner.guess.groups) if alts[0][0].b == 13.0)
+    tours = planner.guess.tours(np.asarray(m.start, float), 0.0, set(), 4, 2000)
+    assert tours and all(tour[0][0] == t1 for tour in tours), tours
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
