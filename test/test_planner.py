@@ -518,11 +518,12 @@ def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too():
 
 
 def test_the_first_stage_keeps_tours_that_take_an_early_deadline_first():
-    """sequenced:872833332 (random family, seed 0): T1 is due at 13 s, the other four at 25.5-38 s.
-    The beam ranked partial tours by the slack of the goals they had visited only, so the ones that
-    put T1 off looked best until its deadline had passed, and T1 came last in every tour: every
-    plan missed it (rho -2.93, after every fallback). A partial tour is now ranked by what its
-    unvisited goals can still have too."""
+    """sequenced:872833332 (`stl-bench --random 800 --seed 0 --family sequenced`): T1 is due at
+    13 s, the other four at 25.5-38 s. The beam ranked partial tours by the slack of the goals
+    they had visited only, so the ones that put T1 off looked best until its deadline had passed,
+    and T1 came last in every tour: every plan missed it (rho -2.93, after every fallback). Now,
+    as the best tour misses a deadline, a second search also ranks partial tours by the goals
+    they can no longer reach in time, and its tours, better, are taken."""
     from stl_planner.random_missions import generate
 
     m = generate("sequenced", 872833332).mission
