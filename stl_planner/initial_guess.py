@@ -140,6 +140,9 @@ class GuessBuilder:
         self.m, self.tasks, self.obstacles = mission, tasks, obstacles
         self.spline, self.gamma, self.delta, self.clearance = spline, gamma, delta, clearance
         self.free_timing = free_timing
+        # every leg timed from rest to rest, (2.34)/(2.35), instead of free timing's cruise: the
+        # slower and surer clock of SplinePlanner's last try (`rest_legs_retry`)
+        self.rest_legs = False
         self.groups = requirements(frag, tasks, mission.regions)
         ws = mission.workspace
         self.ws_lo, self.ws_hi = ws.lo + 1e-3, ws.hi - 1e-3
@@ -150,9 +153,9 @@ class GuessBuilder:
     # --- timing
     def seg_time(self, p, q) -> float:
         L = float(np.sqrt(np.sum((q - p) ** 2) + self.delta ** 2))
-        if self.free_timing:
+        if self.free_timing and not self.rest_legs:
             return float(np.max(np.abs(q - p))) / (self.FREE_CRUISE * self.m.limits.velocity) + 0.2
-        if self.spline == "catmull_rom":
+        if self.spline == "catmull_rom" and not self.rest_legs:
             return self.gamma * L ** CENTRIPETAL_BETA
         lim = self.m.limits
         # (2.34)/(2.35): shortest rest-to-rest duration within the velocity and acceleration bounds

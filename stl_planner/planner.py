@@ -672,27 +672,8 @@ class SplinePlanner:
         t_guess = time.perf_counter()
         starts = self._guesses(p) if x0 is None else [np.asarray(x0, float)]
         guess_time = time.perf_counter() - t_guess
-        # polish the first stage's best tours in turn; keep the first satisfying plan, else the
-        # most robust one (without verification, only the first: the caller judges it).
-        # Polishing on to keep the most robust of all cost 2-5x the time on the stlpy and thesis
-        # missions for no better plan there (measured once, not reproducible here).
-        best = None
-        for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
-            p_cold, x_start = self._with_reference(p, x_start, first_duration if x0 is not None else None)
-            p_cold = self._with_peers(p_cold, x_start)
-            for solver in self._colds:
-                plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
-                spent += plan.solve_time
-                if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
-                    best = plan
-                # (unverified, an ok plan is only a feasible one: one that used up its cap goes
-                # on, and is kept if the next one does worse; so does a repaired one: many_target
-                # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
-                if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
-                    break
-            if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
-                break
-        best.guess_time, best.solve_time = guess_time, spent
+        best, polished = self._polish(starts, p, args, verify, first_duration if x0 is not None else None)
+        best.guess_time, best.solve_time = guess_time, spent + polished
         if best.ok and verify and x0 is None:
             return self._refined(best, p)
         if best.ok or not verify or x0 is not None:
@@ -715,7 +696,62 @@ class SplinePlanner:
             if best.ok:
                 break
         if not best.ok:
+            best = self._rest_legs_retry(best, p)
+        if not best.ok:
             self._certify_failure(best, start, t0, done, start_velocity)
+        return best
+
+    def _polish(self, starts, p, args, verify: bool, first_duration) -> tuple[Plan, float]:
+        """Polish primal starts in turn with the cold solvers: (the first satisfying plan, else
+        the most robust one; the solve time spent). Without verification only the first start:
+        the caller judges the plan. Polishing on to keep the most robust of all cost 2-5x the time
+        on the stlpy and thesis missions for no better plan there (measured once, not
+        reproducible here)."""
+        best, spent = None, 0.0
+        for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
+            p_cold, x_start = self._with_reference(p, x_start, first_duration)
+            p_cold = self._with_peers(p_cold, x_start)
+            for solver in self._colds:
+                plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
+                spent += plan.solve_time
+                if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
+                    best = plan
+                # (unverified, an ok plan is only a feasible one: one that used up its cap goes
+                # on, and is kept if the next one does worse; so does a repaired one: many_target
+                # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
+                if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
+                    break
+            if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
+                break
+        return best, spent
+
+    def _rest_legs_retry(self, best: Plan, p) -> Plan:
+        """The last try of a verified cold solve whose every candidate and fallback failed, with
+        free timing: the first stage again with every leg timed from rest to rest ((2.34)/(2.35))
+        instead of at free timing's cruise speed, polished on this planner's own NLP (nothing to
+        build). The cruise clock costs a leg its length over the speed alone; where a tour turns
+        back between short legs the flight takes longer, so a tour it ranks in time is late, and
+        the one that keeps the deadlines can be ranked out: sequenced:1687142940 and
+        sequenced:4020009325 (`stl-bench --random 400 --seed 2 --family sequenced`) failed from
+        every tour of every planner, and from rest-to-rest legs are solved (0.370 and 0.352).
+        Last, so that every plan found before is the same."""
+        if not (self.fall_back and self.timing.has_duration_variables):
+            return best
+        t_guess = time.perf_counter()
+        self.guess.rest_legs = True
+        try:
+            starts = self._guesses(p)
+        finally:
+            self.guess.rest_legs = False
+        guess_time = time.perf_counter() - t_guess
+        args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
+        retry, spent = self._polish(starts, p, args, True, None)
+        retry.guess_time, retry.solve_time = best.guess_time + guess_time, best.solve_time + spent
+        if retry.ok:
+            return self._refined(retry, p)
+        if retry.robustness > best.robustness:
+            return retry
+        best.guess_time, best.solve_time = retry.guess_time, retry.solve_time
         return best
 
     def _certify_failure(self, plan: Plan, start, t0: float, done, start_velocity) -> None:

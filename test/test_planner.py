@@ -533,3 +533,17 @@ def test_the_first_stage_keeps_tours_that_take_an_early_deadline_first():
     assert tours and all(tour[0][0] == t1 for tour in tours), tours
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
+
+
+def test_a_mission_every_cruise_timed_tour_fails_is_solved_from_rest_to_rest_legs():
+    """sequenced:1687142940 (`stl-bench --random 400 --seed 2 --family sequenced`): free timing's
+    cruise clock ranks a tour that turns back between short legs in time, and every tour of the
+    first stage fails in every planner (rho -0.448); the last try, the first stage again with
+    every leg timed from rest to rest, solves it. The guess builder is left on its own clock."""
+    from stl_planner.random_missions import generate
+
+    m = generate("sequenced", 1687142940).mission
+    planner = SplinePlanner(m, options_for(m))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
+    assert not planner.guess.rest_legs
