@@ -696,7 +696,7 @@ class SplinePlanner:
             if best.ok:
                 break
         if not best.ok:
-            best = self._rest_legs_retry(best, p)
+            best = self._rest_legs_retry(best, p, args)
         if not best.ok:
             self._certify_failure(best, start, t0, done, start_velocity)
         return best
@@ -725,7 +725,7 @@ class SplinePlanner:
                 break
         return best, spent
 
-    def _rest_legs_retry(self, best: Plan, p) -> Plan:
+    def _rest_legs_retry(self, best: Plan, p, args) -> Plan:
         """The last try of a verified cold solve whose every candidate and fallback failed, with
         free timing: the first stage again with every leg timed from rest to rest ((2.34)/(2.35))
         instead of at free timing's cruise speed, polished on this planner's own NLP (nothing to
@@ -733,7 +733,7 @@ class SplinePlanner:
         back between short legs the flight takes longer, so a tour it ranks in time is late, and
         the one that keeps the deadlines can be ranked out: sequenced:1687142940 and
         sequenced:4020009325 (`stl-bench --random 400 --seed 2 --family sequenced`) failed from
-        every tour of every planner, and from rest-to-rest legs are solved (0.370 and 0.352).
+        every tour of every planner, and from rest-to-rest legs are solved (0.370 and 0.354).
         Last, so that every plan found before is the same."""
         if not (self.fall_back and self.timing.has_duration_variables):
             return best
@@ -744,7 +744,6 @@ class SplinePlanner:
         finally:
             self.guess.rest_legs = False
         guess_time = time.perf_counter() - t_guess
-        args = dict(p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         retry, spent = self._polish(starts, p, args, True, None)
         retry.guess_time, retry.solve_time = best.guess_time + guess_time, best.solve_time + spent
         if retry.ok:
