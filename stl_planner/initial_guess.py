@@ -141,7 +141,7 @@ class GuessBuilder:
         self.spline, self.gamma, self.delta, self.clearance = spline, gamma, delta, clearance
         self.free_timing = free_timing
         # every leg timed from rest to rest, (2.34)/(2.35), instead of free timing's cruise: the
-        # slower and surer clock of SplinePlanner's last try (`rest_legs_retry`)
+        # slower and surer clock of SplinePlanner's last try (`_rest_legs_retry`)
         self.rest_legs = False
         self.groups = requirements(frag, tasks, mission.regions)
         ws = mission.workspace
