@@ -212,7 +212,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
                refine: bool = True) -> list[dict]:
     """Ours and a peer on the same missions in one run: satisfied, exact robustness (both judged
     by our monitor), solve time and the ratio."""
-    from .peers import peer_available, solve_with_stlpy
+    from .peers import PeerResult, peer_available, solve_with_stlpy
 
     out = out or sys.stdout
     missing = peer_available(peer)
@@ -226,7 +226,10 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
     rows = []
     for name, mission in missions:
         ours = bench_row(mission, name, spline, "robust", N, 1, timing, refine)
-        theirs = solve_with_stlpy(mission)
+        try:
+            theirs = solve_with_stlpy(mission)
+        except ValueError as err:   # a mission the peer cannot express: its row says why
+            theirs = PeerResult(peer, f"not run: {err}", math.nan, math.nan, math.nan, None, None)
         _interruption_point()
         t_ours, t_peer = ours["solve_time_median_s"], theirs.solve_time_s
         row = {"scenario": name, "ours_satisfied": _verdict(ours), "ours_robustness": ours["robustness"],
@@ -236,9 +239,11 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
                "peer_solve_time_s": t_peer, "peer_status": theirs.status,
                "time_ratio": t_peer / t_ours if t_ours > 0 else math.inf}
         rows.append(row)
+        peer_columns = (f"{peer} {theirs.status}" if theirs.positions is None and math.isnan(t_peer) else
+                        f"{str(row['peer_satisfied']):>8s} {theirs.robustness_ours:7.3f} "
+                        f"{theirs.robustness_own:7.3f} {t_peer * 1e3:8.1f} | {row['time_ratio']:10.1f}")
         print(f"  {name[:26]:26s} {str(row['ours_satisfied']):>7s} {ours['robustness']:7.3f} {t_ours * 1e3:8.1f} | "
-              f"{str(row['peer_satisfied']):>8s} {theirs.robustness_ours:7.3f} {theirs.robustness_own:7.3f} "
-              f"{t_peer * 1e3:8.1f} | {row['time_ratio']:10.1f}", file=out)
+              f"{peer_columns}", file=out)
     both = [r for r in rows if r["ours_satisfied"] and r["peer_satisfied"]]
     if both:
         ratio = sum(r["peer_solve_time_s"] for r in both) / sum(r["ours_solve_time_s"] for r in both)

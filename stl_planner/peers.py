@@ -2,15 +2,20 @@
 
 The one peer so far is stlpy's smooth solver (Kurtz & Lin, `vincekurtz/stlpy`;
 `DrakeSmoothSolver`, Gilpin et al.'s smooth robustness solved by SNOPT through Drake) on the
-discrete double integrator with 1 s steps. A mission maps onto it directly: each region atom
-becomes the conjunction of a box's four half-planes (a negated atom their opposite disjunction),
-windows in seconds become windows in steps (so every bound must be a whole number of seconds),
-the start is the initial position at rest, and the mission's limits become stlpy's control bounds
+discrete double integrator with 1 s steps, as stlpy's examples use it. A mission maps onto it
+directly: each region atom becomes the conjunction of a box's four half-planes (a negated atom
+their opposite disjunction), windows in seconds become windows in steps, the start is the initial position at rest, and the mission's limits become stlpy's control bounds
 |u| <= a_max and state bounds |v| <= v_max, with the position bounded to the workspace as
 stlpy's examples bound it to theirs. `&` and `|` are joined pairwise with stlpy's own operators,
 so a mission written in the order of an stlpy benchmark becomes exactly the tree that benchmark
 builds (the smooth solver's answer depends on the tree's shape, not only on its meaning), and
 each stlpy_* mission gets its example script's cost weights and simplify() (STLPY_EXAMPLES).
+A mission whose time bounds are not all whole seconds (the random families' deadlines, such as
+7.5 s) gets the longest step under 1 s that divides every bound and the horizon (`peer_step`;
+0.5 s for 7.5 s), on the same double integrator with that step (p += dt v, v += dt u; stlpy's
+DoubleIntegrator is the case dt = 1) and the running cost weighted by dt; so the peer solves
+the mission's own formula, never a rounded one. A mission needing steps under MIN_STEP is
+refused with its reason.
 The peer's trajectory is then judged twice: by stlpy's own discrete-time monitor at its samples,
 and by our exact monitor on the samples joined linearly (what a vehicle flying straight between
 them would do).
@@ -33,6 +38,7 @@ import math
 import operator
 import sys
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -65,7 +71,8 @@ STLPY_EXAMPLES = {
 }
 DEFAULT_SETTINGS = ExampleSettings()
 SMOOTH_K = 2.0          # examples/reach_avoid.py: DrakeSmoothSolver(..., k=2.0)
-DT = 1.0                # seconds per stlpy time step
+DT = 1.0                # s: stlpy's examples' time step, the longest we use
+MIN_STEP = 0.1          # s: a finer step makes the peer's problem too large to be a fair run
 
 
 @dataclass
@@ -122,10 +129,11 @@ def peer_available(name: str = "stlpy") -> str | None:
 class _StlpyFormulas(stl.Semantics):
     """Our syntax tree as stlpy formulas over DoubleIntegrator(d)'s output y = (p, v, u)."""
 
-    def __init__(self, regions: dict, signal_dim: int):
+    def __init__(self, regions: dict, signal_dim: int, step: float = DT):
         self.predicate = _stlpy_formulas().LinearPredicate
         self.regions = regions
         self.signal_dim = signal_dim
+        self.step = step
 
     def half_plane(self, axis: int, sign: float, offset: float):
         """sign * p[axis] >= offset, as stlpy's a'y - b >= 0."""
@@ -156,39 +164,96 @@ class _StlpyFormulas(stl.Semantics):
         return self.combine(values, "or")
 
     def eventually(self, a, b, value):
-        return value.eventually(_steps(a), _steps(b))
+        return value.eventually(_steps(a, self.step), _steps(b, self.step))
 
     def always(self, a, b, value):
-        return value.always(_steps(a), _steps(b))
+        return value.always(_steps(a, self.step), _steps(b, self.step))
 
     def until(self, a, b, left, right):
         # stlpy's until: some step t' in [t+a, t+b] with `right` at t' and `left` at every step
         # t+a .. t'-1 (the textbook definition asks `left` on all of [t, t'])
-        return left.until(right, _steps(a), _steps(b))
+        return left.until(right, _steps(a, self.step), _steps(b, self.step))
 
 
-def _steps(seconds: float) -> int:
-    steps = seconds / DT
+class _TimeBounds(stl.Semantics):
+    """Every interval bound of a formula, as a set of seconds."""
+
+    def atom(self, atom):
+        return set()
+
+    def conjunction(self, values):
+        return set().union(*values)
+
+    disjunction = conjunction
+
+    def eventually(self, a, b, value):
+        return value | {a, b}
+
+    always = eventually
+
+    def until(self, a, b, left, right):
+        return left | right | {a, b}
+
+
+def _steps(seconds: float, step: float = DT) -> int:
+    steps = seconds / step
     if abs(steps - round(steps)) > 1e-9:
-        raise ValueError(f"stlpy works in {DT:g} s steps: the time bound {seconds:g} s is not a "
+        raise ValueError(f"stlpy works in {step:g} s steps here: the time bound {seconds:g} s is not a "
                          "whole number of steps")
     return int(round(steps))
 
 
-def to_stlpy(mission):
-    """The mission's formula as an stlpy formula over DoubleIntegrator(d)'s output (p, v, u)."""
+def peer_step(mission) -> float:
+    """The longest step <= DT that divides the horizon and every time bound of the formula
+    (DT itself for stlpy's own scenarios). ValueError if it would be under MIN_STEP."""
+    bounds = {mission.horizon} | mission.formula.evaluate(_TimeBounds())
+    common = Fraction(0)
+    for seconds in bounds:
+        exact = Fraction(seconds).limit_denominator(1000)
+        if abs(float(exact) - seconds) > 1e-9:
+            raise ValueError(f"{mission.source}: the time bound {seconds:g} s is no multiple of a "
+                             f"step of {MIN_STEP:g} s or more, which stlpy's discrete time needs")
+        common = Fraction(math.gcd(common.numerator * exact.denominator, exact.numerator * common.denominator),
+                          common.denominator * exact.denominator)
+    if common == 0:
+        return DT
+    step = common / math.ceil(common / Fraction(DT))   # the largest divisor of `common` <= DT
+    if step < Fraction(MIN_STEP).limit_denominator(1000):
+        raise ValueError(f"{mission.source}: stlpy would need steps of {float(step):g} s (every time "
+                         f"bound a whole number of them); under {MIN_STEP:g} s it is not run")
+    return float(step)
+
+
+def to_stlpy(mission, step: float = DT):
+    """The mission's formula as an stlpy formula over the double integrator's output (p, v, u),
+    its windows in steps of `step` seconds."""
     if mission.dim != 2:
         raise ValueError(f"{mission.source}: stlpy's benchmarks are planar; this mission has "
                          f"{mission.dim} dimensions")
-    return mission.formula.evaluate(_StlpyFormulas(mission.regions, 3 * mission.dim))
+    return mission.formula.evaluate(_StlpyFormulas(mission.regions, 3 * mission.dim, step))
 
 
-def _horizon_steps(mission) -> int:
-    steps = mission.horizon / DT
+def _horizon_steps(mission, step: float = DT) -> int:
+    steps = mission.horizon / step
     if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-        raise ValueError(f"{mission.source}: stlpy works in {DT:g} s steps: the horizon "
+        raise ValueError(f"{mission.source}: stlpy works in {step:g} s steps here: the horizon "
                          f"{mission.horizon:g} s is not a whole number of steps")
     return int(round(steps))
+
+
+def _double_integrator(d: int, step: float):
+    """stlpy's DoubleIntegrator(d) with a step of `step` seconds: p += step v, v += step u,
+    output (p, v, u). At step 1 it is DoubleIntegrator(d) itself."""
+    double_integrator, _ = _stlpy_solver()
+    if step == 1.0:
+        return double_integrator(d)
+    linear_system = importlib.import_module("stlpy.systems").LinearSystem
+    eye, zero = np.eye(d), np.zeros((d, d))
+    a = np.block([[eye, step * eye], [zero, eye]])
+    b = np.block([[zero], [step * eye]])
+    c = np.block([[eye, zero], [zero, eye], [zero, zero]])
+    dd = np.block([[zero], [zero], [eye]])
+    return linear_system(a, b, c, dd)
 
 
 # --------------------------------------------------------------------------- solve
@@ -230,21 +295,22 @@ def solve_with_stlpy(mission, time_limit_s: float | None = None, *,
     SNOPT (7.4) has no time limit, so a solve runs to its end and one that took longer is
     reported as a failure (its trajectory is still returned); IPOPT, which stlpy falls back to
     without SNOPT, gets it as max_wall_time. Raises ValueError for a
-    mission stlpy cannot express (not planar, bounds that are not whole steps, unknown nodes),
+    mission stlpy cannot express (not planar, time bounds needing steps under MIN_STEP),
     RuntimeError if stlpy or drake is missing (see peer_available).
     """
     reason = peer_available("stlpy")
     if reason is not None:
         raise RuntimeError(reason)
-    steps = _horizon_steps(mission)
-    spec = to_stlpy(mission)
+    step = peer_step(mission)
+    steps = _horizon_steps(mission, step)
+    spec = to_stlpy(mission, step)
     if settings is None:
         settings = STLPY_EXAMPLES.get(mission.name, DEFAULT_SETTINGS)
     if settings.simplify and hasattr(spec, "simplify"):   # a bare predicate has nothing to flatten
         spec.simplify()
-    double_integrator, smooth_solver = _stlpy_solver()
+    _, smooth_solver = _stlpy_solver()
     d = mission.dim
-    system = double_integrator(d)
+    system = _double_integrator(d, step)
     x0 = np.concatenate([mission.start, np.zeros(d)])
     v_max, a_max = mission.limits.velocity, mission.limits.acceleration
     # stlpy builds Drake symbolic expressions with numpy; numpy 2 then checks the floating-point
@@ -254,8 +320,9 @@ def solve_with_stlpy(mission, time_limit_s: float | None = None, *,
         solver.AddControlBounds(-a_max * np.ones(d), a_max * np.ones(d))
         solver.AddStateBounds(np.concatenate([mission.workspace.lo, -v_max * np.ones(d)]),
                               np.concatenate([mission.workspace.hi, v_max * np.ones(d)]))
-        solver.AddQuadraticCost(settings.q * np.diag([0.0] * d + [1.0] * d),
-                                settings.r * np.eye(d))
+        # weighted by the step: the same running cost per second as at stlpy's 1 s steps
+        solver.AddQuadraticCost(step * settings.q * np.diag([0.0] * d + [1.0] * d),
+                                step * settings.r * np.eye(d))
 
     drake_solvers = importlib.import_module("pydrake.solvers")
     options = drake_solvers.SolverOptions()
@@ -276,7 +343,7 @@ def solve_with_stlpy(mission, time_limit_s: float | None = None, *,
         status = over if x is not None else f"{over}; {status}"
     if x is None:
         return PeerResult("stlpy", status, float(solve_time), math.nan, math.nan, None, None)
-    times = DT * np.arange(x.shape[1], dtype=float)
+    times = step * np.arange(x.shape[1], dtype=float)
     positions = np.asarray(x[:d].T, dtype=float)
     ours = robustness(mission.formula, SampledTrajectory(times, positions), mission.regions)
     return PeerResult("stlpy", status, float(solve_time), float(np.ravel(rho)[0]), float(ours),

@@ -137,3 +137,54 @@ def test_stlpy_solves_reach_avoid(stlpy_peer):
     # the limits went in as stlpy's bounds: |v| <= 1 per axis, so 1 s steps of at most 1 m
     assert np.all(np.abs(np.diff(res.positions, axis=0)) <= m.limits.velocity + 1e-6)
     assert res.solve_time_s > 0
+
+
+def test_the_peer_step_divides_every_time_bound():
+    """The random families' deadlines (7.5 s) are not whole seconds: the peer then works in the
+    longest step that divides every bound, never a rounded formula; too fine a step is refused."""
+    from stl_planner.peers import MIN_STEP, peer_step
+
+    assert peer_step(mission_from_yaml(SMALL)) == 1.0
+    assert peer_step(mission_from_yaml(SMALL.replace("F[1,4]", "F[1,4.5]"))) == 0.5
+    assert peer_step(mission_from_yaml(SMALL.replace("F[1,4]", "F[1.5,4.75]"))) == 0.25
+    assert peer_step(mission_from_yaml(SMALL.replace("horizon: 6", "horizon: 6.5"))) == 0.5
+    with pytest.raises(ValueError, match=f"under {MIN_STEP:g} s"):
+        peer_step(mission_from_yaml(SMALL.replace("F[1,4]", "F[1,4.05]")))
+
+
+def test_conversion_at_half_second_steps_keeps_the_discrete_semantics():
+    pytest.importorskip("stlpy")
+    from stl_planner.peers import to_stlpy
+
+    m = mission_from_yaml(SMALL.replace("F[1,4]", "F[1,4.5]"))
+    phi = to_stlpy(m, 0.5)
+    rng = np.random.default_rng(3)
+    times = np.arange(13) * 0.5
+    for _ in range(30):
+        pos = rng.uniform(0, 4, size=(13, 2))
+        y = np.vstack([pos.T, np.zeros((4, 13))])
+        theirs = float(np.ravel(phi.robustness(y, 0))[0])
+        ours = robustness(m.formula, SampledTrajectory(times, pos), m.regions, dt=0.5)
+        assert theirs == pytest.approx(ours, abs=1e-12)
+
+
+def test_side_by_side_runs_missions_off_whole_seconds_and_says_why_it_skips_one(stlpy_peer):
+    """stl-bench --random --peer stlpy stopped with a traceback at the first deadline of 7.5 s."""
+    import io
+
+    from stl_planner.bench import peer_study
+
+    half = mission_from_yaml(SMALL.replace("F[1,4]", "F[1,4.5]"))
+    fine = mission_from_yaml(SMALL.replace("F[1,4]", "F[1,4.05]"))
+    out = io.StringIO()
+    rows = peer_study([("half", half), ("fine", fine)], "catmull_rom", None, None, "stlpy", out=out)
+    assert [r["scenario"] for r in rows] == ["half", "fine"]
+    assert rows[0]["peer_status"] == "ok" and math.isfinite(rows[0]["peer_robustness"])
+    assert rows[0]["peer_solve_time_s"] > 0
+    assert rows[1]["peer_status"].startswith("not run:") and "0.05 s" in rows[1]["peer_status"]
+    assert not rows[1]["peer_satisfied"] and math.isnan(rows[1]["peer_solve_time_s"])
+    assert "stlpy not run:" in out.getvalue()
+    res = stlpy_peer.solve_with_stlpy(half)
+    assert np.array_equal(res.times, 0.5 * np.arange(13))
+    # the limits went in per step: |v| <= 1 per axis, so at most 0.5 m per half-second step
+    assert np.all(np.abs(np.diff(res.positions, axis=0)) <= 0.5 * half.limits.velocity + 1e-6)
