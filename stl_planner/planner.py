@@ -689,10 +689,7 @@ class SplinePlanner:
                                    start_velocity=start_velocity, peers=self._peers)
             retry.guess_time += best.guess_time
             retry.solve_time += best.solve_time + built
-            if retry.ok or retry.robustness > best.robustness:
-                best = retry
-            else:
-                best.solve_time = retry.solve_time
+            best = _kept(best, retry)
             if best.ok:
                 break
         if not best.ok:
@@ -746,12 +743,7 @@ class SplinePlanner:
         guess_time = time.perf_counter() - t_guess
         retry, spent = self._polish(starts, p, args, True, None)
         retry.guess_time, retry.solve_time = best.guess_time + guess_time, best.solve_time + spent
-        if retry.ok:
-            return self._refined(retry, p)
-        if retry.robustness > best.robustness:
-            return retry
-        best.guess_time, best.solve_time = retry.guess_time, retry.solve_time
-        return best
+        return self._refined(retry, p) if retry.ok else _kept(best, retry)
 
     def _certify_failure(self, plan: Plan, start, t0: float, done, start_velocity) -> None:
         """After every candidate and fallback failed: if stl-certify's relaxation proves that no
@@ -944,6 +936,15 @@ class SplinePlanner:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
                     None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k,
                     timing=self.timing.name)
+
+
+def _kept(best: Plan, retry: Plan) -> Plan:
+    """Of a failed plan and a later try whose times already include it: the try if it is ok or
+    more robust, else the failed plan carrying every second spent (guesses and solves)."""
+    if retry.ok or retry.robustness > best.robustness:
+        return retry
+    best.guess_time, best.solve_time = retry.guess_time, retry.solve_time
+    return best
 
 
 class _TaskEncoding:

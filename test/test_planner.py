@@ -1,4 +1,6 @@
 """One fast solve per scenario, judged by exact robustness of the dense spline (not the solver)."""
+import time
+
 import numpy as np
 import pytest
 
@@ -547,3 +549,27 @@ def test_a_mission_every_cruise_timed_tour_fails_is_solved_from_rest_to_rest_leg
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
     assert not planner.guess.rest_legs
+
+
+def test_a_failed_plan_counts_the_guess_time_of_every_fallback(monkeypatch):
+    """The plan of a solve whose every candidate, fallback and retry failed reports all the
+    time spent building guesses (the report's guess time), not only its own planner's: a
+    fallback that did no better gave the kept plan its solve time but not its guess time."""
+    spent = []
+    build_guesses = SplinePlanner._guesses
+
+    def timed(self, p):
+        start = time.perf_counter()
+        try:
+            return build_guesses(self, p)
+        finally:
+            spent.append(time.perf_counter() - start)
+
+    monkeypatch.setattr(SplinePlanner, "_guesses", timed)
+    m = _corridor("F[0,3.5] GOAL")
+    planner = SplinePlanner(m, options_for(m, certify_failures=False))
+    plan = planner.solve()
+    assert not plan.ok and planner._fallbacks
+    assert len(spent) >= 1 + len(planner._fallbacks)
+    # each planner's guess time is timed around its own call, so the sum is a lower bound
+    assert plan.guess_time >= sum(spent) - 1e-6 * len(spent)
