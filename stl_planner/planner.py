@@ -63,6 +63,12 @@ SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (pla
 # The cap: 40 dropped stl-bench's centripetal two_target_25 to 0.149 and free-timing persistent
 # surveillance to 0.237 (from 0.230 and 0.300 at 60).
 COLD_ORACLES = (("quality-function", 60), ("probing", 300))
+# From this N on, probing goes first. The random sequenced missions' slow end was the first
+# oracle's 60 capped iterations at N = 12-18 (2-3.5 ms each) before probing solved the same
+# start: probing first took `stl-bench --random 400 --seed 2 --family sequenced` from p95 319
+# to 266 ms, mean robustness 0.3500 -> 0.3506. No thesis or stlpy mission and no mission of the
+# other random families (600 at seed 3) has an N this large (README, "Barrier oracles in turn").
+PROBING_FIRST_FROM_N = 12
 # a guess within the limits that misses the formula by taking too long: its durations times
 # these, in turn, down to SQUEEZE_FLOOR of the time left (SplinePlanner._squeezed)
 GUESS_SQUEEZES = (0.9, 0.8, 0.7, 0.6)
@@ -351,11 +357,11 @@ class SplinePlanner:
         warm = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": opt.warm_mu_init,
                 "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                 "ipopt.warm_start_slack_bound_push": 1e-6}
-        # cold solves: COLD_ORACLES in turn; warm ones: IPOPT's default barrier oracle
+        # cold solves: the oracles in turn; warm ones: IPOPT's default barrier oracle
         self._colds = []
         shared = {}    # the first solver's derivatives, reused: each solver would rebuild them
-        for i, (oracle, cap) in enumerate(COLD_ORACLES):
-            self._colds.append(ca.nlpsol(f"stl_cold_{i}", "ipopt", nlp, {
+        for oracle, cap in cold_oracles(N):
+            self._colds.append(ca.nlpsol(f"stl_cold_{oracle.replace('-', '_')}", "ipopt", nlp, {
                 **base, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user}))
             # (a quasi-Newton Hessian, opt.ipopt's hessian_approximation, makes no nlp_hess_l)
             shared = shared or {option: self._colds[0].get_function(name) for option, name in
@@ -936,6 +942,11 @@ class SplinePlanner:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
                     None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k,
                     timing=self.timing.name)
+
+
+def cold_oracles(N: int) -> tuple[tuple[str, int], ...]:
+    """The barrier oracles a cold solve at N control points tries in turn, with their caps."""
+    return COLD_ORACLES[::-1] if N >= PROBING_FIRST_FROM_N else COLD_ORACLES
 
 
 def _kept(best: Plan, retry: Plan) -> Plan:

@@ -252,6 +252,32 @@ def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monk
     assert used[0] == (0, False) and (1, True) in used
 
 
+def test_a_cold_solve_with_many_control_points_tries_probing_first(monkeypatch):
+    """sequenced:1338172841 (N = 14): the first oracle used up its 60 iterations (2-3 ms each
+    at this N) before probing solved the same start; from PROBING_FIRST_FROM_N on probing goes
+    first, and its first solve is the plan."""
+    from stl_planner.planner import PROBING_FIRST_FROM_N, cold_oracles
+    from stl_planner.random_missions import generate
+
+    assert [o for o, _ in cold_oracles(PROBING_FIRST_FROM_N - 1)] == ["quality-function", "probing"]
+    assert [o for o, _ in cold_oracles(PROBING_FIRST_FROM_N)] == ["probing", "quality-function"]
+    m = generate("sequenced", 1338172841).mission
+    planner = SplinePlanner(m, options_for(m))
+    assert planner.N >= PROBING_FIRST_FROM_N
+    used = []
+    real = planner._run
+
+    def record(solver, *args, **kwargs):
+        plan = real(solver, *args, **kwargs)
+        used.append((solver.name(), plan.ok))
+        return plan
+
+    monkeypatch.setattr(planner, "_run", record)
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0
+    assert used[0] == ("stl_cold_probing", True)
+
+
 def test_extra_ipopt_options_may_ask_for_a_quasi_newton_hessian():
     """PlannerOptions.ipopt is passed to IPOPT; hessian_approximation limited-memory makes no
     exact Hessian function, and building the planner failed when the solvers shared it."""
