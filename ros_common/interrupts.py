@@ -31,7 +31,15 @@ def sigint_held() -> bool:
 
 
 def take_held_sigint() -> bool:
-    """Whether a held SIGINT is pending (for the process or this thread); takes it if so."""
+    """Whether a held SIGINT is pending (for the process or this thread); takes it if so.
+
+    sigpending() first: sigtimedwait() releases the GIL even with a zero timeout, so polling
+    with it alone, once per executor wait, handed the GIL to any other Python thread and waited
+    to get it back (131 us a call against 0.7 us beside one busy thread; `stl-mission
+    many_target_2d --planner-executor thread` in lockstep went from 5.3x to 5.6-5.8x real time,
+    two runs each, measured once)."""
+    if signal.SIGINT not in signal.sigpending():
+        return False
     return signal.sigtimedwait({signal.SIGINT}, 0) is not None
 
 

@@ -167,6 +167,30 @@ OSQP_SOLVE = textwrap.dedent("""
 """)
 
 
+POLL_WITHOUT_GIL_HANDOFF = textwrap.dedent("""
+    import os, signal
+    from ros_common import interrupts
+    interrupts.hold_sigint()
+    waits = []
+    real = signal.sigtimedwait
+    signal.sigtimedwait = lambda *a: waits.append(a) or real(*a)
+    polls = [interrupts.take_held_sigint() for _ in range(100)]
+    os.kill(os.getpid(), signal.SIGINT)          # held: it stays pending until taken
+    taken, again = interrupts.take_held_sigint(), interrupts.take_held_sigint()
+    print(f"polls={any(polls)} waits={len(waits)} taken={taken} again={again}")
+""")
+
+
+@pytest.mark.timeout(60)
+def test_polling_for_a_held_sigint_takes_no_gil_releasing_wait_while_none_is_pending():
+    """Every executor wait polls for a held Ctrl-C; sigtimedwait releases the GIL even with a
+    zero timeout, so it runs only when sigpending says a SIGINT is there to take."""
+    done = subprocess.run([sys.executable, "-c", POLL_WITHOUT_GIL_HANDOFF], cwd=ROOT, env=_env(7),
+                          capture_output=True, text=True, timeout=50)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "polls=False waits=1 taken=True again=False", done.stdout
+
+
 @pytest.mark.timeout(120)
 def test_osqp_cannot_take_a_held_sigint():
     """The real solver: a SIGINT sent while OSQP's handler is installed stays pending for the
