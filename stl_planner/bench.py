@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -244,13 +245,34 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
                         f"{theirs.robustness_own:7.3f} {t_peer * 1e3:8.1f} | {row['time_ratio']:10.1f}")
         print(f"  {name[:26]:26s} {str(row['ours_satisfied']):>7s} {ours['robustness']:7.3f} {t_ours * 1e3:8.1f} | "
               f"{peer_columns}", file=out)
-    both = [r for r in rows if r["ours_satisfied"] and r["peer_satisfied"]]
+    groups = {}
+    for r in rows:      # random missions are named family:seed
+        groups.setdefault(r["scenario"].split(":")[0] if ":" in r["scenario"] else "", []).append(r)
+    if len(groups) > 1 or "" not in groups:
+        for family, members in sorted(groups.items()):
+            _peer_summary(members, peer, f"{family or 'other'}:", out)
+    _peer_summary(rows, peer, "all:" if len(groups) > 1 or "" not in groups else "", out)
+    return rows
+
+
+def _peer_summary(rows: list[dict], peer: str, label: str, out) -> None:
+    """One line over side-by-side rows: how many each satisfies, and over the missions both
+    satisfy the ratio of total solve times, the median and the smallest ratio per mission, and
+    how often our robustness is at least the peer's; then on how many we were slower."""
+    ran = [r for r in rows if math.isfinite(r["peer_solve_time_s"])]
+    both = [r for r in ran if r["ours_satisfied"] and r["peer_satisfied"]]
+    line = (f"  {label + ' ' if label else ''}ours satisfied {sum(r['ours_satisfied'] for r in rows)}/{len(rows)}, "
+            f"{peer} {sum(r['peer_satisfied'] for r in rows)}/{len(rows)}")
     if both:
         ratio = sum(r["peer_solve_time_s"] for r in both) / sum(r["ours_solve_time_s"] for r in both)
+        per_mission = [r["time_ratio"] for r in both]
         at_least = sum(r["ours_robustness"] >= r["peer_robustness"] for r in both)
-        print(f"  over the {len(both)} missions both satisfy: {peer} takes {ratio:.1f}x our total solve "
-              f"time; our robustness >= {peer}'s on {at_least}/{len(both)}", file=out)
-    return rows
+        line += (f"; over the {len(both)} missions both satisfy: {peer} takes {ratio:.1f}x our total solve "
+                 f"time (per mission median {statistics.median(per_mission):.1f}x, fewest "
+                 f"{min(per_mission):.1f}x); our robustness >= {peer}'s on {at_least}/{len(both)}")
+    slower = sum(r["ours_solve_time_s"] > r["peer_solve_time_s"] for r in ran)
+    line += f"; ours slower on {slower} of the {len(ran)} {peer} ran"
+    print(line, file=out)
 
 
 def _n_argument(text: str):

@@ -103,3 +103,31 @@ def test_a_rows_N_is_its_plans_when_a_fallback_with_more_points_gave_it():
     assert row["status"] == "ok"
     assert row["N"] == len(row["control_points"]) == len(row["times"])
     assert row["N"] == bench.SplinePlanner(m, bench.options_for(m)).N + 3
+
+
+def test_the_side_by_side_summary_is_per_family_and_over_all():
+    """stl-bench --random --peer prints, per family and over all, the totals' ratio, the median
+    and fewest per mission, the robustness count and where ours was slower (a row the peer
+    could not run counts in neither time figure)."""
+    import io
+    import math
+
+    from stl_planner.bench import _peer_summary
+
+    def row(name, ours_ok, ours_rho, ours_s, peer_ok, peer_rho, peer_s):
+        return {"scenario": name, "ours_satisfied": ours_ok, "ours_robustness": ours_rho,
+                "ours_solve_time_s": ours_s, "peer_satisfied": peer_ok, "peer_robustness": peer_rho,
+                "peer_solve_time_s": peer_s, "time_ratio": peer_s / ours_s}
+
+    rows = [row("a:1", True, 0.3, 0.01, True, 0.2, 1.0),     # 100x
+            row("a:2", True, 0.1, 0.03, True, 0.2, 0.3),     # 10x, peer more robust
+            row("a:3", True, 0.3, 0.02, False, -0.1, 0.01),  # ours slower, peer fails
+            row("b:1", True, 0.3, 0.01, False, math.nan, math.nan)]
+    out = io.StringIO()
+    _peer_summary(rows[:3], "stlpy", "a:", out)
+    assert out.getvalue() == ("  a: ours satisfied 3/3, stlpy 2/3; over the 2 missions both satisfy: stlpy takes "
+                              "32.5x our total solve time (per mission median 55.0x, fewest 10.0x); our "
+                              "robustness >= stlpy's on 1/2; ours slower on 1 of the 3 stlpy ran\n")
+    out = io.StringIO()
+    _peer_summary(rows[3:], "stlpy", "b:", out)
+    assert out.getvalue() == "  b: ours satisfied 1/1, stlpy 0/1; ours slower on 0 of the 0 stlpy ran\n"

@@ -184,6 +184,7 @@ def test_side_by_side_runs_missions_off_whole_seconds_and_says_why_it_skips_one(
     assert rows[1]["peer_status"].startswith("not run:") and "0.05 s" in rows[1]["peer_status"]
     assert not rows[1]["peer_satisfied"] and math.isnan(rows[1]["peer_solve_time_s"])
     assert "stlpy not run:" in out.getvalue()
+    assert "ours satisfied " in out.getvalue().splitlines()[-1]     # the summary, over both rows
     res = stlpy_peer.solve_with_stlpy(half)
     assert np.array_equal(res.times, 0.5 * np.arange(13))
     # the limits went in per step: |v| <= 1 per axis, so at most 0.5 m per half-second step
