@@ -4,14 +4,15 @@ The one peer so far is stlpy's smooth solver (Kurtz & Lin, `vincekurtz/stlpy`;
 `DrakeSmoothSolver`, Gilpin et al.'s smooth robustness solved by SNOPT through Drake) on the
 discrete double integrator with 1 s steps, as stlpy's examples use it. A mission maps onto it
 directly: each region atom becomes the conjunction of a box's four half-planes (a negated atom
-their opposite disjunction), windows in seconds become windows in steps, the start is the initial position at rest, and the mission's limits become stlpy's control bounds
-|u| <= a_max and state bounds |v| <= v_max, with the position bounded to the workspace as
-stlpy's examples bound it to theirs. `&` and `|` are joined pairwise with stlpy's own operators,
+their opposite disjunction), windows in seconds become windows in steps, the start is the
+initial position at rest, and the mission's limits become stlpy's control bounds |u| <= a_max
+and state bounds |v| <= v_max, with the position bounded to the workspace as stlpy's examples
+bound it to theirs. `&` and `|` are joined pairwise with stlpy's own operators,
 so a mission written in the order of an stlpy benchmark becomes exactly the tree that benchmark
 builds (the smooth solver's answer depends on the tree's shape, not only on its meaning), and
 each stlpy_* mission gets its example script's cost weights and simplify() (STLPY_EXAMPLES).
 A mission whose time bounds are not all whole seconds (the random families' deadlines, such as
-7.5 s) gets the longest step under 1 s that divides every bound and the horizon (`peer_step`;
+7.5 s) gets the longest step below 1 s that divides every bound and the horizon (`peer_step`;
 0.5 s for 7.5 s), on the same double integrator with that step (p += dt v, v += dt u; stlpy's
 DoubleIntegrator is the case dt = 1) and the running cost weighted by dt; so the peer solves
 the mission's own formula, never a rounded one. A mission needing steps under MIN_STEP is
