@@ -334,6 +334,12 @@ def _main(argv) -> int:
         unknown = [f for f in args.family if f not in FAMILIES]
         if unknown:
             ap.error(f"unknown family {unknown[0]!r}; choose from {', '.join(FAMILIES)}")
+    if args.peer:   # before any solve: a run without its peer would print a table that says nothing
+        from .peers import peer_available
+        missing = peer_available(args.peer)
+        if missing:
+            print(f"stl-bench: peer {args.peer} unavailable: {missing}", file=sys.stderr)
+            return 2
     rows, refine = [], not args.no_refine
     try:
         if args.random is not None:

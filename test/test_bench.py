@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from stl_planner import bench
 
 FIELDS = {"scenario", "T", "N", "spline", "mode", "status", "iterations", "smooth_robustness",
@@ -131,3 +133,14 @@ def test_the_side_by_side_summary_is_per_family_and_over_all():
     out = io.StringIO()
     _peer_summary(rows[3:], "stlpy", "b:", out)
     assert out.getvalue() == "  b: ours satisfied 1/1, stlpy 0/1; ours slower on 0 of the 0 stlpy ran\n"
+
+
+def test_a_peer_that_is_not_installed_is_an_error_before_any_solve(monkeypatch, capsys):
+    """`stl-bench --peer stlpy` without the extra solved our side of every mission and exited 0
+    with an empty table; now it exits 2 at once and says what to install."""
+    from stl_planner import bench, peers
+
+    monkeypatch.setattr(peers, "peer_available", lambda name="stlpy": f"stlpy is not installed: {peers.INSTALL_HINT}")
+    monkeypatch.setattr(bench, "bench_row", lambda *a, **k: pytest.fail("solved without its peer"))
+    assert bench.main(["--random", "2", "--peer", "stlpy"]) == 2
+    assert "peer stlpy unavailable: stlpy is not installed: pip install '.[peers]'" in capsys.readouterr().err
