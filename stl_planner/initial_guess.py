@@ -283,14 +283,13 @@ class GuessBuilder:
             retry = self._beam(start, t0, wanted, beam, budget, lambda t: self._missed_by(t, wanted))
             if retry and self._tour_key(retry[0]) < self._tour_key(frontier[0]):
                 frontier = retry
+        # each partial tour completed in the greedy order, then the greedy tour itself
+        greedy = self.greedy_order(start, skip=skip)
         out = []
         for order, *_ in frontier:
-            order = list(order)
-            rest = [step for step in self.greedy_order(start, skip=skip) if step[0] not in {g for g, _ in order}]
-            out.append(order + rest)
-        greedy = self.greedy_order(start, skip=skip)
-        if greedy not in out:
-            out.append(greedy)
+            visited = {g for g, _ in order}
+            out.append(list(order) + [step for step in greedy if step[0] not in visited])
+        out.append(greedy)
         unique = []
         for order in out:
             if order not in unique:
