@@ -212,14 +212,11 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
 def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
                refine: bool = True) -> list[dict]:
     """Ours and a peer on the same missions in one run: satisfied, exact robustness (both judged
-    by our monitor), solve time and the ratio."""
-    from .peers import PeerResult, peer_available, solve_with_stlpy
+    by our monitor), solve time and the ratio. The peer must be installed (`main` checks
+    peers.peer_available before any solve; solve_with_stlpy raises RuntimeError otherwise)."""
+    from .peers import PeerResult, solve_with_stlpy
 
     out = out or sys.stdout
-    missing = peer_available(peer)
-    if missing:
-        print(f"stl-bench: peer {peer} unavailable: {missing}", file=sys.stderr)
-        return []
     print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing or 'the hint, else free'}, cold; both "
           f"trajectories judged by our exact monitor; peer also by its own):", file=out)
     print(f"  {'mission':26s} {'ours ok':>7s} {'rho':>7s} {'ms':>8s} | {peer + ' ok':>8s} {'rho':>7s} "
@@ -240,7 +237,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
                "peer_solve_time_s": t_peer, "peer_status": theirs.status,
                "time_ratio": t_peer / t_ours if t_ours > 0 else math.inf}
         rows.append(row)
-        peer_columns = (f"{peer} {theirs.status}" if theirs.positions is None and math.isnan(t_peer) else
+        peer_columns = (f"{peer} {theirs.status}" if math.isnan(t_peer) else    # not run
                         f"{str(row['peer_satisfied']):>8s} {theirs.robustness_ours:7.3f} "
                         f"{theirs.robustness_own:7.3f} {t_peer * 1e3:8.1f} | {row['time_ratio']:10.1f}")
         print(f"  {name[:26]:26s} {str(row['ours_satisfied']):>7s} {ours['robustness']:7.3f} {t_ours * 1e3:8.1f} | "
@@ -248,10 +245,11 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
     groups = {}
     for r in rows:      # random missions are named family:seed
         groups.setdefault(r["scenario"].split(":")[0] if ":" in r["scenario"] else "", []).append(r)
-    if len(groups) > 1 or "" not in groups:
+    by_family = set(groups) != {""}
+    if by_family:
         for family, members in sorted(groups.items()):
             _peer_summary(members, peer, f"{family or 'other'}:", out)
-    _peer_summary(rows, peer, "all:" if len(groups) > 1 or "" not in groups else "", out)
+    _peer_summary(rows, peer, "all:" if by_family else "", out)
     return rows
 
 

@@ -196,10 +196,10 @@ class _TimeBounds(stl.Semantics):
         return left | right | {a, b}
 
 
-def _steps(seconds: float, step: float = DT) -> int:
+def _steps(seconds: float, step: float = DT, what: str = "the time bound") -> int:
     steps = seconds / step
     if abs(steps - round(steps)) > 1e-9:
-        raise ValueError(f"stlpy works in {step:g} s steps here: the time bound {seconds:g} s is not a "
+        raise ValueError(f"stlpy works in {step:g} s steps here: {what} {seconds:g} s is not a "
                          "whole number of steps")
     return int(round(steps))
 
@@ -235,11 +235,11 @@ def to_stlpy(mission, step: float = DT):
 
 
 def _horizon_steps(mission, step: float = DT) -> int:
-    steps = mission.horizon / step
-    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-        raise ValueError(f"{mission.source}: stlpy works in {step:g} s steps here: the horizon "
-                         f"{mission.horizon:g} s is not a whole number of steps")
-    return int(round(steps))
+    steps = _steps(mission.horizon, step, f"the horizon of {mission.source}")
+    if steps < 1:
+        raise ValueError(f"{mission.source}: the horizon {mission.horizon:g} s is shorter than one "
+                         f"{step:g} s step")
+    return steps
 
 
 def _double_integrator(d: int, step: float):
