@@ -238,18 +238,25 @@ def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monk
     a cold solve now tries COLD_ORACLES in turn until the plan is ok."""
     m = mission("stlpy_either_or")
     planner = SplinePlanner(m, options_for(m))
-    used = []
+    runs = _recorded_runs(monkeypatch, planner)
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0
+    used = [(planner._colds.index(solver), ok) for solver, ok in runs]
+    assert used[0] == (0, False) and (1, True) in used
+
+
+def _recorded_runs(monkeypatch, planner) -> list:
+    """(solver, plan ok) of every NLP solve the planner runs from now on, in order."""
+    runs = []
     real = planner._run
 
     def record(solver, *args, **kwargs):
         plan = real(solver, *args, **kwargs)
-        used.append((planner._colds.index(solver), plan.ok))
+        runs.append((solver, plan.ok))
         return plan
 
     monkeypatch.setattr(planner, "_run", record)
-    plan = planner.solve()
-    assert plan.ok and plan.robustness > 0
-    assert used[0] == (0, False) and (1, True) in used
+    return runs
 
 
 def test_a_cold_solve_with_many_control_points_tries_probing_first(monkeypatch):
@@ -264,18 +271,11 @@ def test_a_cold_solve_with_many_control_points_tries_probing_first(monkeypatch):
     m = generate("sequenced", 1338172841).mission
     planner = SplinePlanner(m, options_for(m))
     assert planner.N >= PROBING_FIRST_FROM_N
-    used = []
-    real = planner._run
-
-    def record(solver, *args, **kwargs):
-        plan = real(solver, *args, **kwargs)
-        used.append((solver.name(), plan.ok))
-        return plan
-
-    monkeypatch.setattr(planner, "_run", record)
+    runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0
-    assert used[0] == ("stl_cold_probing", True)
+    solver, ok = runs[0]
+    assert (solver.name(), ok) == ("stl_cold_probing", True)
 
 
 def test_extra_ipopt_options_may_ask_for_a_quasi_newton_hessian():
