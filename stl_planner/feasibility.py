@@ -49,7 +49,7 @@ def refusal(mission, start) -> str | None:
     start = np.asarray(start, float)
     regions = mission.regions
     frag = mission.fragment
-    conjuncts = list(frag.children) if isinstance(frag, stl.Junction) and frag.op == "&" else [frag]
+    conjuncts = frag.operands("&")
     for task in conjuncts:
         if stl.is_avoidance(task) and task.a <= 0.0:
             for atom in stl.atoms(task.state):
@@ -67,7 +67,7 @@ def refusal(mission, start) -> str | None:
             return f"the start {start.tolist()} is in none of the regions that {stay} keeps the vehicle in"
         reachable = _component(names, regions, seeds)
         for task in conjuncts:
-            alternatives = list(task.children) if isinstance(task, stl.Junction) and task.op == "|" else [task]
+            alternatives = task.operands("|")
             targets = []
             for alt in alternatives:
                 if not (isinstance(alt, stl.ReachTask) and alt.a <= stay.b):

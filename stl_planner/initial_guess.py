@@ -76,10 +76,10 @@ def requirements(frag: stl.Fragment | None, tasks: list, regions: dict) -> list[
     """
     if frag is None:
         return []
-    parts = frag.children if isinstance(frag, stl.Junction) and frag.op == "&" else (frag,)
+    parts = frag.operands("&")
     groups = []
     for part in parts:
-        alts = part.children if isinstance(part, stl.Junction) and part.op == "|" else (part,)
+        alts = part.operands("|")
         options = []
         for alt in alts:
             # each task's goals, one per box it can be met in; the alternative's choices are

@@ -296,8 +296,7 @@ class SplinePlanner:
         # or past hope) without rebuilding: a parameter replaces their robustness by the constant
         # DONE_VALUE, which the smooth min ignores, and the NLP keeps its structure and warm start.
         # (Adding a bonus instead is not enough: a settled deadline's M*(b - t_i) keeps falling.)
-        self.conjuncts = list(self.rest.children) if (isinstance(self.rest, stl.Junction)
-                                                       and self.rest.op == "&") else [self.rest]
+        self.conjuncts = list(self.rest.operands("&"))
         done = ca.SX.sym("done", len(self.conjuncts))
         parts = [c.encode(tasks) for c in self.conjuncts]
         parts = [Smooth((1 - done[i]) * part.expr + done[i] * DONE_VALUE, part.lo, part.hi)

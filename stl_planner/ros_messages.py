@@ -113,7 +113,7 @@ def region_roles(mission) -> dict:
         for at in stl.atoms(task.state):
             roles[at.region] = ("obstacle", None)
     if rest is not None:
-        parts = rest.children if isinstance(rest, stl.Junction) and rest.op == "&" else (rest,)
+        parts = rest.operands("&")
         for g, part in enumerate(parts):
             for at in stl.atoms(part.to_formula()):
                 if not at.negated and roles[at.region][0] == "other":

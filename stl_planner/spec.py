@@ -435,6 +435,10 @@ class TemporalTask:
         a negative dwell -tau/2 means repeated visits at most tau apart."""
         raise NotImplementedError
 
+    def operands(self, op: str) -> tuple:
+        """Its operands under `op` ('&': conjuncts, '|': alternatives): a task is its own."""
+        return (self,)
+
     def __str__(self) -> str:
         return str(self.to_formula())
 
@@ -528,6 +532,11 @@ class Junction:
     def encode(self, encoding):
         kids = [c.encode(encoding) for c in self.children]
         return encoding.conjunction(kids) if self.op == "&" else encoding.disjunction(kids)
+
+    def operands(self, op: str) -> tuple:
+        """Its operands under `op` ('&': conjuncts, '|': alternatives): its children if it is
+        that junction, else itself."""
+        return self.children if self.op == op else (self,)
 
     def __str__(self) -> str:
         return str(self.to_formula())
