@@ -153,7 +153,7 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                     if channel.topic in first_only and channel.topic in data.messages:
                         continue
                     data.add(channel.topic, schema.name, message.log_time, message.data, typestore)
-    except _read_errors() as err:   # a truncated or foreign file: one line, no traceback
+    except bag_read_errors() as err:   # a truncated or foreign file: one line, no traceback
         mcap = _mcap_file(path)
         if mcap is None:
             raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
@@ -229,7 +229,7 @@ def truncation_warning(data: BagData, start: float | None = None) -> str | None:
             f"after that, and the summary) are lost; the metrics are from what was read")
 
 
-def _read_errors() -> tuple:
+def bag_read_errors() -> tuple:
     """What the readers raise for a file that is not a (complete) bag; anything else is a bug."""
     import struct
 

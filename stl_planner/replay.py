@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .analysis import BagError
+from .analysis import BagError, bag_read_errors
 from .recorder import is_latched, message_class
 from ros_common.node import shutdown
 
@@ -40,9 +40,7 @@ def raw_messages(bag, topics=None):
                 raise BagError(f"{path}: none of {', '.join(topics)} is in the bag")
             for conn, stamp, raw in reader.messages(connections=conns):
                 yield stamp, conn.topic, conn.msgtype, bytes(raw)
-    except BagError:
-        raise
-    except Exception as err:
+    except bag_read_errors() as err:    # a truncated or foreign file; anything else is a bug
         raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
 
 

@@ -30,6 +30,29 @@ def test_analysis_reproduces_the_mission_report_exactly(short_flight, tmp_path, 
     assert "satisfied" in capsys.readouterr().out
 
 
+def test_replay_calls_only_a_reader_error_a_bad_bag(short_flight, tmp_path, monkeypatch):
+    """stl-replay's reader turned every exception into "cannot read the bag", a bug in the
+    loop too; now only what the bag readers raise for a file that is not a complete bag."""
+    from rosbags.highlevel import AnyReader
+
+    from stl_planner.analysis import BagError
+
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "metadata.yaml").write_text("rosbag2_bagfile_information: [")
+    (junk / "junk_0.mcap").write_bytes(b"not an mcap file")
+    with pytest.raises(BagError, match="cannot read the bag"):
+        list(raw_messages(junk))
+
+    def broken(self, *args, **kwargs):
+        raise TypeError("a bug, not a bad bag")
+        yield
+
+    monkeypatch.setattr(AnyReader, "messages", broken)
+    with pytest.raises(TypeError, match="a bug"):
+        list(raw_messages(short_flight[0]))
+
+
 def test_a_bare_mcap_file_reads_the_same(short_flight, tmp_path):
     bag, _, _ = short_flight
     (mcap,) = bag.glob("*.mcap")
