@@ -73,6 +73,10 @@ PROBING_FIRST_FROM_N = 12
 # these, in turn, down to SQUEEZE_FLOOR of the time left (SplinePlanner._squeezed)
 GUESS_SQUEEZES = (0.9, 0.8, 0.7, 0.6)
 SQUEEZE_FLOOR = 0.9
+# one that no squeeze makes meet it starts squeezed all the same if that brings its smooth
+# robustness within SQUEEZE_NEAR of the formula and SQUEEZE_GAIN above the unsqueezed guess's
+SQUEEZE_NEAR = 0.1
+SQUEEZE_GAIN = 1.0
 # a satisfying free-timing plan below this share of the formula's ceiling (robustness_ceiling)
 # is refined with free tangents too (SplinePlanner._refined)
 REFINE_BELOW = 0.95
@@ -537,7 +541,9 @@ class SplinePlanner:
         violation, after those whose smooth robustness is positive.
 
         A guess that misses the formula because it takes longer than the mission has left may
-        start squeezed instead (`_squeezed`)."""
+        start squeezed instead (`_squeezed`). One that still misses the formula squeezed is
+        ranked by the violation of its unsqueezed timing: the squeeze breaks the limits on
+        purpose, and the rank is how near its tour comes to the formula."""
         start, t0 = p[:self.d], float(p[self.d])
         flags = p[self.d + 1:self.d + 1 + len(self.conjuncts)]
         skip = {g for g in range(len(self.guess.groups)) if flags[g] > 0}
@@ -555,9 +561,12 @@ class SplinePlanner:
             aux = self._retimed(durs, t0, aux)
             x = self._pack(pts, durs, aux, p)
             rho = float(self._rho(x, p))
+            violation = self._violation(x, self._with_peers(p, x))
             if rho <= 0:
                 x, rho = self._squeezed(pts, durs, aux, p, x, rho)
-            scored.append((rho > 0, rho - 10.0 * self._violation(x, self._with_peers(p, x)), len(scored), x))
+                if rho > 0:      # (one still missing the formula keeps the violation of its tour)
+                    violation = self._violation(x, self._with_peers(p, x))
+            scored.append((rho > 0, rho - 10.0 * violation, len(scored), x))
         scored.sort(key=lambda item: (not item[0], -item[1], item[2]))
         return [x for *_, x in scored]
 
@@ -579,16 +588,22 @@ class SplinePlanner:
         """A guess x (durations `durs`, within the limits) that misses the formula (smooth
         robustness rho <= 0) and takes longer than the mission has left: the same tour with its
         durations times the first of GUESS_SQUEEZES that meets the formula (none shorter than
-        SQUEEZE_FLOOR of the time left), else x as it was. IPOPT then starts outside the
-        limits, on the tour's timing, and repairs the limits. From the guess within them, whose
-        last goals were past their deadline, it stopped at a local optimum that misses them
-        (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of 29-33 s for the 25 s
-        horizon, smooth robustness -3.4). Squeezing every guess that missed the formula, or
-        squeezing it further, made sequenced random missions slower (p95 210 -> 303-350 ms)."""
+        SQUEEZE_FLOOR of the time left); else the squeeze that comes nearest to the formula,
+        if it is within SQUEEZE_NEAR of it and SQUEEZE_GAIN above x; else x as it was. IPOPT
+        then starts outside the limits, on the tour's timing, and repairs the limits. From the
+        guess within them, whose last goals were past their deadline, it stopped at a local
+        optimum that misses them (stlpy_random_multitarget: 5 targets, a Catmull-Rom guess of
+        29-33 s for the 25 s horizon, smooth robustness -3.4; stlpy_either_or: every tour
+        23.6-24.5 s of the 20, the tour through T2 at 0.8 of it -0.012 against -2.98, and the
+        first oracle's plan from it is ok). Squeezing every guess that missed the formula, or
+        squeezing it further, made sequenced random missions slower (p95 210 -> 303-350 ms);
+        so did a squeeze that gains less than SQUEEZE_GAIN (sequenced:1611972076, -0.0330 ->
+        -0.0329: 19 -> 171 iterations)."""
         left = self.mission.horizon - float(p[self.d])
         if not self._n_T or left <= 0:
             return x, rho
         total = float(np.sum(x[self._duration_slice()]))
+        best = (x, rho)
         for factor in GUESS_SQUEEZES:
             if factor * total < SQUEEZE_FLOOR * left:
                 break
@@ -596,7 +611,9 @@ class SplinePlanner:
             squeezed_rho = float(self._rho(squeezed, p))
             if squeezed_rho > 0:
                 return squeezed, squeezed_rho
-        return x, rho
+            if squeezed_rho > max(best[1], -SQUEEZE_NEAR, rho + SQUEEZE_GAIN):
+                best = (squeezed, squeezed_rho)
+        return best
 
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:

@@ -235,8 +235,12 @@ def test_a_plan_from_a_later_time_is_judged_in_absolute_mission_time():
 
 def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monkeypatch):
     """Either-or (T = 20) ran into the 300-iteration limit with IPOPT's default barrier oracle;
-    a cold solve now tries COLD_ORACLES in turn until the plan is ok."""
-    m = mission("stlpy_either_or")
+    a cold solve now tries COLD_ORACLES in turn until the plan is ok. (Either-or's first start
+    is now one the first oracle solves; obstacle_field:1155119200's, N = 5, the first oracle
+    ends at its cap at rho -1.43, and probing solves in 20 iterations.)"""
+    from stl_planner.random_missions import generate
+
+    m = generate("obstacle_field", 1155119200).mission
     planner = SplinePlanner(m, options_for(m))
     runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
@@ -464,6 +468,26 @@ def test_a_guess_that_meets_the_deadlines_only_faster_than_the_limits_starts_squ
     assert plan.ok and plan.robustness > 0, plan.status
     ok, (v, a) = _limits_hold(m, plan)
     assert ok, (v, a)
+
+
+def test_a_late_guess_that_a_squeeze_brings_to_the_edge_of_the_formula_starts_squeezed(monkeypatch):
+    """stlpy_either_or (T = 20): every tour's guess, stretched into the limits, takes 21-24.5 s
+    and no squeeze makes one meet the formula; the tour through T2 at 0.8 of its time misses
+    it by 0.012 (smooth robustness; -2.98 unsqueezed). It starts first now, and IPOPT's first
+    oracle finds an ok plan from it. Before, the T1 tour started unsqueezed: both oracles ran
+    into their iteration caps (60 + 300) before the next tour gave the plan."""
+    from stl_planner.planner import SQUEEZE_NEAR
+
+    m = mission("stlpy_either_or")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    first = planner._guesses(p)[0]
+    assert -SQUEEZE_NEAR < float(planner._rho(first, p)) <= 0
+    assert float(np.sum(first[planner._duration_slice()])) <= m.horizon
+    runs = _recorded_runs(monkeypatch, planner)
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0, plan.status
+    assert runs[0][1], [(solver.name(), ok) for solver, ok in runs]
 
 
 def test_a_repaired_iterate_does_not_end_the_cold_solve_before_the_next_oracle():
