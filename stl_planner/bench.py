@@ -32,6 +32,7 @@ from ros_common.interrupts import EXIT_INTERRUPTED, sigint_held, take_held_sigin
 
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
+from .random_missions import ALL_FAMILIES, FAMILIES, generate_batch
 from .timing import TIMINGS
 
 
@@ -182,8 +183,6 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
                  out=None, refine: bool = True) -> list[dict]:
     """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
     median and p95 solve time (guess included), and every failure's status."""
-    from .random_missions import FAMILIES, generate_batch
-
     out = out or sys.stdout
     missions = generate_batch(count, seed, tuple(families or FAMILIES))
     # the heading first: a long batch says what it is solving before it is done
@@ -311,7 +310,8 @@ def _main(argv) -> int:
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
-    ap.add_argument("--family", nargs="+", help="families of --random (default: all)")
+    ap.add_argument("--family", nargs="+", help=f"families of --random (default: {', '.join(FAMILIES)}; "
+                    f"{', '.join(sorted(set(ALL_FAMILIES) - set(FAMILIES)))} only when named)")
     ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "
                                                       "too (pip install '.[peers]')")
     ap.add_argument("--N", type=_n_argument, help="control points, or 'auto' for automatic N (default: "
@@ -328,10 +328,9 @@ def _main(argv) -> int:
     if args.random is not None and args.random < 1:
         ap.error("--random takes a count >= 1")
     if args.family:
-        from .random_missions import FAMILIES
-        unknown = [f for f in args.family if f not in FAMILIES]
+        unknown = [f for f in args.family if f not in ALL_FAMILIES]
         if unknown:
-            ap.error(f"unknown family {unknown[0]!r}; choose from {', '.join(FAMILIES)}")
+            ap.error(f"unknown family {unknown[0]!r}; choose from {', '.join(ALL_FAMILIES)}")
     if args.peer:   # before any solve: a run without its peer would print a table that says nothing
         from .peers import peer_available
         missing = peer_available(args.peer)
@@ -341,8 +340,6 @@ def _main(argv) -> int:
     rows, refine = [], not args.no_refine
     try:
         if args.random is not None:
-            from .random_missions import FAMILIES, generate_batch
-
             spline = args.spline[0]
             if args.peer:
                 missions = [(f"{rm.family}:{rm.seed}", rm.mission)

@@ -4,7 +4,7 @@
     python -m stl_planner.random_missions --family sequenced --seed 7 --yaml   # one document
     python -m stl_planner.random_missions --count 30 --seed 0 --out DIR  # DIR/<name>.yaml
 
-Four families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
+Five families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
 (1 m/s, 0.5 m/s^2 per axis), at most 10 targets:
 
 * multitarget: k = 2..4 groups of m = 1..3 targets, 1-3 obstacles: reach one target of every
@@ -17,6 +17,9 @@ Four families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy
   key K_i has been visited, `(!D_i U[0,T] K_i)`, the first one across the straight line from the
   start to a goal G (`F[0,T] G`), and 1-2 obstacles. The witness visits the keys in order, each
   door an obstacle until its key.
+* stopover (only when named: `--family stopover`; not in a default batch): 1-2 stopovers, each
+  a dwell `F[0,d] (G[0,w] S_1 | G[0,w] S_2)` of w = 2-5 s in one of 1-2 regions, then a goal
+  `F[0,T] G`, 1-3 obstacles: stlpy's either-or in general, a dwell in the middle of the mission.
 
 Every mission comes with a *witness*: a rest-to-rest minimum-jerk spline that satisfies it within
 the limits, checked with the exact monitor (robustness.py), so a planner that fails on one of
@@ -55,6 +58,9 @@ from .robustness import robustness
 from .splines import RestToRestSpline
 
 FAMILIES = ("multitarget", "sequenced", "obstacle_field", "doors")
+# families only a --family names: a batch of the default FAMILIES stays the batch it was
+EXTRA_FAMILIES = ("stopover",)
+ALL_FAMILIES = FAMILIES + EXTRA_FAMILIES
 
 # stlpy benchmark settings
 WORKSPACE_LO = (0.0, 0.0)
@@ -79,6 +85,7 @@ WITNESS_MARGIN = 0.05         # the witness's exact robustness must exceed this
 TIME_STEP = 0.01              # witness segment durations are rounded up to this grid
 MAX_ATTEMPTS = 200
 PLACE_TRIES = 300             # rejection-sampling tries per box
+STOPOVER_MARGIN = 1.0         # the stopover witness stays this much longer than the dwell
 
 
 @dataclass(frozen=True)
@@ -468,8 +475,50 @@ def _doors(rng):
     return start, regions, " & ".join(parts + _avoid(obs_names, T)), T, points, times
 
 
+def _stopover(rng):
+    """k = 1..2 stopovers, each a dwell of w = 2..5 s in one of m = 1..2 regions before its
+    deadline, then a goal, 1-3 obstacles: stlpy's either-or in general (a dwell in the middle
+    of the mission). The witness takes the groups in order, each its nearest region, and stays
+    at its centre w + STOPOVER_MARGIN s."""
+    k = int(rng.integers(1, 2, endpoint=True))
+    m = int(rng.integers(1, 2, endpoint=True))
+    n_obs = int(rng.integers(1, 3, endpoint=True))
+    dwells = [int(rng.integers(2, 5, endpoint=True)) for _ in range(k)]
+    start = _draw_start(rng)
+    obstacles = _place_obstacles(rng, n_obs, start)
+    regions: dict[str, Box] = {}
+    for g in range(1, k + 1):
+        for j in range(1, m + 1):
+            regions[f"S{g}_{j}"] = _place(lambda: _uniform_box(rng, TARGET_SIZE),
+                                          lambda b: _target_ok(b, start, obstacles, regions.values()))
+    regions["G"] = _place(lambda: _uniform_box(rng, TARGET_SIZE),
+                          lambda b: _target_ok(b, start, obstacles, regions.values()))
+    points, times, arrivals = [np.asarray(start, float)], [0.0], []
+    for g in range(1, k + 1):
+        legs = [_witness_path(points[-1], obstacles, [regions[f"S{g}_{j}"].center]) for j in range(1, m + 1)]
+        leg_points, leg_times, _ = min(legs, key=lambda leg: leg[1][-1])
+        points += list(leg_points[1:])
+        times += [_r(times[-1] + t) for t in leg_times[1:]]
+        arrivals.append(times[-1])
+        points.append(points[-1].copy())                      # stay: a segment of no length
+        times.append(_r(times[-1] + dwells[g - 1] + STOPOVER_MARGIN))
+    leg_points, leg_times, _ = _witness_path(points[-1], obstacles, [regions["G"].center])
+    points += list(leg_points[1:])
+    times += [_r(times[-1] + t) for t in leg_times[1:]]
+    T = _horizon(rng, times[-1])
+    parts = []
+    for g, (t_arr, w) in enumerate(zip(arrivals, dwells), 1):
+        deadline = min(math.ceil(2.0 * (t_arr + rng.uniform(1.0, 3.0))) / 2.0, T - w)
+        alts = [f"G[0,{w}] S{g}_{j}" for j in range(1, m + 1)]
+        parts.append(f"F[0,{_fmt(deadline)}] " + (alts[0] if m == 1 else "(" + " | ".join(alts) + ")"))
+    obs_names = [f"O{i}" for i in range(1, n_obs + 1)]
+    parts.append(f"F[0,{_fmt(T)}] G")
+    regions = dict(zip(obs_names, obstacles)) | regions
+    return start, regions, " & ".join(parts + _avoid(obs_names, T)), T, np.array(points), np.array(times)
+
+
 _BUILDERS = {"multitarget": _multitarget, "sequenced": _sequenced, "obstacle_field": _obstacle_field,
-             "doors": _doors}
+             "doors": _doors, "stopover": _stopover}
 
 
 # --------------------------------------------------------------------------- public API
@@ -483,7 +532,7 @@ def _check_seed(seed) -> int:
 def generate(family: str, seed: int) -> RandomMission:
     """The random mission (family, seed) with its witness; the same arguments, the same mission."""
     if family not in _BUILDERS:
-        raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
+        raise ValueError(f"unknown family {family!r}; choose one of {', '.join(ALL_FAMILIES)}")
     seed = _check_seed(seed)
     tag = zlib.crc32(family.encode())
     for attempt in range(MAX_ATTEMPTS):
@@ -540,7 +589,7 @@ def generate_batch(count: int, seed: int, families=FAMILIES) -> list[RandomMissi
         raise ValueError("need at least one family")
     for fam in families:
         if fam not in _BUILDERS:
-            raise ValueError(f"unknown family {fam!r}; choose one of {', '.join(FAMILIES)}")
+            raise ValueError(f"unknown family {fam!r}; choose one of {', '.join(ALL_FAMILIES)}")
     return [generate(families[i % len(families)], batch_seed(seed, i)) for i in range(int(count))]
 
 
@@ -554,8 +603,8 @@ def describe(rm: RandomMission) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m stl_planner.random_missions",
                                  description="Seeded random STL missions with a feasibility witness.")
-    ap.add_argument("--family", choices=FAMILIES, action="append",
-                    help="family (repeatable; default: all)")
+    ap.add_argument("--family", choices=ALL_FAMILIES, action="append",
+                    help=f"family (repeatable; default: {', '.join(FAMILIES)})")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--count", type=int, default=None,
                     help="a batch of this many (seeds derived from --seed); default: one mission "

@@ -18,7 +18,7 @@ from stl_planner.certificate import (EXIT_INTERRUPTED, EXIT_NOT_PROVED, EXIT_PRO
                                      certify, relaxation, solve)
 from stl_planner.mission import load_mission, mission_from_dict, resolve_mission
 from stl_planner.planner import PlannerOptions, SplinePlanner
-from stl_planner.random_missions import FAMILIES, generate
+from stl_planner.random_missions import ALL_FAMILIES, generate
 from stl_planner.robustness import robustness
 from stl_planner.splines import RestToRestSpline
 
@@ -50,7 +50,7 @@ def _corridor(horizon, spec, door=True):
                               "regions": regions, "spec": spec})
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", ALL_FAMILIES)
 def test_a_random_missions_witness_is_a_point_of_its_relaxation(family):
     for seed in range(3):
         rm = generate(family, seed)

@@ -470,6 +470,20 @@ def test_a_guess_that_meets_the_deadlines_only_faster_than_the_limits_starts_squ
     assert ok, (v, a)
 
 
+def test_random_stopover_missions_are_satisfied_within_the_limits():
+    """The stopover family (a dwell in one of two regions in the middle of the mission, as in
+    stlpy's either-or): the first three of `stl-bench --random 3 --seed 0 --family stopover`,
+    cold, judged by the exact monitor."""
+    from stl_planner.random_missions import generate_batch
+
+    for rm in generate_batch(3, 0, families=("stopover",)):
+        m = rm.mission
+        plan = SplinePlanner(m, options_for(m)).solve()
+        assert plan.ok and plan.robustness > 0, (rm.seed, plan.status, plan.robustness)
+        ok, (v, a) = _limits_hold(m, plan)
+        assert ok, (rm.seed, v, a)
+
+
 def test_a_late_guess_that_a_squeeze_brings_to_the_edge_of_the_formula_starts_squeezed(monkeypatch):
     """stlpy_either_or (T = 20): every tour's guess, stretched into the limits, takes 21-24.5 s
     and no squeeze makes one meet the formula; the tour through T2 at 0.8 of its time misses

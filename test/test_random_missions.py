@@ -9,7 +9,7 @@ import pytest
 from stl_planner import random_missions as rmod
 from stl_planner import spec as stl
 from stl_planner.mission import mission_from_dict, mission_from_yaml
-from stl_planner.random_missions import (FAMILIES, WITNESS_MARGIN, batch_seed, box_gap, describe,
+from stl_planner.random_missions import (ALL_FAMILIES, FAMILIES, WITNESS_MARGIN, batch_seed, box_gap, describe,
                                          generate, generate_batch, point_box_gap,
                                          segment_clear_of_box, segment_time)
 from stl_planner.robustness import robustness
@@ -20,7 +20,7 @@ SEEDS = range(20)
 
 @pytest.fixture(scope="module")
 def missions():
-    return {fam: [generate(fam, s) for s in SEEDS] for fam in FAMILIES}
+    return {fam: [generate(fam, s) for s in SEEDS] for fam in ALL_FAMILIES}
 
 
 def _split(rm):
@@ -29,7 +29,7 @@ def _split(rm):
     return obstacles, targets
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", ALL_FAMILIES)
 def test_documents_load_and_round_trip(missions, family):
     for rm in missions[family]:
         doc = copy.deepcopy(rm.document)
@@ -44,7 +44,7 @@ def test_documents_load_and_round_trip(missions, family):
         assert not m.planner and len(rm.witness.points) <= rmod.MAX_WITNESS_POINTS
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", ALL_FAMILIES)
 def test_witness_satisfies_within_the_limits(missions, family):
     for rm in missions[family]:
         m, w = rm.mission, rm.witness
@@ -69,7 +69,7 @@ def test_witness_satisfies_within_the_limits(missions, family):
                 assert segment_clear_of_box(p, q, box, rmod.CLEARANCE)
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", ALL_FAMILIES)
 def test_layout_rules(missions, family):
     for rm in missions[family]:
         obstacles, targets = _split(rm)
@@ -121,11 +121,30 @@ def test_family_shapes(missions):
         assert rmod.segment_hits_box(rm.mission.start, others["G"].center, others["D1"], rmod.CLEARANCE)
         two_doors += len(doors) == 2
     assert 0 < two_doors < len(SEEDS)
+    shapes = set()
+    for rm in missions["stopover"]:
+        obstacles, others = _split(rm)
+        stops = sorted(n for n in others if n.startswith("S"))
+        groups = sorted({n.split("_")[0] for n in stops})
+        assert 1 <= len(groups) <= 2 and 1 <= len(obstacles) <= 3 and set(others) == {"G", *stops}
+        holds = [t for t in stl.fragment_tasks(rm.mission.fragment) if t.kind == "FG"]
+        assert len(holds) == len(stops) and all(2 <= t.tau <= 5 for t in holds)
+        # the witness stays at a stopover's centre for longer than the dwell (a segment of no length)
+        stays = np.diff(rm.witness.times)[np.all(np.diff(rm.witness.points, axis=0) == 0, axis=1)]
+        assert len(stays) == len(groups) and np.all(stays >= 2 + rmod.STOPOVER_MARGIN - 1e-9)
+        shapes.add((len(groups), len(stops) // len(groups)))
+    assert len(shapes) > 2
+
+
+def test_a_default_batch_has_no_extra_family():
+    assert "stopover" in ALL_FAMILIES and "stopover" not in FAMILIES
+    assert {rm.family for rm in generate_batch(10, 0)} == set(FAMILIES)
+    assert {rm.family for rm in generate_batch(3, 0, families=("stopover",))} == {"stopover"}
 
 
 def test_same_seed_same_mission_and_seeds_differ(missions):
     state = np.random.get_state()[1].copy()
-    for fam in FAMILIES:
+    for fam in ALL_FAMILIES:
         for s in (0, 7, 19):
             again = generate(fam, s)
             assert again.document == missions[fam][s].document
