@@ -141,7 +141,9 @@ class SimNode(NodeWithoutPublisherEvents):
         self.rejected_logged_at = -math.inf
         self.wall_start: float | None = None
         self.sim_at_wall_start = 0.0
-        self.last_step_wall = time.monotonic()
+        self.wall_clock = time.monotonic     # (a test replaces it)
+        self.timeout_check_period = 0.05
+        self.last_step_wall = self.last_timeout_check = self.wall_clock()
         self.publish_period = 1.0 / val["publish_rate_hz"]
         self.started = False
         mode = "lockstep" if self.lockstep else f"real time x{self.rtf:g}"
@@ -156,11 +158,12 @@ class SimNode(NodeWithoutPublisherEvents):
             return
         self.started = True
         if self.lockstep:
-            self.create_timer(min(self.timeout, 0.05), self.on_lockstep_timeout)
+            self.timeout_check_period = min(self.timeout, 0.05)
+            self.create_timer(self.timeout_check_period, self.on_lockstep_timeout)
         else:
             self.create_timer(self.publish_period, self.on_realtime_tick)
         self.create_timer(1.0, self.publish_diagnostics)
-        self.last_step_wall = time.monotonic()
+        self.last_step_wall = self.last_timeout_check = self.wall_clock()
         self.publish_state()
 
     def on_parameters(self, params):
@@ -207,14 +210,22 @@ class SimNode(NodeWithoutPublisherEvents):
     # ------------------------------------------------------------------ time
     def step_lockstep(self):
         self.sim.advance(self.period)
-        self.last_step_wall = time.monotonic()
+        self.last_step_wall = self.wall_clock()
         self.publish_state()
 
     def on_lockstep_timeout(self):
-        if time.monotonic() - self.last_step_wall < self.timeout:
+        now = self.wall_clock()
+        if now - self.last_timeout_check > max(self.timeout, 2.0 * self.timeout_check_period):
+            # this timer itself ran late: the executor was busy with another node's long
+            # callback (a replan on stl-mission's shared executor), and the command that
+            # callback held up may be queued behind us; advancing without it made a lockstep
+            # run depend on how long a replan took. The timeout counts from here.
+            self.last_step_wall = now
+        self.last_timeout_check = now
+        if now - self.last_step_wall < self.timeout:
             return
         if self.commands == 0 and self.wait_first:
-            self.last_step_wall = time.monotonic()
+            self.last_step_wall = now
             self.publish_state()      # nobody is flying yet: say where we are, keep time still
             return
         self.step_lockstep()

@@ -90,3 +90,30 @@ def test_realtime_clock_follows_the_wall_and_rejects_bad_input():
         wait_for(lambda: probe.diags, 5, "diagnostics")
         values = {kv.key: kv.value for kv in probe.diags[-1].status[0].values}
         assert int(values["rejected_commands"]) > 10 and values["thrust_locked"] == "False"
+
+
+@pytest.mark.timeout(60)
+def test_a_lockstep_timeout_after_a_busy_executor_waits_for_the_held_up_command():
+    """stl-mission spins every node on one executor: a replan longer than lockstep_timeout_s
+    held up the simulator's timeout timer and the MPC's command alike, and the timer, first in
+    line, advanced without the command (a 40 ms tick interval in the report; the flight then
+    depended on how long the replan took). A timer that itself ran that late now restarts the
+    timeout; run on time without a command, it still advances (a dead MPC)."""
+    with Spinner() as ros:
+        sim = SimNode(context=ros.context, parameter_overrides=[
+            Parameter("lockstep", value=True), Parameter("lockstep_timeout_s", value=0.5),
+            Parameter("wait_for_first_command", value=False)])
+        wall = [100.0]
+        sim.wall_clock = lambda: wall[0]
+        sim.last_step_wall = sim.last_timeout_check = wall[0]
+        t0 = sim.sim.time
+        wall[0] += 0.9                     # the executor was busy for 0.9 s
+        sim.on_lockstep_timeout()
+        assert sim.sim.time == t0
+        restarted = wall[0]
+        while sim.sim.time == t0 and wall[0] < restarted + 2.0:    # then on time, no command
+            wall[0] += 0.05
+            sim.on_lockstep_timeout()
+        assert sim.sim.time == pytest.approx(t0 + sim.period)
+        assert 0.5 - 1e-6 <= wall[0] - restarted <= 0.55 + 1e-6
+        sim.destroy_node()
