@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -55,7 +55,9 @@ class OnlineReplanner:
         clock; planner_node's solve_deadline_clock 'ros' passes its ROS clock). The solve times
         reported are wall time either way."""
         self.mission = mission
-        self.planner = SplinePlanner(mission, options)
+        # no refinement online: a refined plan is another NLP's, which the next replan could
+        # not start from (it starts from the current plan's iterate, shifted past its points)
+        self.planner = SplinePlanner(mission, replace(options, refine=False))
         self.deadline = solve_deadline_s
         self.clock = clock
         self.check_dt = check_dt
@@ -157,7 +159,7 @@ class OnlineReplanner:
                                 self.current_robustness, self.remaining(), self.verdicts(), True)
         start, started = time.perf_counter(), self.clock()
         warm, x0, first_dt = None, None, None
-        if self.current is not None and self.current._warm is not None:
+        if self.current is not None and self.planner.owns(self.current):
             times = self.current.times
             # a point due within MIN_FIRST_DT counts as reached: otherwise a point kept at the
             # vehicle's position would be re-timed into the future at every replan, forever
@@ -167,17 +169,27 @@ class OnlineReplanner:
             else:
                 x0 = self.planner.shifted(self.current, passed)
             if passed + 1 < len(times):       # keep the arrival time at the next point ...
-                remaining = float(np.linalg.norm(self.current.control_points[passed + 1] - position))
-                # ... unless the vehicle lags so far behind that catching up would need more than
-                # the speed limit (a Catmull-Rom segment peaks at ~1.5x its mean speed)
-                first_dt = max(float(times[passed + 1]) - now,
-                               PEAK_TO_MEAN_SPEED * remaining / self.mission.limits.velocity)
+                first_dt = float(times[passed + 1]) - now
+                if not self.planner.timing.has_duration_variables:
+                    # ... unless the vehicle lags so far behind that catching up would need more
+                    # than the speed limit (a Catmull-Rom segment peaks at ~1.5x its mean speed).
+                    # Only where that duration is fixed: free timing's NLP holds the limits
+                    # itself, and the floor, meant for a segment between cruising neighbours,
+                    # stretched a first segment that starts from rest (stlpy_either_or: 4.1 ->
+                    # 4.5 s, every later visit late, and the replans from there failed the formula)
+                    remaining = float(np.linalg.norm(self.current.control_points[passed + 1] - position))
+                    first_dt = max(first_dt, PEAK_TO_MEAN_SPEED * remaining / self.mission.limits.velocity)
         # free timing: start at the velocity the vehicle is tracking, so the new reference
         # continues the current one instead of braking to rest at every replan
         start_velocity = (None if self.current is None
                           else self.current.make_spline().evaluate([now])[1][0])
+        # the first plan is a verified cold solve, as stl-bench's: every first-stage candidate
+        # and fallback until one satisfies the formula (unverified, only the first candidate is
+        # polished: stlpy_either_or flew from a plan at -0.79 whose every replan was worse).
+        # Later ones are checked here, over flown history + plan, and must keep the deadline.
+        first = self.current is None
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
-                                  verify=False, first_duration=first_dt, start_velocity=start_velocity,
+                                  verify=first, first_duration=first_dt, start_velocity=start_velocity,
                                   peers=self.peers)
         solve_time, elapsed = time.perf_counter() - start, self.clock() - started
         verdicts = self.verdicts()

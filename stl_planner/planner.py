@@ -615,6 +615,11 @@ class SplinePlanner:
                 best = (squeezed, squeezed_rho)
         return best
 
+    def owns(self, plan: Plan) -> bool:
+        """Whether `plan` is a solution of this planner's own NLP (not of a fallback's or of the
+        refiner's), so that its iterate can start this planner's next solve."""
+        return plan._warm is not None and plan._warm["nlp"] == self._nlp_shape
+
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:
         drop them and repeat the last point (the shrinking horizon of thesis section 5.2.1)."""
@@ -674,7 +679,7 @@ class SplinePlanner:
         # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
         # past its flown points (online), from which the warm solver's small barrier parameter
         # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
-        if warm is not None and warm._warm is not None and warm._warm["nlp"] == self._nlp_shape:
+        if warm is not None and self.owns(warm):
             x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
         elif x0 is not None:
             x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)

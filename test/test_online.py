@@ -157,3 +157,60 @@ def test_a_replan_past_flown_points_is_solved_warm_from_the_shifted_plan():
     r = online.replan(t, spline(t)[0])
     assert r.accepted and r.predicted_robustness > 0 and r.settled == {"F[0,10] A": "satisfied"}
     assert r.plan.warm_started and r.plan.iterations < 30, r.plan.iterations
+
+
+def _either_or():
+    from stl_planner.mission import resolve_mission
+    return load_mission(resolve_mission("stlpy_either_or"))
+
+
+def test_the_first_online_plan_is_a_verified_cold_solve():
+    """Unverified, the first online solve polished only the first-stage candidate that comes
+    first, and took its first feasible iterate: stlpy_either_or flew from a plan at -0.79
+    with planner_node's default deadline margin of 2 s. The first plan is now stl-bench's cold
+    solve: every candidate and fallback until one satisfies the formula. It is this planner's
+    own NLP's (no refinement online), so the next replan can start from it."""
+    m = _either_or()
+    online = OnlineReplanner(m, options_for(m, deadline_margin_s=2.0), solve_deadline_s=10.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.predicted_robustness > 0, first.predicted_robustness
+    assert online.planner.owns(first.plan) and not first.plan.refined
+
+
+def test_replans_along_a_plan_that_starts_from_rest_keep_its_arrival_time():
+    """The first duration of a replan had a floor, 1.5x the distance to the next control point
+    over the speed limit: meant for a segment between cruising neighbours, it stretched
+    stlpy_either_or's first segment, which starts from rest (4.1 -> 4.5 s), every later visit
+    came late, and each replan from there failed the formula (worse than the current plan).
+    Free timing's NLP holds the limits itself; the floor is for fixed durations only."""
+    m = _either_or()
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    spline = online.replan(0.0, m.start).plan.make_spline()
+    accepted = 0
+    for t in np.arange(0.2, 2.01, 0.2):
+        for s in np.arange(t - 0.15, t + 1e-9, 0.05):
+            online.observe(float(s), spline(float(s))[0])
+        r = online.replan(float(t), spline(float(t))[0])
+        assert r.plan.ok, r.reason
+        if r.accepted:
+            accepted += 1
+            spline = r.plan.make_spline()
+    assert accepted == 10 and r.predicted_robustness > 0
+
+
+def test_a_current_plan_of_another_nlp_is_not_shifted_into_this_one():
+    """Now that the first plan may come from a fallback (more points, or free tangents), its
+    iterate belongs to another NLP: shifted as if it were this planner's, it was the wrong
+    length (free tangents add variables). A replan then starts from the planner's own guess."""
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    key, options = online.planner._free_tangents()
+    foreign = online.planner._fallback(key, options).solve()
+    assert foreign.ok and not online.planner.owns(foreign)
+    online.current, online.current_robustness = foreign, online.predicted_robustness(foreign, 0.0)
+    spline = foreign.make_spline()
+    now = float(foreign.times[1]) + 0.5          # a control point passed: the shifted path
+    for s in np.arange(0.05, now + 1e-9, 0.05):
+        online.observe(float(s), spline(float(s))[0])
+    r = online.replan(now, spline(now)[0])
+    assert r.plan.ok and not r.plan.warm_started, r.reason
