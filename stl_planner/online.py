@@ -57,7 +57,10 @@ class OnlineReplanner:
         self.mission = mission
         # no refinement online: a refined plan is another NLP's, which the next replan could
         # not start from (it starts from the current plan's iterate, shifted past its points)
-        self.planner = SplinePlanner(mission, replace(options, refine=False))
+        self.root = SplinePlanner(mission, replace(options, refine=False))
+        # the planner that replans: the root, or the fallback whose NLP the first plan solves
+        # (more points, free tangents), so that the next replan starts from that plan
+        self.planner = self.root
         self.deadline = solve_deadline_s
         self.clock = clock
         self.check_dt = check_dt
@@ -90,7 +93,7 @@ class OnlineReplanner:
 
     @property
     def build_time(self) -> float:
-        return self.planner.build_time
+        return self.root.build_time
 
     def observe(self, t: float, position) -> None:
         """A flown position (the mission's dimensions) at mission time t."""
@@ -223,6 +226,7 @@ class OnlineReplanner:
             if elapsed > self.deadline:
                 reason += f" (late: {elapsed * 1e3:.0f} ms, the only plan there is)"
             self.current, self.current_robustness = plan, rho
+            self.planner = self.root.planner_of(plan) or self.planner
             plan.robustness = rho
             return ReplanResult(True, reason, plan, solve_time, rho, self.remaining(), verdicts)
         return ReplanResult(False, f"worse than the current plan ({rho:.3f} < "

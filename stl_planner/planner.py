@@ -620,6 +620,10 @@ class SplinePlanner:
         refiner's), so that its iterate can start this planner's next solve."""
         return plan._warm is not None and plan._warm["nlp"] == self._nlp_shape
 
+    def planner_of(self, plan: Plan) -> "SplinePlanner | None":
+        """The planner whose NLP `plan` solves: this one, or one of its fallbacks built so far."""
+        return next((planner for planner in (self, *self._fallbacks.values()) if planner.owns(plan)), None)
+
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:
         drop them and repeat the last point (the shrinking horizon of thesis section 5.2.1)."""

@@ -214,3 +214,21 @@ def test_a_current_plan_of_another_nlp_is_not_shifted_into_this_one():
         online.observe(float(s), spline(float(s))[0])
     r = online.replan(now, spline(now)[0])
     assert r.plan.ok and not r.plan.warm_started, r.reason
+
+
+def test_replans_go_on_with_the_fallback_whose_plan_came_first():
+    """stlpy_door_puzzle_30: only the free-tangent fallback satisfies it, so the first plan is
+    that planner's; the replans after it are that planner's too, warm-started from the plan
+    (from the root planner's own guess, each one failed and was dropped)."""
+    from stl_planner.mission import resolve_mission
+
+    m = load_mission(resolve_mission("stlpy_door_puzzle_30"))
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=30.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.predicted_robustness > 0
+    assert online.planner is not online.root and online.planner.owns(first.plan)
+    spline = first.plan.make_spline()
+    for s in np.arange(0.05, 0.41, 0.05):
+        online.observe(float(s), spline(float(s))[0])
+    r = online.replan(0.4, spline(0.4)[0])
+    assert r.accepted and r.plan.warm_started and r.predicted_robustness > 0, r.reason
