@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .mission import Mission
-from .planner import Plan, PlannerOptions, SplinePlanner
+from .planner import NOT_SATISFYING, Plan, PlannerOptions, SplinePlanner
 from .robustness import SampledTrajectory, robustness, robustness_bounds
 from .separation import SEPARATION_TOLERANCE_M, spline_distance
 
@@ -71,6 +71,7 @@ class OnlineReplanner:
         self.times: list[float] = []
         self.positions: list[np.ndarray] = []
         self.current: Plan | None = None
+        self._verified = False        # the first plan's verified cold solve has been run
         self.current_robustness = -math.inf
         self.peers: tuple = ()
 
@@ -190,13 +191,20 @@ class OnlineReplanner:
         # and fallback until one satisfies the formula (unverified, only the first candidate is
         # polished: stlpy_either_or flew from a plan at -0.79 whose every replan was worse).
         # Later ones are checked here, over flown history + plan, and must keep the deadline.
-        first = self.current is None
+        # Once: a mission whose verified solve fails would otherwise pay for every candidate,
+        # fallback and stl-certify's proof at each replan until a plan is taken (the door
+        # puzzle T=30 with the 2 s deadline margin: 150 replans of 1.7-5 s, never a plan).
+        first = self.current is None and not self._verified
+        self._verified = self._verified or first
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
                                   verify=first, first_duration=first_dt, start_velocity=start_velocity,
                                   peers=self.peers)
         solve_time, elapsed = time.perf_counter() - start, self.clock() - started
         verdicts = self.verdicts()
-        if not plan.ok:
+        # a verified plan that misses the formula is still feasible: as a first plan it is the
+        # best there is, as an unverified one would be ("infeasible: why" is reported, and the
+        # next replan, unverified, gives the plan to fly)
+        if not (plan.ok or (first and plan.status == NOT_SATISFYING)):
             return ReplanResult(False, f"solver: {plan.status}", plan, solve_time, -math.inf,
                                 self.remaining(), verdicts)
         if elapsed > self.deadline and self.current is not None:

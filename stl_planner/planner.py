@@ -55,6 +55,7 @@ FEASIBILITY_TOL = 1e-6    # summed constraint violation below which an iterate c
 # Maximum_Iterations_Exceeded or Maximum_WallTime_Exceeded can still give an ok plan, reported
 # with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
 INTERRUPTED = ("User_Requested_Stop",)
+NOT_SATISFYING = "not_satisfying"   # a verified plan's status: feasible, exact robustness <= 0
 SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
 # Cold solves try IPOPT's barrier-parameter oracles in turn, each with an iteration cap, until
 # a plan is ok: the default "quality-function" keeps the thesis missions' robustness but runs
@@ -916,7 +917,7 @@ class SplinePlanner:
         elif not verify:
             status = "ok"
         else:
-            status = "ok" if rho > 0 else "not_satisfying"
+            status = "ok" if rho > 0 else NOT_SATISFYING
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
                     timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)

@@ -232,3 +232,27 @@ def test_replans_go_on_with_the_fallback_whose_plan_came_first():
         online.observe(float(s), spline(float(s))[0])
     r = online.replan(0.4, spline(0.4)[0])
     assert r.accepted and r.plan.warm_started and r.predicted_robustness > 0, r.reason
+
+
+def test_a_first_plan_that_misses_the_formula_is_flown_and_verified_once():
+    """stlpy_door_puzzle_30 with planner_node's default 2 s deadline margin: no candidate nor
+    fallback satisfies it. The verified first solve rejected its plan, and every next replan
+    ran the whole verified solve again (150 replans of 1.7-5 s in a 30 s lockstep flight, and
+    never a plan). A feasible first plan that misses the formula is taken, as an unverified
+    one always was, and the verified solve runs once."""
+    from stl_planner.mission import resolve_mission
+
+    m = load_mission(resolve_mission("stlpy_door_puzzle_30"))
+    online = OnlineReplanner(m, options_for(m, deadline_margin_s=2.0), solve_deadline_s=60.0)
+    calls = []
+    real = online.root.solve
+
+    def solve(*args, **kwargs):
+        calls.append(kwargs.get("verify"))
+        return real(*args, **kwargs)
+
+    online.root.solve = solve
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.reason == "first plan" and first.plan.status == "not_satisfying"
+    assert online.replan(0.2, m.start).plan.ok
+    assert calls[0] is True and calls.count(True) == 1
