@@ -562,11 +562,11 @@ class SplinePlanner:
             aux = self._retimed(durs, t0, aux)
             x = self._pack(pts, durs, aux, p)
             rho = float(self._rho(x, p))
-            violation = self._violation(x, self._with_peers(p, x))
+            ranked_by = x        # (one still missing the formula squeezed: by its tour's timing)
             if rho <= 0:
                 x, rho = self._squeezed(pts, durs, aux, p, x, rho)
-                if rho > 0:      # (one still missing the formula keeps the violation of its tour)
-                    violation = self._violation(x, self._with_peers(p, x))
+                ranked_by = x if rho > 0 else ranked_by
+            violation = self._violation(ranked_by, self._with_peers(p, ranked_by))
             scored.append((rho > 0, rho - 10.0 * violation, len(scored), x))
         scored.sort(key=lambda item: (not item[0], -item[1], item[2]))
         return [x for *_, x in scored]

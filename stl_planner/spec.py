@@ -645,12 +645,11 @@ def split_avoidance(frag: Fragment) -> tuple[Fragment | None, list[TemporalTask]
 
     Only a top-level conjunction is split: under a disjunction safety is not mandatory.
     """
-    if is_avoidance(frag):
-        return None, [frag]
-    if isinstance(frag, Junction) and frag.op == "&":
-        safe = [c for c in frag.children if is_avoidance(c)]
-        rest = [c for c in frag.children if not is_avoidance(c)]
-        if not rest:
-            return None, safe
-        return (rest[0] if len(rest) == 1 else Junction("&", tuple(rest))), safe
-    return frag, []
+    parts = frag.operands("&")
+    safe = [c for c in parts if is_avoidance(c)]
+    rest = [c for c in parts if not is_avoidance(c)]
+    if not rest:
+        return None, safe
+    if len(rest) == len(parts):
+        return frag, []
+    return (rest[0] if len(rest) == 1 else Junction("&", tuple(rest))), safe
