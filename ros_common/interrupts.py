@@ -30,6 +30,11 @@ def sigint_held() -> bool:
     return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())
 
 
+def sigint_pending() -> bool:
+    """Whether a held SIGINT waits to be taken (it stays pending)."""
+    return signal.SIGINT in signal.sigpending()
+
+
 def take_held_sigint() -> bool:
     """Whether a held SIGINT is pending (for the process or this thread); takes it if so.
 
@@ -38,7 +43,7 @@ def take_held_sigint() -> bool:
     to get it back (131 us a call against 0.7 us beside one busy thread; `stl-mission
     many_target_2d --planner-executor thread` in lockstep went from 5.3x to 5.6-5.8x real time,
     two runs each, measured once)."""
-    if signal.SIGINT not in signal.sigpending():
+    if not sigint_pending():
         return False
     return signal.sigtimedwait({signal.SIGINT}, 0) is not None
 

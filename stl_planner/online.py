@@ -50,14 +50,19 @@ PEAK_TO_MEAN_SPEED = 1.5
 
 class OnlineReplanner:
     def __init__(self, mission: Mission, options: PlannerOptions, solve_deadline_s: float = 0.1,
-                 check_dt: float = 0.05, settle_depth: float = 0.1, clock=time.perf_counter):
+                 check_dt: float = 0.05, settle_depth: float = 0.1, clock=time.perf_counter,
+                 should_stop=None):
         """clock: seconds, what a replan's time against solve_deadline_s is measured on (the wall
         clock; planner_node's solve_deadline_clock 'ros' passes its ROS clock). The solve times
-        reported are wall time either way."""
+        reported are wall time either way. should_stop: asked between the NLP solves of a cold
+        solve (SplinePlanner.should_stop), so that a request to stop (planner_node: a held Ctrl-C)
+        need not wait for the verified first plan's every candidate and fallback."""
         self.mission = mission
         # no refinement online: a refined plan is another NLP's, which the next replan could
         # not start from (it starts from the current plan's iterate, shifted past its points)
         self.root = SplinePlanner(mission, replace(options, refine=False))
+        if should_stop is not None:
+            self.root.should_stop = should_stop
         # the planner that replans: the root, or the fallback whose NLP the first plan solves
         # (more points, free tangents), so that the next replan starts from that plan
         self.planner = self.root

@@ -250,6 +250,9 @@ class SplinePlanner:
         self.N = int(options.N) if options.N else self.automatic_N()
         self.ceiling = robustness_ceiling(mission.formula, mission.regions, mission.workspace)
         self._fallbacks: dict = {}     # name -> the planners of _fallback_options, built on demand
+        # a caller's request to end a cold solve between its NLP solves, with the best plan so
+        # far (online: a held Ctrl-C; a verified first plan can take seconds of solves)
+        self.should_stop = lambda: False
         self._peers: tuple = ()                       # the other vehicles' plans (solve(peers=))
         self._build()
         self.build_time = time.perf_counter() - t_build
@@ -714,6 +717,8 @@ class SplinePlanner:
         # built once, on demand; its build counts as solve time); the first ok plan, else the
         # most robust
         for key, options in self._fallback_options():
+            if self.should_stop():
+                return best
             t_build = time.perf_counter()
             fallback = self._fallback(key, options)
             built = time.perf_counter() - t_build
@@ -724,9 +729,9 @@ class SplinePlanner:
             best = _kept(best, retry)
             if best.ok:
                 break
-        if not best.ok:
+        if not best.ok and not self.should_stop():
             best = self._rest_legs_retry(best, p, args)
-        if not best.ok:
+        if not best.ok and not self.should_stop():
             self._certify_failure(best, start, t0, done, start_velocity)
         return best
 
@@ -741,6 +746,8 @@ class SplinePlanner:
             p_cold, x_start = self._with_reference(p, x_start, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
             for solver in self._colds:
+                if best is not None and self.should_stop():
+                    return best, spent
                 plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
                 spent += plan.solve_time
                 if best is None or (plan.ok and not best.ok) or (plan.ok == best.ok and plan.robustness > best.robustness):
@@ -797,6 +804,7 @@ class SplinePlanner:
         """The planner of a fallback or of the refinement, built on first use."""
         if key not in self._fallbacks:
             self._fallbacks[key] = SplinePlanner(self.mission, options, fall_back=False)
+            self._fallbacks[key].should_stop = self.should_stop
         return self._fallbacks[key]
 
     def _refined(self, plan: Plan, p) -> Plan:

@@ -64,6 +64,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ros_common.boundary import Watchdog
+from ros_common.interrupts import sigint_pending
 from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos, robot_scope,
                              run_node)
 from ros_common.params import Spec, changed, check_set, declare
@@ -259,7 +260,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
             return self._reject_mission(str(err))
         try:
             clock = time.perf_counter if self.p["solve_deadline_clock"] == "wall" else self.now
-            online = OnlineReplanner(mission, self.options(mission), self.p["solve_deadline_s"], clock=clock)
+            online = OnlineReplanner(mission, self.options(mission), self.p["solve_deadline_s"], clock=clock,
+                                     should_stop=sigint_pending)
         except (ValueError, RuntimeError) as err:   # invalid options, or CasADi cannot build the NLP
             return self._reject_mission(f"{source}: the planner cannot be built for it: {err}")
         with self._lock:

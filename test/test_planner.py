@@ -637,3 +637,18 @@ def test_a_failed_plan_counts_the_guess_time_of_every_fallback(monkeypatch):
     assert len(spent) >= 1 + len(planner._fallbacks)
     # each planner's guess time is timed around its own call, so the sum is a lower bound
     assert plan.guess_time >= sum(spent) - 1e-6 * len(spent)
+
+
+def test_a_cold_solve_ends_between_its_nlp_solves_when_asked(monkeypatch):
+    """stlpy_door_puzzle_30: the verified cold solve tries every candidate, two fallbacks, a
+    retry and stl-certify's proof, seconds in all; online that is the first plan, and a Ctrl-C
+    held by the executables waited for all of it (6.8 s from SIGINT to exit in `stl-mission
+    stlpy_door_puzzle_30`). Asked to stop, the solve returns its best plan after the NLP solve
+    it is in."""
+    m = mission("stlpy_door_puzzle_30")
+    planner = SplinePlanner(m, options_for(m))
+    runs = _recorded_runs(monkeypatch, planner)
+    planner.should_stop = lambda: len(runs) >= 1
+    plan = planner.solve()
+    assert len(runs) == 1 and not planner._fallbacks
+    assert plan.status != "ok" or plan.robustness > 0
