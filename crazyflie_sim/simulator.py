@@ -25,6 +25,8 @@ class SimConfig:
     disturbances: DisturbanceConfig = DisturbanceConfig()   # all off: the undisturbed path
 
     def __post_init__(self):
+        if not self.initial_position[2] >= 0.0:       # (a nan too)
+            raise ValueError(f"initial_position z = {self.initial_position[2]:g} m is below the floor at z = 0")
         if self.physics_rate_hz < 500:
             raise ValueError("physics_rate_hz must be >= 500")
         ratio = self.physics_rate_hz / self.controller_rate_hz

@@ -350,7 +350,7 @@ def print_table(rows: list[dict], out=None) -> None:
 def add_arguments(ap) -> None:
     """stl-mission's --batch and --jobs."""
     ap.add_argument("--batch", metavar="FILE|DIR", help=HELP)
-    ap.add_argument("--jobs", type=int, default=1, metavar="J",
+    ap.add_argument("--jobs", type=int, metavar="J",
                     help="--batch: runs in parallel (each in a process and ROS domain of its own; default 1)")
 
 
@@ -362,8 +362,9 @@ def main(args, ap, sim_params: dict, planner_params: dict) -> int:
         ap.error("--batch runs one vehicle per run; --fleet is for one run")
     if args.realtime is not None:
         ap.error("--batch runs in lockstep; --realtime is for one mission")
-    if args.jobs < 1:
-        ap.error(f"--jobs {args.jobs}: expected at least 1")
+    jobs = 1 if args.jobs is None else args.jobs
+    if jobs < 1:
+        ap.error(f"--jobs {jobs}: expected at least 1")
     try:
         runs = load_batch(args.batch, sim_params, planner_params)
     except BatchError as err:
@@ -371,7 +372,7 @@ def main(args, ap, sim_params: dict, planner_params: dict) -> int:
         return EXIT_ERROR
     extra = ["--spline", args.spline, "--N", str(args.N), "--altitude", repr(args.altitude),
              "--planner-executor", args.planner_executor]
-    rows = fly_batch(runs, args.jobs, args.bag, extra)
+    rows = fly_batch(runs, jobs, args.bag, extra)
     print_table(rows)
     if args.report:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)

@@ -32,7 +32,7 @@ from ros_common.interrupts import EXIT_INTERRUPTED, sigint_held, take_held_sigin
 
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
-from .random_missions import ALL_FAMILIES, FAMILIES, generate_batch
+from .random_missions import ALL_FAMILIES, FAMILIES, generate_batch, seed_argument
 from .timing import TIMINGS
 
 
@@ -309,7 +309,7 @@ def _main(argv) -> int:
                          "planner.timing hint, else free")
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
-    ap.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
+    ap.add_argument("--seed", type=seed_argument, default=0, help="seed of --random (default 0)")
     ap.add_argument("--family", nargs="+", help=f"families of --random (default: {', '.join(FAMILIES)}; "
                     f"{', '.join(sorted(set(ALL_FAMILIES) - set(FAMILIES)))} only when named)")
     ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "

@@ -269,7 +269,7 @@ def copies(mission_file, n: int, separation_m: float = DEFAULT_SEPARATION_M,
 
 def fleet_argument(value: str, mission_file=None, altitude_2d: float = 0.5) -> Fleet:
     """The value of --fleet: a number of copies of `mission_file`, or a fleet file."""
-    if value.strip().isdigit():
+    if re.fullmatch(r"[+-]?\d+", value.strip()):      # a count, even one out of range
         if mission_file is None:
             raise FleetError(f"--fleet {value}: give the mission to copy (stl-mission MISSION --fleet N)")
         return copies(mission_file, int(value), altitude_2d=altitude_2d)

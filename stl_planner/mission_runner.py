@@ -52,6 +52,7 @@ from std_msgs.msg import String
 
 from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
 from crazyflie_sim.sim_node import SimNode
+from mpc_tracker.mpc_node import PARAMETERS as MPC_PARAMETERS
 from mpc_tracker.mpc_node import MPCNode
 
 from .analysis import RUN_INFO_TOPIC, STAMP_TOLERANCE_S, BagError, flight_metrics, metric_topics, read_bag
@@ -538,6 +539,11 @@ def main(argv=None) -> int:
         ap.error("the mission is required (or --fleet FILE)")
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
         ap.error(f"--realtime {args.realtime}: expected a positive factor")
+    # the MPC's own band, which a 2D mission keeps (mpc_node.limits_from_mission)
+    floor, ceiling = MPC_PARAMETERS["workspace_min"].default[2], MPC_PARAMETERS["workspace_max"].default[2]
+    if not floor < args.altitude <= ceiling:
+        ap.error(f"--altitude {args.altitude}: a 2D mission flies above the floor, within the MPC's "
+                 f"altitude band ({floor:g}, {ceiling:g}] m")
     try:
         overrides = parse_planner_params(args.planner_param)
         sim_overrides = parse_node_params(args.sim_param, SIM_PARAMETERS, "--sim-param")
@@ -545,6 +551,8 @@ def main(argv=None) -> int:
         ap.error(str(err))
     if args.batch is not None:
         return main_batch(args, ap, sim_overrides, overrides)
+    if args.jobs is not None:
+        ap.error(f"--jobs {args.jobs}: parallel jobs are for --batch (one mission flies in one process)")
     if args.fleet is not None:
         return _main_fleet(ap, args, overrides, sim_overrides)
     try:

@@ -110,7 +110,7 @@ PARAMETERS = {
                                  "use_sim_time), IPOPT then stopping at its iteration limit only, so "
                                  "that a lockstep flight is the same on a busy machine as on an idle one",
                                  choices=DEADLINE_CLOCKS, read_only=_NLP),
-    "altitude_2d": Spec(0.5, "2D missions fly at this height [m]",
+    "altitude_2d": Spec(0.5, "2D missions fly at this height [m]", positive=True,
                         read_only="a change mid-flight would be a step in the reference the MPC tracks"),
     "safety_margin": Spec(_OPT.safety_margin, "extra clearance demanded from always-avoid hulls [m]",
                           low=0.0, read_only=_NLP),

@@ -529,6 +529,28 @@ def _check_seed(seed) -> int:
     return int(seed)
 
 
+def seed_argument(text: str) -> int:
+    """argparse type of a command line's --seed: a non-negative whole number."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {value}")
+    return value
+
+
+def count_argument(text: str) -> int:
+    """argparse type of a batch size: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"count must be >= 1, got {value}")
+    return value
+
+
 def generate(family: str, seed: int) -> RandomMission:
     """The random mission (family, seed) with its witness; the same arguments, the same mission."""
     if family not in _BUILDERS:
@@ -605,8 +627,8 @@ def main(argv=None) -> int:
                                  description="Seeded random STL missions with a feasibility witness.")
     ap.add_argument("--family", choices=ALL_FAMILIES, action="append",
                     help=f"family (repeatable; default: {', '.join(FAMILIES)})")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--count", type=int, default=None,
+    ap.add_argument("--seed", type=seed_argument, default=0)
+    ap.add_argument("--count", type=count_argument, default=None,
                     help="a batch of this many (seeds derived from --seed); default: one mission "
                          "per family with --seed itself")
     ap.add_argument("--yaml", action="store_true", help="print the documents instead of a table")

@@ -79,6 +79,18 @@ def test_no_such_batch_and_an_empty_folder(tmp_path, capsys):
     assert "no such batch file" in err and "no mission files" in err
 
 
+def test_jobs_without_a_batch_is_a_usage_error(monkeypatch, capsys):
+    """`stl-mission many_target_2d --jobs 0` flew the mission and ignored --jobs."""
+    from stl_planner import mission_runner
+
+    monkeypatch.setattr(mission_runner, "run_mission", lambda *a, **k: pytest.fail("flown"))
+    for jobs in ("0", "2"):
+        with pytest.raises(SystemExit) as exit_:
+            main(["many_target_2d", "--jobs", jobs])
+        assert exit_.value.code == 2
+        assert f"--jobs {jobs}: parallel jobs are for --batch" in capsys.readouterr().err
+
+
 def test_a_folder_is_every_mission_in_it_and_seeds_expand(tmp_path):
     runs = load_batch(MISSIONS)
     assert [Path(r.mission).name for r in runs] == sorted(p.name for p in MISSIONS.glob("*.yaml"))

@@ -144,3 +144,14 @@ def test_a_peer_that_is_not_installed_is_an_error_before_any_solve(monkeypatch, 
     monkeypatch.setattr(bench, "bench_row", lambda *a, **k: pytest.fail("solved without its peer"))
     assert bench.main(["--random", "2", "--peer", "stlpy"]) == 2
     assert "peer stlpy unavailable: stlpy is not installed: pip install '.[peers]'" in capsys.readouterr().err
+
+
+def test_a_negative_seed_is_a_usage_error_before_any_mission_is_made(monkeypatch, capsys):
+    """`stl-bench --random 2 --seed -1` ended in a ValueError traceback from the generator."""
+    from stl_planner import bench
+
+    monkeypatch.setattr(bench, "bench_row", lambda *a, **k: pytest.fail("solved with a bad seed"))
+    with pytest.raises(SystemExit) as exit_:
+        bench.main(["--random", "2", "--seed", "-1"])
+    assert exit_.value.code == 2
+    assert "--seed: seed must be a non-negative integer, got -1" in capsys.readouterr().err

@@ -199,6 +199,25 @@ def test_stl_mission_documents_its_exit_codes(capsys):
         assert line in out
 
 
+@pytest.mark.parametrize("altitude, words", [
+    ("-1", "--altitude -1.0: a 2D mission flies above the floor, within the MPC's altitude band (0, 2] m"),
+    ("0", "--altitude 0.0: a 2D mission flies above the floor"),
+    ("3", "--altitude 3.0: a 2D mission flies above the floor, within the MPC's altitude band (0, 2] m"),
+    ("nan", "--altitude nan: a 2D mission flies above the floor"),
+])
+def test_stl_mission_refuses_an_altitude_outside_the_mpcs_band_before_flying(altitude, words, capsys, monkeypatch):
+    """`stl-mission many_target_2d --altitude -1` started the vehicle below the floor and flew
+    the whole mission with every reference refused by the MPC (outside its workspace), ending
+    VIOLATED after 13 s: now a usage error before anything starts."""
+    from stl_planner import mission_runner
+
+    monkeypatch.setattr(mission_runner, "run_mission", lambda *a, **k: pytest.fail("flown"))
+    with pytest.raises(SystemExit) as exit_:
+        mission_runner.main(["many_target_2d", "--altitude", altitude])
+    assert exit_.value.code == 2
+    assert words in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------------------- recorded flights
 class SyntheticBag:
     """A bag as stl-mission records it, written by hand: poses, planner diagnostics (with the

@@ -121,6 +121,14 @@ def test_shipped_fleet_and_spread_copies():
     assert three.namespaces == ["cf1", "cf2", "cf3"] and fleet_argument("3", "many_target_2d").namespaces == three.namespaces
 
 
+def test_a_negative_vehicle_count_is_a_count_not_a_file_name():
+    """`stl-mission many_target_2d --fleet -2` said "a fleet file names every vehicle's mission;
+    give no MISSION": -2 was taken for a file name."""
+    for value in ("-2", "+0", " 17 "):
+        with pytest.raises(FleetError, match=f"--fleet {int(value)}: expected 1 to 16 vehicles"):
+            fleet_argument(value, "many_target_2d")
+
+
 # ---------------------------------------------------------------------------- peers at the boundary
 @pytest.mark.timeout(60)
 def test_peer_plans_are_read_checked_and_put_in_mission_time():

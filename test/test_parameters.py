@@ -142,6 +142,18 @@ def test_a_bad_start_up_value_is_one_line_naming_it():
             mpc_node.MPCNode(context=ros.context, parameter_overrides=[Parameter("horizon_steps", value=20000)])
 
 
+@pytest.mark.timeout(60)
+def test_a_start_below_the_floor_is_refused():
+    """A 2D mission at altitude_2d -1 was planned, and a simulator started at z = -1 (under the
+    floor at z = 0, which the physics then snapped it up to): both are start-up errors now."""
+    with Spinner() as ros:
+        with pytest.raises(ParameterError, match="parameter altitude_2d: must be > 0"):
+            planner_node.PlannerNode(context=ros.context, parameter_overrides=[Parameter("altitude_2d", value=-1.0)])
+        with pytest.raises(ValueError, match=r"initial_position z = -1 m is below the floor at z = 0"):
+            sim_node.SimNode(context=ros.context, parameter_overrides=[
+                Parameter("initial_position", value=[0.0, 0.0, -1.0])])
+
+
 class FakeWall:
     """time.monotonic of sim_node, moved by the test (no real time passes, none is asserted)."""
 

@@ -193,3 +193,21 @@ def test_describe_is_one_line(missions):
     line = describe(rm)
     assert "\n" not in line and "sequenced" in line and str(rm.seed) in line
     assert f"T {rm.mission.horizon:g} s" in " ".join(line.split())
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seed", "-1"], "seed must be a non-negative integer, got -1"),
+    (["--seed", "1.5"], "seed must be a non-negative integer, got '1.5'"),
+    (["--count", "0"], "count must be >= 1, got 0"),
+    (["--count", "-4"], "count must be >= 1, got -4"),
+])
+def test_the_command_line_refuses_a_bad_seed_or_count_with_a_usage_error(argv, message, capsys):
+    """`python -m stl_planner.random_missions --seed -1` ended in a ValueError traceback, and
+    `--count 0` printed nothing and exited 0; both are usage errors now (exit 2, one line)."""
+    from stl_planner import random_missions
+
+    with pytest.raises(SystemExit) as exit_:
+        random_missions.main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
