@@ -158,6 +158,22 @@ class OnlineReplanner:
         return robustness(self.mission.formula, self.combined(plan, now), self.mission.regions,
                           0.0, self.check_dt)
 
+    def _without_deadline_margin(self, plan: Plan, position, now: float, start_velocity) -> Plan:
+        """The first plan solved again (verified, cold) by a planner without the deadline
+        margin, when with it no plan satisfies the formula; if that one does, it replaces the
+        root and replans go on with it. The margin buys the tracker slack at each deadline, but
+        a mission whose tightest deadline leaves less than that has no plan with it: the door
+        puzzle T=30 with planner_node's 2 s flew from a plan that missed its goal (-0.31 flown),
+        and is satisfied without (0.245 flown, lockstep)."""
+        root = SplinePlanner(self.mission, replace(self.root.opt, deadline_margin_s=0.0))
+        root.should_stop = self.root.should_stop
+        again = root.solve(start=position, t0=now, done=self.done, verify=True,
+                           start_velocity=start_velocity, peers=self.peers)
+        if not again.ok:
+            return plan
+        self.root = self.planner = root
+        return again
+
     def replan(self, now: float, position) -> ReplanResult:
         position = np.asarray(position, float)[:self.mission.dim]
         self.observe(now, position)
@@ -204,6 +220,9 @@ class OnlineReplanner:
         plan = self.planner.solve(start=position, t0=now, warm=warm, x0=x0, done=self.done,
                                   verify=first, first_duration=first_dt, start_velocity=start_velocity,
                                   peers=self.peers)
+        margin = self.root.opt.deadline_margin_s
+        if first and not plan.ok and margin > 0 and not self.root.should_stop():
+            plan = self._without_deadline_margin(plan, position, now, start_velocity)
         solve_time, elapsed = time.perf_counter() - start, self.clock() - started
         verdicts = self.verdicts()
         # a verified plan that misses the formula is still feasible: as a first plan it is the
@@ -236,6 +255,9 @@ class OnlineReplanner:
             self.current_robustness = -math.inf
         if self.current is None or rho > 0 or rho >= self.current_robustness:
             reason = "first plan" if self.current is None else "accepted"
+            if self.current is None and self.root.opt.deadline_margin_s < margin:
+                reason += (f" (without the {margin:g} s deadline margin: no plan with it satisfies "
+                           f"the formula)")
             if elapsed > self.deadline:
                 reason += f" (late: {elapsed * 1e3:.0f} ms, the only plan there is)"
             self.current, self.current_robustness = plan, rho

@@ -81,6 +81,9 @@ SQUEEZE_GAIN = 1.0
 # a satisfying free-timing plan below this share of the formula's ceiling (robustness_ceiling)
 # is refined with free tangents too (SplinePlanner._refined)
 REFINE_BELOW = 0.95
+# a plan whose spline leaves the workspace by more than this is solved again, contained in it
+WORKSPACE_TOLERANCE_M = 0.01
+WORKSPACE_CHECK_DT_S = 0.05
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 MODES = ("robust", "boolean")
 
@@ -149,6 +152,11 @@ class PlannerOptions:
     certify_dt_s: float = 0.5
     certify_nodes: int = 1000
     certify_time_limit_s: float = 10.0
+    # every segment's Bezier polygon held in the workspace (constraint rows), so that the spline,
+    # not only its control points, stays inside: the twin that a plan which left it is solved
+    # again with (SplinePlanner._kept_inside); off by default (README, "The spline stays in the
+    # workspace": in every NLP the rows cost 45 % more solve time)
+    contained: bool = False
 
     def __post_init__(self):
         if self.spline not in SPLINE_KINDS:
@@ -192,6 +200,7 @@ class Plan:
     peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
     repaired: bool = False       # IPOPT's iterate was just outside the limits, slowed down into them
     refined: bool = False        # a free-timing plan re-solved with free tangents (hermite timing)
+    workspace_excess: float = 0.0   # how far the sampled spline leaves the workspace [m]
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -297,6 +306,14 @@ class SplinePlanner:
         for dur in durations:
             t.append(t[-1] + dur)
         hulls = timing.hulls(q, t, durations, lengths, v0)
+        if opt.contained and timing.tight_hulls:
+            # the inner points of every segment's Bezier polygon (which contains the segment) in
+            # the workspace; not the first segment's first one: it follows the start velocity
+            for i, hull in enumerate(hulls):
+                for point in hull.points[2 if i == 0 else 1:-1]:
+                    g.append(point)
+                    lbg += list(m.workspace.lo)
+                    ubg += list(m.workspace.hi)
 
         tasks = _TaskEncoding(enc, q, t, hulls, aux_of, opt)
 
@@ -625,8 +642,12 @@ class SplinePlanner:
         return plan._warm is not None and plan._warm["nlp"] == self._nlp_shape
 
     def planner_of(self, plan: Plan) -> "SplinePlanner | None":
-        """The planner whose NLP `plan` solves: this one, or one of its fallbacks built so far."""
-        return next((planner for planner in (self, *self._fallbacks.values()) if planner.owns(plan)), None)
+        """The planner whose NLP `plan` solves: this one, or one of its fallbacks built so far (or
+        one of theirs: a fallback's contained twin)."""
+        if self.owns(plan):
+            return self
+        return next((found for fallback in self._fallbacks.values()
+                     if (found := fallback.planner_of(plan)) is not None), None)
 
     def shifted(self, plan: Plan, passed: int) -> np.ndarray:
         """A primal start for the next solve after the vehicle passed `passed` control points:
@@ -658,6 +679,9 @@ class SplinePlanner:
               first_duration: float | None = None, start_velocity=None, peers=()) -> Plan:
         """Plan from `start` at mission time `t0`.
 
+        A plan whose spline leaves the workspace between its control points is solved again by
+        the contained twin of the planner that made it (`_kept_inside`).
+
         warm: a previous plan of this planner's NLP (not a fallback's or a refined one: those
         are ignored); its primal-dual solution starts IPOPT. Should the
         warm solve not give a satisfying plan, a cold solve from the planner's own guess follows
@@ -674,6 +698,36 @@ class SplinePlanner:
         peers: other vehicles' plans (separation.PeerPlan, at most options.max_peers) to keep
         options.separation_m from; a plan that comes closer is never ok.
         """
+        plan = self._solve(start, t0, warm, x0, done, verify, first_duration, start_velocity, peers)
+        return self._kept_inside(plan, dict(start=plan.control_points[0], t0=t0, done=done, verify=verify,
+                                            first_duration=first_duration, start_velocity=start_velocity,
+                                            peers=tuple(peers)))
+
+    def _kept_inside(self, plan: Plan, request: dict) -> Plan:
+        """`plan`, or if its spline swings out of the workspace between its control points by
+        more than WORKSPACE_TOLERANCE_M (a free tangent or a short neighbour lets a segment
+        overshoot: the door puzzle T=30 by 0.54 m past x = 15.01, and mpc_node refuses a
+        reference that far out), the same request solved again from it by the contained twin
+        of the planner whose NLP it solves (built on first use), if that plan is ok. The rows
+        are not in every NLP: inactive as they mostly are, they still cost IPOPT 45 % more time
+        over 211 stlpy, thesis and random missions, and changed 38 of their plans."""
+        if not plan.ok or plan.workspace_excess <= WORKSPACE_TOLERANCE_M or self.opt.contained:
+            return plan
+        owner = self.planner_of(plan)
+        if owner is None or not owner.timing.tight_hulls:
+            return plan
+        t_build = time.perf_counter()
+        twin = owner._fallback("contained", replace(owner.opt, contained=True))
+        built = time.perf_counter() - t_build
+        inside = twin.solve(x0=plan._warm["x"], **request)
+        inside.guess_time += plan.guess_time
+        inside.solve_time += plan.solve_time + built
+        if inside.ok:
+            return inside
+        plan.solve_time = inside.solve_time
+        return plan
+
+    def _solve(self, start, t0, warm, x0, done, verify, first_duration, start_velocity, peers) -> Plan:
         start = np.asarray(self.mission.start if start is None else start, float)
         if start.shape != (self.d,) or not np.all(np.isfinite(start)):
             raise ValueError(f"start must be {self.d} finite numbers, got {start}")
@@ -928,7 +982,17 @@ class SplinePlanner:
             status = "ok" if rho > 0 else NOT_SATISFYING
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
-                    timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)
+                    timing=self.timing.name, peer_distance=peer_distance, tangents=tangents,
+                    workspace_excess=self._workspace_excess(points, times, spline_args), **boundary)
+
+    def _workspace_excess(self, points, times, spline_args) -> float:
+        """How far the spline leaves the workspace, sampled every WORKSPACE_CHECK_DT_S [m]."""
+        if not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
+            return 0.0
+        spline = make_spline(self.timing.spline, points, times, **spline_args)
+        samples = spline(np.append(np.arange(times[0], times[-1], WORKSPACE_CHECK_DT_S), times[-1]))
+        ws = self.mission.workspace
+        return float(max(np.max(ws.lo - samples), np.max(samples - ws.hi), 0.0))
 
     def _stretched(self, x, p) -> np.ndarray | None:
         """x slowed down just enough for its spline to be within the limits: every duration

@@ -405,6 +405,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
             return
         if result.accepted:
             self.replans += 1
+            if result.reason.startswith("first plan ("):    # taken late, or without the margin
+                self.get_logger().warn(f"{result.reason} at t = {t:.2f} s")
             stamp = to_time(active.start + t)
             altitude = self.p["altitude_2d"]
             plan = result.plan

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stl_planner.mission import load_mission
+from stl_planner.mission import load_mission, mission_from_dict
 from stl_planner.online import OnlineReplanner
 from stl_planner.planner import options_for
 from stl_planner.robustness import SampledTrajectory, robustness_bounds
@@ -234,16 +234,41 @@ def test_replans_go_on_with_the_fallback_whose_plan_came_first():
     assert r.accepted and r.plan.warm_started and r.predicted_robustness > 0, r.reason
 
 
-def test_a_first_plan_that_misses_the_formula_is_flown_and_verified_once():
+def test_a_first_plan_that_the_deadline_margin_makes_unsatisfiable_is_planned_without_it():
     """stlpy_door_puzzle_30 with planner_node's default 2 s deadline margin: no candidate nor
-    fallback satisfies it. The verified first solve rejected its plan, and every next replan
-    ran the whole verified solve again (150 replans of 1.7-5 s in a 30 s lockstep flight, and
-    never a plan). A feasible first plan that misses the formula is taken, as an unverified
-    one always was, and the verified solve runs once."""
+    fallback satisfies it (the puzzle needs more than 28 s). The first plan missed the formula
+    and was flown (-0.31 flown, lockstep). Now the first plan is solved again without the
+    margin, satisfies the formula, and the replans go on with that planner, unverified.
+    (Before that, every replan ran the whole verified solve again: it still runs once per
+    planner.)"""
     from stl_planner.mission import resolve_mission
 
     m = load_mission(resolve_mission("stlpy_door_puzzle_30"))
     online = OnlineReplanner(m, options_for(m, deadline_margin_s=2.0), solve_deadline_s=60.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted and first.plan.ok and first.predicted_robustness > 0, first.reason
+    assert "without the 2 s deadline margin" in first.reason
+    assert online.root.opt.deadline_margin_s == 0.0 and online.planner.planner_of(first.plan) is not None
+    calls = []
+    real = online.planner.solve
+
+    def solve(*args, **kwargs):
+        calls.append(kwargs.get("verify"))
+        return real(*args, **kwargs)
+
+    online.planner.solve = solve
+    assert online.replan(0.2, m.start).plan.ok
+    assert calls and not any(calls)
+
+
+def test_a_first_plan_that_misses_the_formula_without_a_margin_is_flown():
+    """A feasible first plan that misses the formula (the margin is not the reason: there is
+    none) is taken, as an unverified one always was, and the verified solve runs once."""
+    m = mission_from_dict({
+        "name": "far", "horizon": 6, "start": [0, 0], "workspace": {"min": [-1, -1], "max": [9, 1]},
+        "limits": {"velocity": 1.0, "acceleration": 0.5},
+        "regions": {"A": {"min": [7, -0.5], "max": [8, 0.5]}}, "spec": "F[0,6] A"})
+    online = OnlineReplanner(m, options_for(m, certify_failures=False), solve_deadline_s=60.0)
     calls = []
     real = online.root.solve
 
@@ -254,5 +279,5 @@ def test_a_first_plan_that_misses_the_formula_is_flown_and_verified_once():
     online.root.solve = solve
     first = online.replan(0.0, m.start)
     assert first.accepted and first.reason == "first plan" and first.plan.status == "not_satisfying"
-    assert online.replan(0.2, m.start).plan.ok
+    online.replan(0.2, m.start)
     assert calls[0] is True and calls.count(True) == 1
