@@ -46,6 +46,12 @@ class ReplanResult:
 
 MIN_FIRST_DT = 0.3   # s: never ask to reach the next control point sooner than this
 PEAK_TO_MEAN_SPEED = 1.5
+# A replan is taken if its predicted robustness (flown history + plan) is at least the current
+# plan's, flown on from here, less this. Any satisfying replan was taken, and some were far less
+# robust: on stlpy_either_or the prediction sank 0.186 -> 0.106 -> 0.009 over the flight (flown
+# 0.015 m). Dropping every less robust one left many_target_3d's replans starting from an ever
+# older plan (26 of 103 taken, replan p95 8 -> 29 ms); within 5 mm they go on (122 of 122).
+ACCEPT_TOLERANCE_M = 0.005
 
 
 class OnlineReplanner:
@@ -236,8 +242,15 @@ class OnlineReplanner:
             return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
-        if self.current is not None and rho <= 0:   # only then does the current plan matter
+        # with peers, any satisfying replan is taken: it also answers their newest plans, which
+        # the predicted robustness does not weigh (keeping the more robust one held a fleet's
+        # tours back: many_target_2d x 3 settled at 37-48 s instead of 23-31 s)
+        satisfying_will_do = bool(self.peers) and rho > 0
+        if self.current is not None and not satisfying_will_do:
+            # the current plan, flown on from here, is the alternative: a replan is taken only if
+            # it is predicted about as robust (ACCEPT_TOLERANCE_M)
             self.current_robustness = self.predicted_robustness(self.current, now)
+        if self.current is not None and rho <= 0:
             if self.current_robustness <= 0 and elapsed < 0.5 * self.deadline:
                 # the warm plan stopped satisfying the formula, and so did the current one: back
                 # to the first stage (its tours from here), within what is left of the deadline
@@ -248,12 +261,13 @@ class OnlineReplanner:
                     fresh_rho = self.predicted_robustness(fresh, now)
                     if fresh_rho > rho:
                         plan, rho = fresh, fresh_rho
-        if self.current is not None and rho <= 0 and rho < self.current_robustness and self._crowded(self.current, now):
+        if (self.current is not None and not satisfying_will_do and rho < self.current_robustness
+                and self._crowded(self.current, now)):
             # the current plan comes too close to a peer's newest plan: a separated plan, even a
             # less robust one, beats it (two vehicles each keeping a plan that the other's new
             # plan has made unsafe held each other up until their deadlines passed)
             self.current_robustness = -math.inf
-        if self.current is None or rho > 0 or rho >= self.current_robustness:
+        if self.current is None or satisfying_will_do or rho >= self.current_robustness - ACCEPT_TOLERANCE_M:
             reason = "first plan" if self.current is None else "accepted"
             if self.current is None and self.root.opt.deadline_margin_s < margin:
                 reason += (f" (without the {margin:g} s deadline margin: no plan with it satisfies "

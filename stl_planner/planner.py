@@ -81,8 +81,12 @@ SQUEEZE_GAIN = 1.0
 # a satisfying free-timing plan below this share of the formula's ceiling (robustness_ceiling)
 # is refined with free tangents too (SplinePlanner._refined)
 REFINE_BELOW = 0.95
-# a plan whose spline leaves the workspace by more than this is solved again, contained in it
-WORKSPACE_TOLERANCE_M = 0.01
+# a plan whose spline leaves the workspace by more than this is solved again, contained in it:
+# half mpc_node's default reference_margin_m (0.5 m, beyond which it refuses a reference); the
+# MPC's state bounds keep the vehicle itself in the workspace. At 0.01 m the contained replans of
+# a 3-vehicle many_target_2d fleet, whose starts are spread to the arena's edges, settled its
+# tours at 35-47 s instead of 23-31 s
+WORKSPACE_TOLERANCE_M = 0.25
 WORKSPACE_CHECK_DT_S = 0.05
 PEER_RELINEARISATIONS = 3     # outer steps re-linearising the peers about the plan (_run)
 MODES = ("robust", "boolean")
@@ -707,7 +711,7 @@ class SplinePlanner:
         """`plan`, or if its spline swings out of the workspace between its control points by
         more than WORKSPACE_TOLERANCE_M (a free tangent or a short neighbour lets a segment
         overshoot: the door puzzle T=30 by 0.54 m past x = 15.01, and mpc_node refuses a
-        reference that far out), the same request solved again from it by the contained twin
+        reference 0.5 m out), the same request solved again from it by the contained twin
         of the planner whose NLP it solves (built on first use), if that plan is ok. The rows
         are not in every NLP: inactive as they mostly are, they still cost IPOPT 45 % more time
         over 211 stlpy, thesis and random missions, and changed 38 of their plans."""

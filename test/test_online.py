@@ -63,6 +63,26 @@ def test_a_replan_that_fails_or_is_late_keeps_the_old_plan(monkeypatch):
     assert not r.accepted and "deadline" in r.reason and online.current is current
 
 
+def test_a_satisfying_replan_far_less_robust_than_the_current_plan_is_dropped(monkeypatch):
+    """Every satisfying replan was taken, however much less robust than the current plan flown
+    on: stlpy_either_or's predicted robustness sank 0.186 -> 0.009 from replan to replan (flown
+    0.015 m; 0.304 m now). A replan within ACCEPT_TOLERANCE_M of the current plan is taken."""
+    from stl_planner.online import ACCEPT_TOLERANCE_M
+
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    current = online.replan(0.0, m.start).plan
+    predicted = {"current": 0.25, "new": 0.20}
+    monkeypatch.setattr(online, "predicted_robustness",
+                        lambda plan, now: predicted["current" if plan is current else "new"])
+    r = online.replan(0.2, m.start)
+    assert not r.accepted and "worse than the current plan (0.200 < 0.250)" in r.reason
+    assert online.current is current
+    predicted["new"] = 0.25 - 0.5 * ACCEPT_TOLERANCE_M
+    r = online.replan(0.4, m.start)
+    assert r.accepted and online.current is r.plan and online.current_robustness == predicted["new"]
+
+
 def test_passed_control_points_are_dropped_from_the_warm_start():
     m = load_mission(SHORT)
     online = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0)

@@ -156,17 +156,24 @@ def test_free_timing_hulls_contain_their_segments():
     _assert_segments_inside_their_hulls(plan.make_spline())
 
 
-@pytest.mark.parametrize("name", ["two_target_25", "stlpy_narrow_passage"])
-def test_a_plan_stays_in_the_workspace_between_its_control_points(name):
+@pytest.mark.parametrize("name", ["stlpy_narrow_passage", "sequenced:954163146"])
+def test_a_plan_stays_near_the_workspace_between_its_control_points(name):
     """The control points are bounded by the workspace, the spline between them was not: the
-    cold plans of two_target_25 and stlpy_narrow_passage swung 0.027 and 0.265 m out of it
-    (the door puzzle T=30 0.54 m, and mpc_node refused that reference, 0.5 m beyond its
-    workspace). Such a plan is solved again by the planner's contained twin, whose Bezier
+    cold plans of stlpy_narrow_passage and the random sequenced:954163146 swung 0.265 and 0.553 m
+    out of it (the door puzzle T=30 0.54 m, and mpc_node refused that reference, 0.5 m beyond
+    its workspace). Such a plan is solved again by the planner's contained twin, whose Bezier
     polygons are held in the workspace."""
-    m = mission(name)
+    from stl_planner.planner import WORKSPACE_TOLERANCE_M
+    from stl_planner.random_missions import generate
+
+    if ":" in name:
+        family, seed = name.split(":")
+        m = generate(family, int(seed)).mission
+    else:
+        m = mission(name)
     planner = SplinePlanner(m, options_for(m))
     plan = planner.solve()
-    assert plan.ok and plan.workspace_excess <= 0.01
+    assert plan.ok and plan.workspace_excess <= WORKSPACE_TOLERANCE_M
     spline = plan.make_spline()
     samples = spline(np.linspace(plan.times[0], plan.times[-1], 20001))
     assert np.all(samples >= m.workspace.lo - 0.01) and np.all(samples <= m.workspace.hi + 0.01)
