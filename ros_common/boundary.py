@@ -24,16 +24,24 @@ class Watchdog:
         self.rest = rest
         self.value = None
         self.changed_at: float | None = None     # wall time of the last change
+        self.fed_at: float | None = None         # wall time of the last look at the value
         self.started = False
         self.reported = False                    # the current stall has been reported
 
     def feed(self, value, wall: float) -> bool:
-        """The watched value at wall time `wall`; True if it moves again after a reported stall."""
+        """The watched value at wall time `wall`; True if it moves again after a reported stall.
+        A look more than the timeout after the one before restarts the wait: the watcher itself
+        was held up (a long callback on its executor, which holds up the callbacks that move the
+        value too), so it did not see the value stand still. A lockstep fleet on one executor
+        reported "no odometry for 2.3 s of wall time" after a vehicle's long first plan."""
+        last, self.fed_at = self.fed_at, wall
         if self.value is None:
             self.value, self.changed_at = value, wall
             self.started = value != self.rest
             return False
         if value == self.value:
+            if last is not None and wall - last > self.timeout:
+                self.changed_at = wall
             return False
         self.started = True
         self.value, self.changed_at = value, wall

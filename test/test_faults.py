@@ -98,6 +98,25 @@ def test_watchdog_reports_a_stall_only_after_the_value_moved():
         Watchdog(0.0)
 
 
+def test_a_watchdog_held_up_itself_does_not_report_a_stall():
+    """A lockstep fleet on one executor: a vehicle's long first plan held up the MPC's watchdog
+    timer and the odometry callbacks alike, and the watchdog then reported "no odometry for
+    2.3 s of wall time" on a simulator that was fine. A look more than the timeout after the one
+    before restarts the wait; one that keeps looking still sees a real stall."""
+    from ros_common.boundary import Watchdog
+
+    w = Watchdog(1.0)
+    w.feed(5, 0.0)
+    w.feed(5, 0.5)
+    w.feed(5, 9.5)                                       # the watcher was held up for 9 s
+    assert w.stalled_for(9.5) is None
+    w.feed(5, 10.0)
+    assert w.stalled_for(10.0) is None
+    for wall in (10.4, 10.8):
+        w.feed(5, wall)
+    assert w.stalled_for(10.8) == pytest.approx(1.3)      # looked at all along: a real stall
+
+
 def test_mission_start_records_and_which_one_resumes():
     from stl_planner.boundary import Rejected, mission_digest, parse_start_record, resumed_start, start_record
 
