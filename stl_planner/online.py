@@ -243,8 +243,9 @@ class OnlineReplanner:
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
         # with peers, any satisfying replan is taken: it also answers their newest plans, which
-        # the predicted robustness does not weigh (keeping the more robust one held a fleet's
-        # tours back: many_target_2d x 3 settled at 37-48 s instead of 23-31 s)
+        # the predicted robustness does not weigh (with the tolerance, the 3-vehicle
+        # many_target_2d fleet settled at 27-47 s instead of 24-28 s, its least robust vehicle
+        # 0.152 instead of 0.209 m)
         satisfying_will_do = bool(self.peers) and rho > 0
         if self.current is not None and not satisfying_will_do:
             # the current plan, flown on from here, is the alternative: a replan is taken only if
