@@ -227,7 +227,9 @@ class OnlineReplanner:
                                   verify=first, first_duration=first_dt, start_velocity=start_velocity,
                                   peers=self.peers)
         margin = self.root.opt.deadline_margin_s
-        if first and not plan.ok and margin > 0 and not self.root.should_stop():
+        # (not after a proof that the mission itself, with its own deadlines, has no solution)
+        proved = plan.status.startswith("infeasible")
+        if first and not plan.ok and not proved and margin > 0 and not self.root.should_stop():
             plan = self._without_deadline_margin(plan, position, now, start_velocity)
         solve_time, elapsed = time.perf_counter() - start, self.clock() - started
         verdicts = self.verdicts()

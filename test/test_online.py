@@ -281,6 +281,20 @@ def test_a_first_plan_that_the_deadline_margin_makes_unsatisfiable_is_planned_wi
     assert calls and not any(calls)
 
 
+def test_a_mission_proved_infeasible_is_not_planned_again_without_the_margin(monkeypatch):
+    """The proof (a refusal, or stl-certify's relaxation) is about the mission's own deadlines:
+    solving it again without the margin cannot help, and cost a second verified solve."""
+    from stl_planner import online as online_module
+    from stl_planner.mission import resolve_mission
+
+    m = load_mission(resolve_mission("stlpy_stepping_stones"))
+    online = OnlineReplanner(m, options_for(m, deadline_margin_s=2.0), solve_deadline_s=60.0)
+    monkeypatch.setattr(online_module, "SplinePlanner", lambda *a, **k: pytest.fail("planned again"))
+    first = online.replan(0.0, m.start)
+    assert not first.accepted and "infeasible" in first.reason
+    assert online.root.opt.deadline_margin_s == 2.0
+
+
 def test_a_first_plan_that_misses_the_formula_without_a_margin_is_flown():
     """A feasible first plan that misses the formula (the margin is not the reason: there is
     none) is taken, as an unverified one always was, and the verified solve runs once."""
