@@ -204,7 +204,6 @@ class Plan:
     peer_distance: float = math.inf            # smallest distance to the peers' plans (fleets)
     repaired: bool = False       # IPOPT's iterate was just outside the limits, slowed down into them
     refined: bool = False        # a free-timing plan re-solved with free tangents (hermite timing)
-    workspace_excess: float = 0.0   # how far the sampled spline leaves the workspace [m]
     _warm: dict | None = field(default=None, repr=False)
 
     @property
@@ -715,10 +714,10 @@ class SplinePlanner:
         of the planner whose NLP it solves (built on first use), if that plan is ok. The rows
         are not in every NLP: inactive as they mostly are, they still cost IPOPT 45 % more time
         over 211 stlpy, thesis and random missions, and changed 38 of their plans."""
-        if not plan.ok or plan.workspace_excess <= WORKSPACE_TOLERANCE_M or self.opt.contained:
+        if not plan.ok or self.opt.contained:
             return plan
         owner = self.planner_of(plan)
-        if owner is None or not owner.timing.tight_hulls:
+        if owner is None or not owner.timing.tight_hulls or self.workspace_excess(plan) <= WORKSPACE_TOLERANCE_M:
             return plan
         t_build = time.perf_counter()
         twin = owner._fallback("contained", replace(owner.opt, contained=True))
@@ -986,15 +985,13 @@ class SplinePlanner:
             status = "ok" if rho > 0 else NOT_SATISFYING
         return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
-                    timing=self.timing.name, peer_distance=peer_distance, tangents=tangents,
-                    workspace_excess=self._workspace_excess(points, times, spline_args), **boundary)
+                    timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)
 
-    def _workspace_excess(self, points, times, spline_args) -> float:
-        """How far the spline leaves the workspace, sampled every WORKSPACE_CHECK_DT_S [m]."""
-        if not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
-            return 0.0
-        spline = make_spline(self.timing.spline, points, times, **spline_args)
-        samples = spline(np.append(np.arange(times[0], times[-1], WORKSPACE_CHECK_DT_S), times[-1]))
+    def workspace_excess(self, plan: Plan) -> float:
+        """How far the plan's spline leaves the workspace, sampled every WORKSPACE_CHECK_DT_S [m]
+        (asked of the plan a solve returns, not of every IPOPT run)."""
+        times = plan.times
+        samples = plan.make_spline()(np.append(np.arange(times[0], times[-1], WORKSPACE_CHECK_DT_S), times[-1]))
         ws = self.mission.workspace
         return float(max(np.max(ws.lo - samples), np.max(samples - ws.hi), 0.0))
 

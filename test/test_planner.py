@@ -173,7 +173,7 @@ def test_a_plan_stays_near_the_workspace_between_its_control_points(name):
         m = mission(name)
     planner = SplinePlanner(m, options_for(m))
     plan = planner.solve()
-    assert plan.ok and plan.workspace_excess <= WORKSPACE_TOLERANCE_M
+    assert plan.ok and planner.workspace_excess(plan) <= WORKSPACE_TOLERANCE_M
     spline = plan.make_spline()
     samples = spline(np.linspace(plan.times[0], plan.times[-1], 20001))
     assert np.all(samples >= m.workspace.lo - 0.01) and np.all(samples <= m.workspace.hi + 0.01)
