@@ -30,6 +30,7 @@ import numpy as np
 
 from ros_common.interrupts import EXIT_INTERRUPTED, sigint_held, take_held_sigint
 
+from .boundary import whole_number_argument
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
 from .random_missions import ALL_FAMILIES, FAMILIES, generate_batch, seed_argument
@@ -274,15 +275,7 @@ def _peer_summary(rows: list[dict], peer: str, label: str, out) -> None:
 
 def _n_argument(text: str):
     """--N: a whole number, or 'auto' (returned as 0: no N, the planner chooses)."""
-    if text == "auto":
-        return 0
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number or 'auto', got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"N must be >= 2, got {value}")
-    return value
+    return 0 if text == "auto" else whole_number_argument("N", 2, "a whole number or 'auto'")(text)
 
 
 def main(argv=None) -> int:

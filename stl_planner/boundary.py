@@ -6,6 +6,7 @@ these to their subscriptions and timers.
 """
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
 import math
@@ -115,6 +116,19 @@ def resumed_start(records, digest: str, now: float, horizon: float = math.inf,
     starts = [r["start_s"] for r in records if r["mission_sha256"] == digest
               and r["start_s"] <= now + tolerance_s and now - r["start_s"] <= horizon]
     return max(starts) if starts else None
+
+
+def whole_number_argument(name: str, low: int, accepts: str = "a whole number"):
+    """An argparse type: a whole number >= low (`accepts` says what the argument takes)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {accepts}, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {low}, got {value}")
+        return value
+    return parse
 
 
 def verdict(worst: float, best: float) -> str:

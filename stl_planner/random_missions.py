@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .boundary import whole_number_argument
 from .initial_guess import _segment_hits_box
 from .mission import Box, Mission, mission_from_dict
 from .robustness import robustness
@@ -540,17 +541,6 @@ def seed_argument(text: str) -> int:
     return value
 
 
-def count_argument(text: str) -> int:
-    """argparse type of a batch size: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"count must be >= 1, got {value}")
-    return value
-
-
 def generate(family: str, seed: int) -> RandomMission:
     """The random mission (family, seed) with its witness; the same arguments, the same mission."""
     if family not in _BUILDERS:
@@ -628,7 +618,7 @@ def main(argv=None) -> int:
     ap.add_argument("--family", choices=ALL_FAMILIES, action="append",
                     help=f"family (repeatable; default: {', '.join(FAMILIES)})")
     ap.add_argument("--seed", type=seed_argument, default=0)
-    ap.add_argument("--count", type=count_argument, default=None,
+    ap.add_argument("--count", type=whole_number_argument("count", 1), default=None,
                     help="a batch of this many (seeds derived from --seed); default: one mission "
                          "per family with --seed itself")
     ap.add_argument("--yaml", action="store_true", help="print the documents instead of a table")
