@@ -254,6 +254,18 @@ def test_replans_go_on_with_the_fallback_whose_plan_came_first():
     assert r.accepted and r.plan.warm_started and r.predicted_robustness > 0, r.reason
 
 
+def _record_verify(planner) -> list:
+    """The `verify` argument of each of the planner's solves from now on, in a list."""
+    calls, real = [], planner.solve
+
+    def solve(*args, **kwargs):
+        calls.append(kwargs.get("verify"))
+        return real(*args, **kwargs)
+
+    planner.solve = solve
+    return calls
+
+
 def test_a_first_plan_that_the_deadline_margin_makes_unsatisfiable_is_planned_without_it():
     """stlpy_door_puzzle_30 with planner_node's default 2 s deadline margin: no candidate nor
     fallback satisfies it (the puzzle needs more than 28 s). The first plan missed the formula
@@ -269,14 +281,7 @@ def test_a_first_plan_that_the_deadline_margin_makes_unsatisfiable_is_planned_wi
     assert first.accepted and first.plan.ok and first.predicted_robustness > 0, first.reason
     assert "without the 2 s deadline margin" in first.reason
     assert online.root.opt.deadline_margin_s == 0.0 and online.planner.planner_of(first.plan) is not None
-    calls = []
-    real = online.planner.solve
-
-    def solve(*args, **kwargs):
-        calls.append(kwargs.get("verify"))
-        return real(*args, **kwargs)
-
-    online.planner.solve = solve
+    calls = _record_verify(online.planner)
     assert online.replan(0.2, m.start).plan.ok
     assert calls and not any(calls)
 
@@ -303,14 +308,7 @@ def test_a_first_plan_that_misses_the_formula_without_a_margin_is_flown():
         "limits": {"velocity": 1.0, "acceleration": 0.5},
         "regions": {"A": {"min": [7, -0.5], "max": [8, 0.5]}}, "spec": "F[0,6] A"})
     online = OnlineReplanner(m, options_for(m, certify_failures=False), solve_deadline_s=60.0)
-    calls = []
-    real = online.root.solve
-
-    def solve(*args, **kwargs):
-        calls.append(kwargs.get("verify"))
-        return real(*args, **kwargs)
-
-    online.root.solve = solve
+    calls = _record_verify(online.root)
     first = online.replan(0.0, m.start)
     assert first.accepted and first.reason == "first plan" and first.plan.status == "not_satisfying"
     online.replan(0.2, m.start)
