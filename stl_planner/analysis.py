@@ -19,7 +19,7 @@ What a report claims:
   only for a settled "satisfied". `robustness` is the robustness of the flight held at its last
   pose to the end of the formula (what the flight would score if it hovered there).
 * Missions switched while flying (each one on the latched mission_active topic): each mission
-  is judged from its own start (mission time 0, the first replan after it was accepted, as the
+  is judged from its own start (mission time 0, the replan after its first plan was solved, as the
   planner's diagnostics record it in mission_start_s) until the next one took over; `missions`
   lists them in order, and the top-level mission fields (mission, verdict, satisfied,
   robustness*, flight_time_s, min_obstacle_clearance) are those of the last one, the mission

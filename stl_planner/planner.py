@@ -394,6 +394,17 @@ class SplinePlanner:
             shared = shared or {option: self._colds[0].get_function(name) for option, name in
                                 (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
                                 if self._colds[0].has_function(name)}
+        # a verified solve (the first plan) has no wall-time limit: there is no other plan to fly,
+        # and the door puzzle T=30's every candidate stopped at planner_node's 0.1 s in real
+        # time, so the flight began from no plan at all (-4.07 flown)
+        self._verified_colds = self._colds
+        if opt.max_wall_time_s:
+            unbounded = {key: val for key, val in base.items() if key != "ipopt.max_wall_time"}
+            self._verified_colds = [
+                ca.nlpsol(f"stl_verified_{oracle.replace('-', '_')}", "ipopt", nlp, {
+                    **unbounded, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter),
+                    **user})
+                for oracle, cap in cold_oracles(N)]
         self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
@@ -755,7 +766,7 @@ class SplinePlanner:
             p_warm = self._with_peers(p_warm, x_warm)
             plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
             plan.warm_started = True
-            budget = self.opt.max_wall_time_s
+            budget = None if verify else self.opt.max_wall_time_s   # (a verified solve has none)
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):
                 return plan        # (no time left for a cold solve within the same deadline)
             spent = plan.solve_time
@@ -802,7 +813,7 @@ class SplinePlanner:
         for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
             p_cold, x_start = self._with_reference(p, x_start, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
-            for solver in self._colds:
+            for solver in self._verified_colds if verify else self._colds:
                 if best is not None and self.should_stop():
                     return best, spent
                 plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)

@@ -38,7 +38,8 @@ mission that does not load or whose NLP does not build is rejected with its reas
 current mission continues. With use_sim_time, a /clock that stops advancing for more than
 clock_timeout_s of wall time is reported as a diagnostics ERROR.
 
-Restarts: mission time 0 is the first replan after a mission was accepted, and is latched on
+Restarts: mission time 0 is the replan after the first plan of a mission was solved (the
+vehicle holds its start meanwhile; the plan is published then), and is latched on
 /<name>/stl_plan/mission_start (mpc_node keeps the last record latched as well). A planner
 started with a mission whose text matches a recorded start, and whose horizon has not passed
 since, resumes that mission time instead of starting again at 0; before its first plan it waits
@@ -73,7 +74,7 @@ from ros_common.stamps import to_seconds, to_time
 from .boundary import (Rejected, in_mission_time, mission_digest, odometry_position, parse_peers,
                        parse_start_record, peer_plan, read_mission_text, resumed_start, start_record)
 from .mission import Mission, MissionError, mission_from_yaml
-from .online import OnlineReplanner
+from .online import OnlineReplanner, ReplanResult
 from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
 from .timing import TIMINGS
 from .ros_messages import REFERENCE_SPACING_S, markers_msg, path_msg, read_trajectory, reference_msg
@@ -160,9 +161,10 @@ class ActiveMission:
     mission: Mission
     online: OnlineReplanner
     seq: int                      # 1 for the first mission accepted, +1 for every switch
-    start: float | None = None    # ROS time of mission time 0 (the first replan)
+    start: float | None = None    # ROS time of mission time 0 (the replan after the first plan)
     digest: str = ""              # boundary.mission_digest of its YAML text
     resumed: bool = False         # start taken from a recorded start (a restarted planner)
+    first: ReplanResult | None = None   # the first plan, solved, waiting for mission time 0
 
 
 class PlannerNode(NodeWithoutPublisherEvents):
@@ -367,33 +369,52 @@ class PlannerNode(NodeWithoutPublisherEvents):
             self._peer_plans[peer] = plan
 
     # ------------------------------------------------------------------ replanning
+    def _replan(self, active: ActiveMission, t: float, position, provisional_start: float):
+        """One replan at mission time t; the peers' plans are put in mission time by the start
+        known when it begins (a first plan's: the time its solve began)."""
+        if self.peers:
+            with self._lock:
+                peers = [in_mission_time(plan, provisional_start, active.mission.dim)
+                         for plan in self._peer_plans.values()]
+            active.online.set_peers(peers)
+        return active.online.replan(t, position)
+
     def replan(self):
         active = self._active
         position = self.position
         if position is None or active is None:
             return
         now = self.now()
-        if active.start is None:              # mission time 0: the first replan of this mission
+        result = None
+        if active.start is None:              # the first replans of this mission
             start, resumed = self.time_zero(active, now)
             if start is None:
                 return
+            if not resumed and active.first is None:
+                # mission time 0 is when the first plan is ready, not when its solve began (the
+                # vehicle holds its start meanwhile: in real time the door puzzle T=30's 8 s first
+                # solve was taken from its 30 s, -4.07 flown). It is the next replan's time: this
+                # node's clock has not moved while the solve held its executor, and a timer on
+                # it fires only after the /clock that moved it has been taken
+                first = self._replan(active, 0.0, position, provisional_start=now)
+                with self._lock:
+                    if self._active is active:
+                        self._active = replace(active, first=first)
+                return
+            result = None if resumed else active.first
             with self._lock:
                 if self._active is not active:
                     return
-                active = self._active = replace(active, start=start, resumed=resumed)
+                active = self._active = replace(active, start=start, resumed=resumed, first=None)
             self.start_pub.publish(String(data=start_record(active.mission.name, active.digest, active.seq, start)))
             if resumed:
                 self.get_logger().info(f"resuming mission '{active.mission.name}' at mission time "
                                        f"{now - start:.2f} s (its recorded start, {start:.3f} s)")
-        t = now - active.start
+        t = 0.0 if result is not None else now - active.start
         if t > active.mission.horizon:
             return
-        if self.peers:
-            with self._lock:
-                peers = [in_mission_time(plan, active.start, active.mission.dim)
-                         for plan in self._peer_plans.values()]
-            active.online.set_peers(peers)
-        result = active.online.replan(t, position)
+        if result is None:
+            result = self._replan(active, t, position, active.start)
         if self._active is None or self._active.online is not active.online:
             self.get_logger().info("a new mission arrived during the replan: its result is dropped")
             return

@@ -564,7 +564,9 @@ def test_a_mission_switch_during_a_replan_never_breaks_it(tmp_path):
         planner.ref_pub.publish = published.append
         planner.replan()
         assert planner.mission.name == "second" and planner.mission_start is None and not published
-        planner.replan()                                   # the new mission starts and plans
+        planner.replan()                                   # the new mission's first plan ...
+        assert planner.mission_start is None and not published
+        planner.replan()                                   # ... starts it, and is published
         assert planner.mission_start is not None and len(published) == 1
         planner.destroy_node()
 
@@ -790,6 +792,63 @@ def test_a_restarted_planner_resumes_the_mission_time(tmp_path):
         finally:
             stop.set()
             feeder.join(2)
+
+
+@pytest.mark.timeout(60)
+def test_mission_time_0_is_when_the_first_plan_is_ready_not_when_its_solve_began(monkeypatch):
+    """On sim time, the simulated clock moves on while a first plan is solved (the simulator in
+    a process of its own, in real time): the door puzzle T=30's 8 s first solve was taken from
+    its 30 s and the flight was violated. Here the first solve is held until /clock has moved
+    from 10 s to 15 s: the mission starts, and its first reference is stamped, at 15 s or later."""
+    import threading
+
+    from stl_planner.online import OnlineReplanner
+    from stl_planner.planner_node import PlannerNode
+
+    solving, release = threading.Event(), threading.Event()
+    replan = OnlineReplanner.replan
+
+    def held_first_replan(self, now, position):
+        if not solving.is_set():
+            solving.set()
+            assert release.wait(30), "the test never released the first solve"
+        return replan(self, now, position)
+
+    monkeypatch.setattr(OnlineReplanner, "replan", held_first_replan)
+
+    def stamp(t):
+        return Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+
+    with Spinner() as ros:
+        planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+            Parameter("use_sim_time", value=True), Parameter("mission", value=str(SHORT)),
+            Parameter("replan_period_s", value=0.1), Parameter("resume_wait_s", value=0.0)]))
+        probe = ros.add(Probe(ros.context))
+        wait_for(lambda: probe.clock.get_subscription_count() > 0 and probe.odom.get_subscription_count() > 0
+                 and any(s.get_publisher_count() > 0 for s in probe.subscriptions
+                         if s.topic_name == "/cf1/reference_trajectory"), 20, "discovery")
+        t = 10.0
+        deadline = time.monotonic() + 20
+        while not solving.is_set() and time.monotonic() < deadline:
+            t += 0.02
+            probe.clock.publish(Clock(clock=stamp(t)))
+            probe.send_odom((-1.0, -1.0, 0.5), stamp(t))
+            time.sleep(0.01)
+        assert solving.is_set(), "no first replan"
+        assert t < 15.0
+        t = 15.0
+        probe.clock.publish(Clock(clock=stamp(t)))       # while the solve holds the executor
+        release.set()
+        deadline = time.monotonic() + 20
+        while not probe.refs and time.monotonic() < deadline:
+            t += 0.02
+            probe.clock.publish(Clock(clock=stamp(t)))
+            probe.send_odom((-1.0, -1.0, 0.5), stamp(t))
+            time.sleep(0.01)
+        assert probe.refs, "no first plan published"
+        assert planner.mission_start >= 15.0
+        first = probe.refs[0].header.stamp
+        assert first.sec + first.nanosec * 1e-9 >= 15.0
 
 
 def test_a_callback_cut_short_by_shutdown_is_not_reported_as_a_bug():

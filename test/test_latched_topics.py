@@ -39,7 +39,8 @@ def test_late_mpc_gets_the_last_plan_and_markers_clear_first():
                  and all(s.get_publisher_count() > 0 for s in probe.subscriptions), 20, "discovery")
         probe.send_odom((-1.0, -1.0, 0.5))
         wait_for(lambda: planner.position is not None, 10, "the odometry at the planner")
-        planner.replan()        # its timer never fires in this test: this is the only plan
+        planner.replan()        # its timer never fires in this test: the first plan, solved ...
+        planner.replan()        # ... and published at mission time 0: the only plan
         assert planner.replans == 1
         wait_for(lambda: probe.refs and probe.markers, 10, "the plan at the probe")
         replans = planner.replans

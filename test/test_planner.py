@@ -245,8 +245,26 @@ def test_no_cold_fallback_once_the_warm_solve_used_half_the_wall_time(monkeypatc
         return plan
 
     monkeypatch.setattr(planner, "_run", slow_failing_warm)
-    plan = planner.solve(start=m.start + 0.05, warm=first)
+    plan = planner.solve(start=m.start + 0.05, warm=first, verify=False)     # (a replan's)
     assert calls == ["warm"] and not plan.ok
+    # a verified solve has no wall-time budget (the first plan's, or the solve that keeps a plan
+    # inside the workspace: stopped here, the door puzzle T=30's first reference went out by
+    # 0.53 m in real time and mpc_node refused it)
+    calls.clear()
+    plan = planner.solve(start=m.start + 0.05, warm=first, verify=True)
+    assert calls[:2] == ["warm", "cold"] and plan.ok
+
+
+def test_a_verified_solve_has_no_wall_time_limit_and_a_replan_keeps_it():
+    """planner_node's IPOPT max_wall_time (its replan deadline: 0.1 s in real time) bounded the
+    first plan's verified cold solves too: every candidate of the door puzzle T=30 stopped at
+    it. A verified solve's cold solvers have none; a replan's keep it."""
+    m = mission("many_target_50")
+    planner = SplinePlanner(m, PlannerOptions(N=9, max_wall_time_s=1e-6))
+    first = planner.solve()
+    assert first.ok and first.solver_status == "Solve_Succeeded", first.status
+    replan = planner.solve(start=m.start + 0.05, x0=first._warm["x"], verify=False)
+    assert replan.solver_status == "Maximum_WallTime_Exceeded"
 
 
 def test_a_plan_from_a_later_time_is_judged_in_absolute_mission_time():
