@@ -289,12 +289,16 @@ def main(argv=None) -> int:
 
 def _main(argv) -> int:
     ap = argparse.ArgumentParser(prog="stl-bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", nargs="+", choices=SCENARIOS + STLPY_SCENARIOS,
+    # (action extend: a repeated option adds to the list; `store` kept only the last one, so
+    # `--family stopover --family sequenced` benchmarked the sequenced missions alone)
+    ap.add_argument("--scenario", nargs="+", action="extend", choices=SCENARIOS + STLPY_SCENARIOS,
                     help="shipped scenarios (default: the suite's)")
     ap.add_argument("--suite", choices=sorted(SUITES), default="thesis",
                     help="thesis (Tables 5.1/5.2, default) or stlpy (public benchmark scenarios)")
-    ap.add_argument("--spline", nargs="+", choices=SPLINE_KINDS, default=list(SPLINE_KINDS))
-    ap.add_argument("--mode", nargs="+", choices=MODES, default=list(MODES))
+    ap.add_argument("--spline", nargs="+", action="extend", choices=SPLINE_KINDS,
+                    help=f"default: {' '.join(SPLINE_KINDS)} (--random: one)")
+    ap.add_argument("--mode", nargs="+", action="extend", choices=MODES,
+                    help=f"default: {' '.join(MODES)} (--random: one)")
     ap.add_argument("--timing", choices=TIMINGS,
                     help="Catmull-Rom time stamps: free (durations are variables and the limits "
                          "constraints), centripetal (the thesis's (4.2), fixed gamma) or hermite "
@@ -303,7 +307,7 @@ def _main(argv) -> int:
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
     ap.add_argument("--seed", type=seed_argument, default=0, help="seed of --random (default 0)")
-    ap.add_argument("--family", nargs="+", help=f"families of --random (default: {', '.join(FAMILIES)}; "
+    ap.add_argument("--family", nargs="+", action="extend", help=f"families of --random (default: {', '.join(FAMILIES)}; "
                     f"{', '.join(sorted(set(ALL_FAMILIES) - set(FAMILIES)))} only when named)")
     ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "
                                                       "too (pip install '.[peers]')")
@@ -316,6 +320,14 @@ def _main(argv) -> int:
     ap.add_argument("--no-refine", action="store_true",
                     help="return free-timing plans as they are, not refined with free tangents")
     args = ap.parse_args(argv)
+    for name in ("scenario", "spline", "mode", "family"):     # each value once, in order
+        if getattr(args, name):
+            setattr(args, name, list(dict.fromkeys(getattr(args, name))))
+    if args.random is not None:
+        for name in ("spline", "mode"):     # one solve per mission: a second value would be ignored
+            if len(getattr(args, name) or ()) > 1:
+                ap.error(f"--random takes one --{name}, got {' '.join(getattr(args, name))}")
+    args.spline, args.mode = args.spline or list(SPLINE_KINDS), args.mode or list(MODES)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     if args.random is not None and args.random < 1:

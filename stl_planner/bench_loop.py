@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
                     help="passed on to stl-mission (repeatable)")
     ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
-    ap.add_argument("--spacing", type=float, nargs="+", metavar="S",
+    ap.add_argument("--spacing", type=float, nargs="+", action="extend", metavar="S",
                     help="instead: send each mission's first plan with points every S seconds and print "
                          "how far what the MPC reads of it is from the plan (and a linear reading)")
     ap.add_argument("--spline", choices=("catmull_rom", "rest_to_rest"), default="catmull_rom",

@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="stl-replay", description=__doc__.split("\n\n")[0])
     ap.add_argument("bag")
     ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
-    ap.add_argument("--topics", nargs="+", help="only these topics")
+    ap.add_argument("--topics", nargs="+", action="extend", help="only these topics (repeatable)")
     args = ap.parse_args(argv)
     if args.rate <= 0:
         ap.error("--rate must be positive")

@@ -155,3 +155,18 @@ def test_a_negative_seed_is_a_usage_error_before_any_mission_is_made(monkeypatch
         bench.main(["--random", "2", "--seed", "-1"])
     assert exit_.value.code == 2
     assert "--seed: seed must be a non-negative integer, got -1" in capsys.readouterr().err
+
+
+def test_repeated_list_options_add_up_and_random_takes_one_spline_and_mode(tmp_path, capsys):
+    """`stl-bench --random N --family stopover --family sequenced` benchmarked the sequenced
+    missions alone (argparse kept the last --family), and `--random` solved with the first
+    --spline and --mode given and said nothing of the others."""
+    out = tmp_path / "rows.json"
+    assert bench.main(["--random", "2", "--seed", "3", "--family", "doors", "--family", "multitarget",
+                       "--json", str(out)]) == 0
+    assert sorted(r["family"] for r in json.loads(out.read_text())) == ["doors", "multitarget"]
+    for option, values in (("--spline", ["catmull_rom", "rest_to_rest"]), ("--mode", ["robust", "boolean"])):
+        with pytest.raises(SystemExit) as exit_:
+            bench.main(["--random", "2", option, *values])
+        assert exit_.value.code == 2
+        assert f"--random takes one {option}, got {' '.join(values)}" in capsys.readouterr().err

@@ -46,3 +46,28 @@ def test_without_arguments_the_one_mission_as_before(monkeypatch, capsys):
     assert len(flights) == 1 and "many_target_2d" in flights[0] and "--fleet" not in flights[0]
     out = capsys.readouterr().out
     assert "many_target_2d: 50.0 s flown (satisfied)\n  whole loop (simulator + MPC + planner + recorder)" in out
+
+
+def test_a_repeated_list_option_adds_to_the_list(monkeypatch):
+    """`--spacing 0.1 --spacing 0.2` (bench_loop) and `--topics A --topics B` (stl-replay) kept
+    the last list only."""
+    from stl_planner import bench_loop, replay
+
+    asked = {}
+
+    def reference_errors(mission, spacing, spline):
+        asked["spacing"] = spacing
+        return []
+
+    def replayed(bag, rate, topics, **kwargs):
+        asked["topics"] = topics
+        return {}
+
+    monkeypatch.setattr(bench_loop, "reference_errors", reference_errors)
+    assert bench_loop.main(["--spacing", "0.1", "--spacing", "0.2", "0.3"]) == 0
+    assert asked["spacing"] == [0.1, 0.2, 0.3]
+    monkeypatch.setattr(replay.rclpy, "init", lambda *a, **k: None)
+    monkeypatch.setattr(replay, "shutdown", lambda *a, **k: None)
+    monkeypatch.setattr(replay, "replay", replayed)
+    assert replay.main(["bag", "--topics", "/a", "--topics", "/b", "/c"]) == 0
+    assert asked["topics"] == ["/a", "/b", "/c"]
