@@ -379,6 +379,36 @@ class PlannerNode(NodeWithoutPublisherEvents):
             active.online.set_peers(peers)
         return active.online.replan(t, position)
 
+    def _start(self, active: ActiveMission, now: float, position):
+        """The first replans of a mission not yet started: (the started mission, its first plan's
+        result, None if it resumed a recorded start), or None while it is not started yet.
+        Mission time 0 is when the first plan is ready, not when its solve began (the vehicle
+        holds its start meanwhile: in real time the door puzzle T=30's 8 s first solve was taken
+        from its 30 s, -4.07 flown). It is the next replan's time: this node's clock has not
+        moved while the solve held its executor, and a timer on it fires only after the /clock
+        that moved it."""
+        if active.first is None:
+            start, resumed = self.time_zero(active, now)
+            if start is None:
+                return None
+            if not resumed:
+                first = self._replan(active, 0.0, position, provisional_start=now)
+                with self._lock:
+                    if self._active is active:
+                        self._active = replace(active, first=first)
+                return None
+        else:                             # (a start recorded since is not resumed now)
+            start, resumed = now, False
+        with self._lock:
+            if self._active is not active:
+                return None
+            started = self._active = replace(active, start=start, resumed=resumed, first=None)
+        self.start_pub.publish(String(data=start_record(active.mission.name, active.digest, active.seq, start)))
+        if resumed:
+            self.get_logger().info(f"resuming mission '{active.mission.name}' at mission time "
+                                   f"{now - start:.2f} s (its recorded start, {start:.3f} s)")
+        return started, active.first
+
     def replan(self):
         active = self._active
         position = self.position
@@ -386,30 +416,11 @@ class PlannerNode(NodeWithoutPublisherEvents):
             return
         now = self.now()
         result = None
-        if active.start is None:              # the first replans of this mission
-            start, resumed = self.time_zero(active, now)
-            if start is None:
+        if active.start is None:
+            started = self._start(active, now, position)
+            if started is None:
                 return
-            if not resumed and active.first is None:
-                # mission time 0 is when the first plan is ready, not when its solve began (the
-                # vehicle holds its start meanwhile: in real time the door puzzle T=30's 8 s first
-                # solve was taken from its 30 s, -4.07 flown). It is the next replan's time: this
-                # node's clock has not moved while the solve held its executor, and a timer on
-                # it fires only after the /clock that moved it has been taken
-                first = self._replan(active, 0.0, position, provisional_start=now)
-                with self._lock:
-                    if self._active is active:
-                        self._active = replace(active, first=first)
-                return
-            result = None if resumed else active.first
-            with self._lock:
-                if self._active is not active:
-                    return
-                active = self._active = replace(active, start=start, resumed=resumed, first=None)
-            self.start_pub.publish(String(data=start_record(active.mission.name, active.digest, active.seq, start)))
-            if resumed:
-                self.get_logger().info(f"resuming mission '{active.mission.name}' at mission time "
-                                       f"{now - start:.2f} s (its recorded start, {start:.3f} s)")
+            active, result = started
         t = 0.0 if result is not None else now - active.start
         if t > active.mission.horizon:
             return
