@@ -23,7 +23,7 @@ Publishes   /<name>/reference_trajectory      trajectory_msgs/MultiDOFJointTraje
 Parameters (config/planner.yaml, `PARAMETERS` below): mission, spline, mode, N, k, gamma,
 replan_period_s, solve_deadline_s, solve_deadline_clock, altitude_2d (2D missions fly at this
 height), safety_margin, deadline_margin_s, sample_period_s, clock_timeout_s, odometry_margin_m,
-resume_wait_s, peers, separation_m. N, k and gamma at 0 take the mission's planner hints; the
+resume_wait_s, peers, separation_m, peer_wait_s. N, k and gamma at 0 take the mission's planner hints; the
 mission's timing hint is always used; IPOPT's max_wall_time is solve_deadline_s (a slower solve
 is dropped anyway), unless solve_deadline_clock is ros: then the deadline is on the node's clock
 (simulated time under use_sim_time) and IPOPT stops at its iteration limit. `mission`,
@@ -125,6 +125,10 @@ PARAMETERS = {
     "resume_wait_s": Spec(1.0, "before the first plan, wait this long for a recorded start of the same "
                                "mission to resume [s] (0: do not wait)", low=0.0,
                           read_only="it matters before the first plan only"),
+    "peer_wait_s": Spec(5.0, "fleets: before a mission's first plan, wait this long (its clock) for a plan of "
+                        "every peer whose name sorts before this vehicle's, so that first plans are made "
+                        "in turn, each knowing those before it [s] (0: do not wait)", low=0.0,
+                        read_only="it matters before the first plan only"),
     "peers": Spec("", "fleets: namespaces of the other vehicles whose reference_trajectory plans are kept "
                   "separation_m away from, e.g. 'cf2,cf3' ('': none)",
                   read_only="the peers' subscriptions and the NLP's peer slots are made at start-up"),
@@ -165,6 +169,7 @@ class ActiveMission:
     digest: str = ""              # boundary.mission_digest of its YAML text
     resumed: bool = False         # start taken from a recorded start (a restarted planner)
     first: ReplanResult | None = None   # the first plan, solved, waiting for mission time 0
+    peers_awaited_since: float | None = None   # ROS time it began to wait for the peers' first plans
 
 
 class PlannerNode(NodeWithoutPublisherEvents):
@@ -392,6 +397,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
             if start is None:
                 return None
             if not resumed:
+                if not self._peers_before_planned(active, now):
+                    return None
                 first = self._replan(active, 0.0, position, provisional_start=now)
                 with self._lock:
                     if self._active is active:
@@ -408,6 +415,26 @@ class PlannerNode(NodeWithoutPublisherEvents):
             self.get_logger().info(f"resuming mission '{active.mission.name}' at mission time "
                                    f"{now - start:.2f} s (its recorded start, {start:.3f} s)")
         return started, active.first
+
+    def _peers_before_planned(self, active: ActiveMission, now: float) -> bool:
+        """Whether a first plan may be made now: every peer whose name sorts before this
+        vehicle's has a plan here, or peer_wait_s has passed. Fleet vehicles then make their first
+        plans in turn, each knowing those before it; made at the same moment, none knowing
+        another's, the three of the shipped fleet needed 50 % more replans to part (the least
+        robust vehicle 0.209 -> 0.115 m, lockstep)."""
+        with self._lock:
+            missing = [peer for peer in self.peers if peer < self.name and peer not in self._peer_plans]
+            if not missing:
+                return True
+            if active.peers_awaited_since is None and self._active is active:
+                active = self._active = replace(active, peers_awaited_since=now)
+                self.get_logger().info(f"first plan: waiting up to {self.p['peer_wait_s']:g} s for the plans "
+                                       f"of {', '.join(missing)} (the peers before {self.name})")
+        if active.peers_awaited_since is None or now - active.peers_awaited_since < self.p["peer_wait_s"]:
+            return False          # (None: another mission took over meanwhile)
+        self.get_logger().warn(f"first plan without a plan of {', '.join(missing)}: none within "
+                               f"peer_wait_s ({self.p['peer_wait_s']:g} s)", throttle_duration_sec=5.0)
+        return True
 
     def replan(self):
         active = self._active

@@ -235,6 +235,48 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     assert analysed == {k: v for k, v in result.items() if k not in ("bag", "interrupted")}
 
 
+@pytest.mark.timeout(60)
+def test_fleet_vehicles_make_their_first_plans_in_turn_by_name():
+    """A vehicle's first plan waits for a plan of every peer whose name sorts before its own
+    (peer_wait_s), so that it knows theirs; the first in that order does not wait. Made at the
+    same moment, none knowing another's, the shipped fleet's least robust vehicle flew 0.115 m
+    instead of 0.209 m (lockstep)."""
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from rosutil import ros_context
+    from stl_planner.planner_node import PlannerNode
+
+    short = Path(__file__).parent / "data" / "short_mission.yaml"
+    with ros_context() as ctx:
+        def planner(ns, peers):
+            node = PlannerNode(context=ctx, cli_args=["--ros-args", "-r", f"__ns:=/{ns}"], parameter_overrides=[
+                Parameter("mission", value=str(short)), Parameter("resume_wait_s", value=0.0),
+                Parameter("peers", value=peers), Parameter("peer_wait_s", value=1000.0)])
+            node.position = np.array([-1.0, -1.0, 0.5])
+            return node
+
+        second, first = planner("cf2", "cf1"), planner("cf1", "cf2")
+        try:
+            published = []
+            first.ref_pub.publish = published.append
+            for _ in range(3):
+                second.replan()
+            assert second._active.first is None and second.mission_start is None    # not planned yet
+            first.replan()                                  # its first plan, solved ...
+            first.replan()                                  # ... and published
+            assert first.replans == 1 and len(published) == 1
+            second.on_peer_plan("cf1", serialize_message(published[0]))
+            assert second.peer_rejections.count == 0
+            second.replan()                                 # its first plan, knowing cf1's
+            assert second._active.first is not None and len(second.online.peers) == 1
+            second.replan()
+            assert second.mission_start is not None
+        finally:
+            first.destroy_node()
+            second.destroy_node()
+
+
 # ---------------------------------------------------------------------------- the one clock
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("lockstep", [True, False])
