@@ -23,8 +23,10 @@ stay inside the workspace (spread_starts).
 Each vehicle gets its own sim_node, mpc_node and planner_node in its namespace (the planner's
 `peers` are the other namespaces, `separation_m` the fleet's; the k-th simulator (from 0) the
 sim_node parameters given with seed + k, so that disturbances differ between vehicles and still
-repeat), all recorded to one bag, on one executor (the lockstep default; planners in processes
-or threads are not offered for fleets).
+repeat), all recorded to one bag. In lockstep every node spins on one executor; in real time
+each planner_node is a process of its own (`--planner-executor process`, as a single vehicle's
+in real time), so that no replan holds up an MPC tick: on one executor the shipped fleet's ticks
+came up to 0.7-1.1 s apart in real time. Threads are not offered for fleets.
 
 One /clock (FleetClock): every sim_node publishes its clock on /<ns>/sim_clock instead (a
 remapping: no sim_node publishes a competing /clock), and FleetClock publishes /clock as the
@@ -78,6 +80,9 @@ FLEET_FIELDS = ("vehicles", "separation_m")
 VEHICLE_FIELDS = ("namespace", "mission", "start")
 NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 MAX_VEHICLES = 16
+# where the planners run (stl-mission --planner-executor); not in threads: each would still share
+# this process's interpreter with every MPC and simulator
+FLEET_PLANNER_EXECUTORS = ("auto", "shared", "process")
 FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
 SIM_CLOCK = "sim_clock"                       # /<ns>/sim_clock: a fleet sim_node's own clock
 GATED_COMMAND = "fleet/cmd_vel_legacy"        # /<ns>/fleet/cmd_vel_legacy: lockstep commands let through
@@ -529,7 +534,8 @@ class FleetClock(NodeWithoutPublisherEvents):
 
 
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-               wall_timeout, planner_params, stop, sim_params=None) -> dict:
+               wall_timeout, planner_params, stop, sim_params=None, planner_executor: str = "shared",
+               domain_id: int = 0) -> dict:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
@@ -539,14 +545,14 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
     from ros_common.node import shutdown
 
     from .analysis import RUN_INFO_TOPIC
-    from .mission_runner import (_drain, _wait_for_discovery, fly_until_covered, mpc_overrides,
-                                 planner_parameters, sim_overrides, start_when_recorded, world_start,
-                                 write_run_info)
+    from .mission_runner import (PlannerProcess, PlannerWatch, _drain, _wait_for_discovery, _wait_for_processes,
+                                 fly_until_covered, mpc_overrides, planner_parameters, sim_overrides,
+                                 start_when_recorded, world_start, write_run_info)
     from .planner_node import PlannerNode
 
     namespaces = fleet.namespaces
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder, sims, planners = [], None, {}, {}
+    nodes, recorder, sims, planners, children = [], None, {}, {}, {}
     try:
         recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx)
         clock = FleetClock(context=ctx, parameter_overrides=[
@@ -566,28 +572,44 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
             nodes.append(MPCNode(context=ctx, cli_args=scope, parameter_overrides=mpc_overrides(lockstep, v.mission_path)))
             values = {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
                       "peers": ",".join(p for p in namespaces if p != ns), "separation_m": fleet.separation_m}
-            planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
-                Parameter(k, value=val) for k, val in values.items()])
+            if planner_executor == "process":
+                children[ns] = PlannerProcess(values, domain_id, namespace=ns)
+                planners[ns] = PlannerWatch(v.mission, robot=ns, context=ctx, cli_args=scope)
+            else:
+                planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
+                    Parameter(k, value=val) for k, val in values.items()])
             nodes.append(planners[ns])
         executor = SingleThreadedExecutor(context=ctx)
         for node in nodes:
             executor.add_node(node)
         _wait_for_discovery(executor, nodes, stop=stop)
+        if children:
+            _wait_for_processes(executor, recorder, nodes, children, stop)
         start_when_recorded(executor, recorder, [f"/{ns}/stl_plan/mission_active" for ns in namespaces],
                             list(sims.values()), stop)
-        wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout)
+
+        def planners_alive() -> bool:         # each raises if its process exited
+            for child in children.values():
+                child.check()
+            return True
+
+        wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout, planners_alive)
+        for child in children.values():
+            child.stop(grace=2.0 if stop.is_set() else 0.0)
         _drain(executor, recorder, [n for n in nodes if n is not recorder], timeout=2.0)
         now = min(s.sim.time for s in sims.values())
         flown = now - (first_start if first_start is not None else now)
         for ns in namespaces:
             info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
-                    "time_mode": mode, "planner_executor": "shared",
+                    "time_mode": mode, "planner_executor": planner_executor,
                     "disturbances": sims[ns].sim.config.disturbances.active()}
             write_run_info(recorder, RUN_INFO_TOPIC.format(name=ns), info)
         write_run_info(recorder, FLEET_INFO_TOPIC, {"name": fleet.name, "namespaces": namespaces,
                                                     "separation_m": fleet.separation_m,
                                                     "lockstep_steps": clock.steps})
     finally:
+        for child in children.values():     # (a stopped one: returns at once)
+            child.stop()
         if recorder is not None:
             recorder.close()
         for node in nodes:
@@ -601,14 +623,23 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
 def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: float = 1.0, report=None,
               spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
               domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
-              planner_params: dict | None = None, sim_params: dict | None = None) -> dict:
+              planner_params: dict | None = None, sim_params: dict | None = None,
+              planner_executor: str = "auto") -> dict:
     """Fly a fleet (load_fleet, copies) and return the fleet report (also written to `report`).
-    As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true)."""
+    As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true).
+    planner_executor: "shared" (every node on one executor), "process" (each planner_node a
+    process of its own) or "auto": shared in lockstep, process in real time."""
     from .mission_runner import run_session
+
+    if planner_executor not in FLEET_PLANNER_EXECUTORS:
+        raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
+                         f"got {planner_executor!r}")
+    if planner_executor == "auto":
+        planner_executor = "shared" if lockstep else "process"
 
     def fly(ctx, bag_dir, stop, domain):
         return _fly_fleet(ctx, fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-                          wall_timeout, planner_params, stop, sim_params)
+                          wall_timeout, planner_params, stop, sim_params, planner_executor, domain)
 
     return run_session(fly, bag, report, domain_id, quiet, summary=print_fleet_summary)
 

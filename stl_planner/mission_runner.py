@@ -187,17 +187,19 @@ class PlannerWatch(NodeWithoutPublisherEvents):
 
 class PlannerProcess:
     """planner_node as a process of its own (python -m stl_planner.executables planner_node), in the same
-    ROS domain, its parameters from a parameter file (typed as YAML)."""
+    ROS domain (in `namespace`, a fleet's vehicle), its parameters from a parameter file (typed as YAML)."""
 
-    def __init__(self, parameters: dict, domain_id: int):
+    def __init__(self, parameters: dict, domain_id: int, namespace: str | None = None):
         import yaml
 
         self.workdir = Path(tempfile.mkdtemp(prefix="stl_planner_params_"))
         self.params_file = self.workdir / "planner_params.yaml"
-        self.params_file.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": parameters}}))
+        # (/**: the one node of the process, in whichever namespace)
+        self.params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+        scope = ["-r", f"__ns:=/{namespace}"] if namespace else []
         self.proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "planner_node", "--ros-args",
-                                      "--params-file", str(self.params_file)], env=env)
+                                      *scope, "--params-file", str(self.params_file)], env=env)
 
     def check(self):
         code = self.proc.poll()
@@ -222,22 +224,27 @@ class PlannerProcess:
         shutil.rmtree(self.workdir, ignore_errors=True)
 
 
-def _wait_for_process(executor, recorder, sim, mpc, child: PlannerProcess, stop: InterruptFlag,
-                      timeout: float = PROCESS_START_TIMEOUT_S):
-    """Until the planner process has latched its mission and hears the odometry and the clock."""
-    local = {topic: sum(1 for node in (recorder, mpc) for sub in node.subscriptions if sub.topic_name == topic)
-             for topic in (f"/{DEFAULT_ROBOT_NAME}/odom", "/clock")}
-    pubs = [p for p in sim.publishers if p.topic_name in local]
+def _wait_for_processes(executor, recorder, nodes, children: dict, stop: InterruptFlag,
+                        timeout: float = PROCESS_START_TIMEOUT_S):
+    """Until every planner process (children: namespace -> PlannerProcess) has latched its
+    mission and hears its odometry and the clock: each of our publishers (`nodes`: this
+    process's) on /<namespace>/odom has a subscription more than ours, on /clock one per process."""
+    listeners = {"/clock": len(children), **{f"/{ns}/odom": 1 for ns in children}}
+    local = {topic: sum(1 for node in nodes for sub in node.subscriptions if sub.topic_name == topic)
+             for topic in listeners}
+    pubs = [p for node in nodes for p in node.publishers if p.topic_name in listeners]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-        if stop.is_set():                     # a terminal's Ctrl-C reaches the child too
+        if stop.is_set():                     # a terminal's Ctrl-C reaches the children too
             return
-        child.check()
-        if (recorder.counts[f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"] > 0
-                and all(p.get_subscription_count() > local[p.topic_name] for p in pubs)):
+        for child in children.values():
+            child.check()
+        if (all(recorder.counts[f"/{ns}/stl_plan/mission_active"] > 0 for ns in children)
+                and all(p.get_subscription_count() >= local[p.topic_name] + listeners[p.topic_name] for p in pubs)):
             return
-    raise RuntimeError(f"the planner process was not ready after {timeout:g} s")
+    raise RuntimeError(f"the planner process{'es were' if len(children) > 1 else ' was'} not ready "
+                       f"after {timeout:g} s")
 
 
 def start_when_recorded(executor, recorder, latched: list, sims: list, stop: InterruptFlag, timeout: float = 10.0):
@@ -413,7 +420,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             planner_thread = PlannerThread(ctx, planner).start()
         _wait_for_discovery(executor, nodes, stop=stop)
         if child is not None:
-            _wait_for_process(executor, recorder, sim, mpc, child, stop)
+            _wait_for_processes(executor, recorder, nodes, {DEFAULT_ROBOT_NAME: child}, stop)
         start_when_recorded(executor, recorder, [f"/{DEFAULT_ROBOT_NAME}/stl_plan/mission_active"], [sim], stop)
 
         def planner_alive() -> bool:        # (a Ctrl-C from a terminal ends the child too)
@@ -528,7 +535,8 @@ def main(argv=None) -> int:
     ap.add_argument("--planner-executor", choices=PLANNER_EXECUTORS, default="auto",
                     help="process: planner_node in a process of its own, so nothing it does delays an "
                          "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
-                         "executor for all nodes (auto, the default: shared in lockstep, process in real time)")
+                         "executor for all nodes (auto, the default: shared in lockstep, process in real time; --fleet: "
+                         "not thread)")
     ap.add_argument("--fleet", metavar="N|FILE",
                     help="several vehicles in one world (stl_planner/fleet.py): N copies of MISSION with "
                          "their starts spread, or a fleet file (namespace, mission, start per vehicle)")
@@ -568,11 +576,11 @@ def main(argv=None) -> int:
 
 def _main_fleet(ap, args, planner_params: dict, sim_params: dict) -> int:
     """stl-mission --fleet N|FILE (stl_planner/fleet.py): the fleet's verdict as the exit status."""
-    from .fleet import FleetError, fleet_argument, run_fleet
+    from .fleet import FLEET_PLANNER_EXECUTORS, FleetError, fleet_argument, run_fleet
 
-    if args.planner_executor not in ("auto", "shared"):
-        ap.error(f"--fleet: every planner spins on the shared executor (--planner-executor "
-                 f"{args.planner_executor} is not offered for fleets)")
+    if args.planner_executor not in FLEET_PLANNER_EXECUTORS:
+        ap.error(f"--fleet: --planner-executor {args.planner_executor} is not offered for fleets "
+                 f"(one of {', '.join(FLEET_PLANNER_EXECUTORS)})")
     try:
         fleet = fleet_argument(args.fleet, args.mission, args.altitude)
     except (FleetError, MissionError) as err:
@@ -581,7 +589,8 @@ def _main_fleet(ap, args, planner_params: dict, sim_params: dict) -> int:
     try:
         result = run_fleet(fleet, args.bag, lockstep=args.realtime is None, realtime_factor=args.realtime or 1.0,
                            report=args.report, spline=args.spline, N=args.N, altitude_2d=args.altitude,
-                           planner_params=planner_params, sim_params=sim_params)
+                           planner_params=planner_params, sim_params=sim_params,
+                           planner_executor=args.planner_executor)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR

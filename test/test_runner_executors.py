@@ -142,3 +142,34 @@ def test_ctrl_c_from_a_terminal_ends_runner_and_planner_process(tmp_path):
     assert proc.returncode == EXIT_CODES[r["verdict"]], err
     assert "Traceback" not in err and "exited with status" not in err, err
     assert (bag / "metadata.yaml").is_file()
+
+
+@pytest.mark.timeout(180)
+def test_a_real_time_fleet_has_each_planner_in_a_process_of_its_own(tmp_path, monkeypatch, capsys):
+    """On one executor a real-time fleet's replans held up every MPC (the shipped fleet's ticks
+    came up to 1.08 s apart, 173 mm RMS tracking): in real time each planner_node is a process of
+    its own in its vehicle's namespace. Behaviour only: both vehicles planned, both processes
+    ended cleanly, the report says so. Threads are refused for fleets."""
+    from stl_planner import mission_runner
+    from stl_planner.fleet import load_fleet, run_fleet
+    from test_fleet import write_swap
+
+    made = []
+    real = mission_runner.PlannerProcess.__init__
+
+    def init(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    fleet = load_fleet(write_swap(tmp_path))
+    r = run_fleet(fleet, bag=tmp_path / "bag", lockstep=False, realtime_factor=1.0, domain_id=domain_id(),
+                  wall_timeout=120, quiet=True)
+    assert len(made) == 2 and all(child.proc.poll() == 0 for child in made)
+    assert sorted(arg for child in made for arg in child.proc.args if arg.startswith("__ns:=")) == \
+        ["__ns:=/cf1", "__ns:=/cf2"]
+    for vehicle in r["vehicles"]:
+        assert vehicle["planner_executor"] == "process" and vehicle["planned"] and vehicle["replans"] > 0
+    with pytest.raises(SystemExit) as exit_:
+        mission_runner.main(["--fleet", str(tmp_path / "swap.yaml"), "--planner-executor", "thread"])
+    assert exit_.value.code == 2 and "not offered for fleets" in capsys.readouterr().err
