@@ -547,7 +547,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
     from .analysis import RUN_INFO_TOPIC
     from .mission_runner import (PlannerProcess, PlannerWatch, _drain, _wait_for_discovery, _wait_for_processes,
                                  fly_until_covered, mpc_overrides, planner_parameters, sim_overrides,
-                                 start_when_recorded, world_start, write_run_info)
+                                 start_when_recorded, stop_processes, world_start, write_run_info)
     from .planner_node import PlannerNode
 
     namespaces = fleet.namespaces
@@ -594,8 +594,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
             return True
 
         wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout, planners_alive)
-        for child in children.values():
-            child.stop(grace=2.0 if stop.is_set() else 0.0)
+        stop_processes(list(children.values()), grace=2.0 if stop.is_set() else 0.0)
         _drain(executor, recorder, [n for n in nodes if n is not recorder], timeout=2.0)
         now = min(s.sim.time for s in sims.values())
         flown = now - (first_start if first_start is not None else now)
@@ -608,8 +607,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
                                                     "separation_m": fleet.separation_m,
                                                     "lockstep_steps": clock.steps})
     finally:
-        for child in children.values():     # (a stopped one: returns at once)
-            child.stop()
+        stop_processes(list(children.values()))     # (those stopped already: at once)
         if recorder is not None:
             recorder.close()
         for node in nodes:

@@ -209,19 +209,30 @@ class PlannerProcess:
     def stop(self, timeout: float = 10.0, grace: float = 0.0):
         """SIGINT (a clean ROS shutdown), then SIGKILL if it does not end within `timeout`.
         grace: first give it this long to end by itself (a terminal's Ctrl-C reached it too)."""
-        if grace > 0:
-            try:
-                self.proc.wait(grace)
-            except subprocess.TimeoutExpired:
-                pass
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout)
-        shutil.rmtree(self.workdir, ignore_errors=True)
+        stop_processes([self], timeout, grace)
+
+
+def stop_processes(children: list, timeout: float = 10.0, grace: float = 0.0):
+    """PlannerProcess.stop of several at once: one grace period shared by all, then SIGINT to
+    every one still running, then each one's wait (SIGKILL after `timeout`). One after the other,
+    a fleet's three planners took 8 s to end after a SIGINT sent to stl-mission alone."""
+    deadline = time.monotonic() + grace
+    for child in children:
+        try:
+            child.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+    running = [child for child in children if child.proc.poll() is None]
+    for child in running:
+        child.proc.send_signal(signal.SIGINT)
+    for child in running:
+        try:
+            child.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            child.proc.kill()
+            child.proc.wait(timeout)
+    for child in children:
+        shutil.rmtree(child.workdir, ignore_errors=True)
 
 
 def _wait_for_processes(executor, recorder, nodes, children: dict, stop: InterruptFlag,

@@ -173,3 +173,46 @@ def test_a_real_time_fleet_has_each_planner_in_a_process_of_its_own(tmp_path, mo
     with pytest.raises(SystemExit) as exit_:
         mission_runner.main(["--fleet", str(tmp_path / "swap.yaml"), "--planner-executor", "thread"])
     assert exit_.value.code == 2 and "not offered for fleets" in capsys.readouterr().err
+
+
+def test_planner_processes_are_stopped_together(monkeypatch, tmp_path):
+    """After a SIGINT sent to stl-mission alone, a fleet's three planner processes were stopped
+    one after the other, each first given the whole 2 s grace to end by itself: 8 s to exit.
+    One grace period is shared by all, then every one still running gets its SIGINT, then the
+    waits."""
+    import subprocess
+
+    from stl_planner import mission_runner
+
+    clock, events = [100.0], []
+
+    class Proc:
+        def __init__(self, name):
+            self.name, self.running = name, True
+
+        def wait(self, timeout=None):
+            events.append(("wait", self.name, round(timeout, 6)))
+            if self.running and timeout is not None and self.name != "ends":
+                clock[0] += timeout          # waited it out
+                raise subprocess.TimeoutExpired("planner_node", timeout)
+            self.running = False
+            return 0
+
+        def poll(self):
+            return None if self.running else 0
+
+        def send_signal(self, sig):
+            events.append(("signal", self.name))
+            self.running = False
+
+    class Child:
+        def __init__(self, name):
+            self.proc, self.workdir = Proc(name), tmp_path / name
+            self.workdir.mkdir()
+
+    monkeypatch.setattr(mission_runner.time, "monotonic", lambda: clock[0])
+    children = [Child("a"), Child("ends"), Child("b")]
+    mission_runner.stop_processes(children, timeout=5.0, grace=2.0)
+    assert events[:3] == [("wait", "a", 2.0), ("wait", "ends", 0.0), ("wait", "b", 0.0)]   # one grace
+    assert events[3:] == [("signal", "a"), ("signal", "b"), ("wait", "a", 5.0), ("wait", "b", 5.0)]
+    assert not any(child.workdir.exists() for child in children)
