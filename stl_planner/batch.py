@@ -209,8 +209,8 @@ class _Flight:
 
     def stop(self):
         """No new runs; running ones get SIGINT (they end with their report, as Ctrl-C does)."""
-        self.stopping = True
-        with self.lock:
+        with self.lock:       # (with _fly's start under the same lock: no run starts unsignalled)
+            self.stopping = True
             children = list(self.children.values())
         for child in children:
             if child.poll() is None:
@@ -235,9 +235,13 @@ class _Flight:
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         start = time.monotonic()
         with open(log, "w") as out:
-            child = subprocess.Popen(run_command(run, report, bag, self.extra), env=env, stdout=out,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             with self.lock:
+                # a Ctrl-C after fly()'s look at `stopping`, but before this run was among the
+                # children stop() signals, was lost: the run flew to its end (a 200 s mission)
+                if self.stopping:
+                    return _row(run, None, None, "not run: the batch was interrupted")
+                child = subprocess.Popen(run_command(run, report, bag, self.extra), env=env, stdout=out,
+                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
                 self.children[run.index] = child
             code = child.wait()
             with self.lock:

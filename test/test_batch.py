@@ -119,3 +119,20 @@ def test_exit_status_and_table_of_rows():
     print_table([row(1, "satisfied"), row(2, "error", error="exit status 2: stl-mission: boom")], out)
     text = out.getvalue()
     assert "satisfied 1 of 2 runs (50%)" in text and "run 2 (m): exit status 2: stl-mission: boom" in text
+
+
+def test_a_run_that_reaches_its_start_after_a_ctrl_c_is_not_started(tmp_path, monkeypatch):
+    """A Ctrl-C that lands after a worker's look at `stopping` but before its run is among the
+    children stop() signals was lost: that run was started unsignalled and flew to its end (the
+    200 s many_target_200 of test_interrupts' batch, past the test's 90 s). Its start now sees
+    the stop under the same lock."""
+    from stl_planner import batch
+
+    def never(*args, **kwargs):
+        raise AssertionError("a run was started after the batch was stopped")
+
+    monkeypatch.setattr(batch.subprocess, "Popen", never)
+    flight = batch._Flight([batch.Run(1, str(DATA / "short_mission.yaml"))], 1, tmp_path, None, (), False)
+    flight.stop()                               # the Ctrl-C, after fly()'s look at `stopping`
+    row = flight._fly(flight.runs[0], 0)
+    assert row["error"] == "not run: the batch was interrupted" and row["verdict"] == "error"
