@@ -199,6 +199,7 @@ class PlannerNode(NodeWithoutPublisherEvents):
         self._seq = 0
         self._start_records: list[dict] = []     # recorded mission starts heard (the last few)
         self._ready_since: float | None = None   # when the first plan could have been made
+        self._replan_began_at = -math.inf        # this node's clock when the last replan began
         self._settled_seq = 0                    # the mission whose settling was logged
         # fleets: the other vehicles' last plans (ROS time, world), by namespace
         self.peers = parse_peers(self.p["peers"], self.name)
@@ -331,11 +332,20 @@ class PlannerNode(NodeWithoutPublisherEvents):
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def clock_known(self, now: float) -> bool:
+        """Whether stamps can be judged against `now` (this node's clock): not before the first
+        /clock, and not while the clock still reads what it read when the last replan began.
+        A replan holds the executor, and with it the /clock that moves this node's clock, while
+        the messages queued meanwhile may be taken before that /clock: after the door puzzle's 9 s
+        first plan in real time, odometry 9 s ahead of the held clock was rejected "from the
+        future". Judged again from the next /clock on."""
+        return not (self.use_sim_time and (now == 0.0 or now <= self._replan_began_at))
+
     def on_odometry(self, msg: Odometry):
         active = self._active
         p = msg.pose.pose.position
         stamp, now = to_seconds(msg.header.stamp), self.now()
-        clock_known = not (self.use_sim_time and now == 0.0)    # no /clock yet: cannot judge stamps
+        clock_known = self.clock_known(now)
         ws = active.mission.workspace
         try:
             position = odometry_position((p.x, p.y, p.z), stamp, now if clock_known else math.inf,
@@ -365,7 +375,7 @@ class PlannerNode(NodeWithoutPublisherEvents):
         try:
             frame, stamp, offsets, positions = read_trajectory(raw)
             plan = peer_plan(peer, frame, stamp, offsets, positions, self.frame,
-                             None if self.use_sim_time and now == 0.0 else now)
+                             now if self.clock_known(now) else None)
         except Rejected as err:
             reason = str(err) if str(err).startswith(f"peer {peer}:") else f"peer {peer}: {err}"
             self.reject(self.peer_rejections, reason)
@@ -441,7 +451,7 @@ class PlannerNode(NodeWithoutPublisherEvents):
         position = self.position
         if position is None or active is None:
             return
-        now = self.now()
+        now = self._replan_began_at = self.now()
         result = None
         if active.start is None:
             started = self._start(active, now, position)

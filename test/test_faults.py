@@ -851,6 +851,39 @@ def test_mission_time_0_is_when_the_first_plan_is_ready_not_when_its_solve_began
         assert first.sec + first.nanosec * 1e-9 >= 15.0
 
 
+@pytest.mark.timeout(60)
+def test_stamps_ahead_of_a_clock_held_by_a_replan_are_not_from_the_future():
+    """A replan holds the executor, and with it the /clock that moves the node's clock; odometry
+    queued meanwhile can be taken first. After the door puzzle's 9 s first plan (real time) that
+    odometry was rejected "stamped 9.12 s in the future". Until the clock moves again stamps are
+    not judged against it; then a stamp from another clock is rejected as ever."""
+    from rclpy.time import Time as RosTime
+
+    from rosutil import odometry_msg
+    from stl_planner.planner_node import PlannerNode
+
+    def stamp(t):
+        return Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+
+    with ros_context() as ctx:
+        planner = PlannerNode(context=ctx, parameter_overrides=[
+            Parameter("use_sim_time", value=True), Parameter("mission", value=str(SHORT)),
+            Parameter("resume_wait_s", value=0.0)])
+        try:
+            clock = planner.get_clock()
+            clock.set_ros_time_override(RosTime(seconds=10.0, clock_type=clock.clock_type))
+            planner.on_odometry(odometry_msg(stamp(10.0), (-1.0, -1.0, 0.5)))
+            planner.replan()                              # the first plan: its solve held the clock
+            planner.on_odometry(odometry_msg(stamp(19.0), (-1.0, -1.0, 0.5)))
+            assert planner.odometry_rejections.count == 0, planner.odometry_rejections.last
+            clock.set_ros_time_override(RosTime(seconds=19.02, clock_type=clock.clock_type))
+            planner.on_odometry(odometry_msg(stamp(100.0), (-1.0, -1.0, 0.5)))
+            assert planner.odometry_rejections.count == 1
+            assert "in the future" in planner.odometry_rejections.last
+        finally:
+            planner.destroy_node()
+
+
 def test_a_callback_cut_short_by_shutdown_is_not_reported_as_a_bug():
     """Ctrl-C shuts the context down while a replan is solving; its publish then fails. That is
     the end of the node, not an internal error to log and publish (publishing fails too)."""
