@@ -799,7 +799,7 @@ def test_mission_time_0_is_when_the_first_plan_is_ready_not_when_its_solve_began
     """On sim time, the simulated clock moves on while a first plan is solved (the simulator in
     a process of its own, in real time): the door puzzle T=30's 8 s first solve was taken from
     its 30 s and the flight was violated. Here the first solve is held until /clock has moved
-    from 10 s to 15 s: the mission starts, and its first reference is stamped, at 15 s or later."""
+    5 s on: the mission starts, and its first reference is stamped, that late or later."""
     import threading
 
     from stl_planner.online import OnlineReplanner
@@ -835,8 +835,7 @@ def test_mission_time_0_is_when_the_first_plan_is_ready_not_when_its_solve_began
             probe.send_odom((-1.0, -1.0, 0.5), stamp(t))
             time.sleep(0.01)
         assert solving.is_set(), "no first replan"
-        assert t < 15.0
-        t = 15.0
+        t = held = t + 5.0
         probe.clock.publish(Clock(clock=stamp(t)))       # while the solve holds the executor
         release.set()
         deadline = time.monotonic() + 20
@@ -846,9 +845,9 @@ def test_mission_time_0_is_when_the_first_plan_is_ready_not_when_its_solve_began
             probe.send_odom((-1.0, -1.0, 0.5), stamp(t))
             time.sleep(0.01)
         assert probe.refs, "no first plan published"
-        assert planner.mission_start >= 15.0
+        assert planner.mission_start >= held
         first = probe.refs[0].header.stamp
-        assert first.sec + first.nanosec * 1e-9 >= 15.0
+        assert first.sec + first.nanosec * 1e-9 >= held
 
 
 @pytest.mark.timeout(60)

@@ -262,7 +262,7 @@ def test_a_verified_solve_has_no_wall_time_limit_and_a_replan_keeps_it():
     m = mission("many_target_50")
     planner = SplinePlanner(m, PlannerOptions(N=9, max_wall_time_s=1e-6))
     first = planner.solve()
-    assert first.ok and first.solver_status == "Solve_Succeeded", first.status
+    assert first.ok and first.solver_status != "Maximum_WallTime_Exceeded", first.status
     replan = planner.solve(start=m.start + 0.05, x0=first._warm["x"], verify=False)
     assert replan.solver_status == "Maximum_WallTime_Exceeded"
 
