@@ -24,6 +24,21 @@ def _fly(tmp_path, mode, **kwargs):
     return r, bag
 
 
+def _planner_processes(monkeypatch) -> list:
+    """Every PlannerProcess the runner makes from here on, appended to the list returned."""
+    from stl_planner import mission_runner
+
+    made = []
+    real = mission_runner.PlannerProcess.__init__
+
+    def init(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    return made
+
+
 def _recorded(bag):
     from stl_planner.analysis import read_bag
 
@@ -56,16 +71,7 @@ def test_the_planner_in_a_thread_of_its_own(tmp_path, monkeypatch):
 
 @pytest.mark.timeout(120)
 def test_the_planner_in_a_process_of_its_own(tmp_path, monkeypatch):
-    from stl_planner import mission_runner
-
-    made = []
-    real = mission_runner.PlannerProcess.__init__
-
-    def init(self, *args, **kwargs):
-        real(self, *args, **kwargs)
-        made.append(self)
-
-    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    made = _planner_processes(monkeypatch)
     r, bag = _fly(tmp_path, "process", planner_params={"safety_margin": 0.05})
     (child,) = made
     assert child.proc.poll() == 0                       # ended by its SIGINT, cleanly
@@ -79,16 +85,7 @@ def test_the_planner_in_a_process_of_its_own(tmp_path, monkeypatch):
 
 @pytest.mark.timeout(120)
 def test_an_interrupt_stops_the_planner_process_too(tmp_path, monkeypatch):
-    from stl_planner import mission_runner
-
-    made, stray = [], []
-    real = mission_runner.PlannerProcess.__init__
-
-    def init(self, *args, **kwargs):
-        real(self, *args, **kwargs)
-        made.append(self)
-
-    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    made, stray = _planner_processes(monkeypatch), []
     interrupt_after_mpc_ticks(monkeypatch, 150)
     previous = signal.signal(signal.SIGINT, lambda *_: stray.append(time.monotonic()))
     try:
@@ -154,14 +151,7 @@ def test_a_real_time_fleet_has_each_planner_in_a_process_of_its_own(tmp_path, mo
     from stl_planner.fleet import load_fleet, run_fleet
     from test_fleet import write_swap
 
-    made = []
-    real = mission_runner.PlannerProcess.__init__
-
-    def init(self, *args, **kwargs):
-        real(self, *args, **kwargs)
-        made.append(self)
-
-    monkeypatch.setattr(mission_runner.PlannerProcess, "__init__", init)
+    made = _planner_processes(monkeypatch)
     fleet = load_fleet(write_swap(tmp_path))
     r = run_fleet(fleet, bag=tmp_path / "bag", lockstep=False, realtime_factor=1.0, domain_id=domain_id(),
                   wall_timeout=120, quiet=True)
