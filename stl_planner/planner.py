@@ -385,11 +385,15 @@ class SplinePlanner:
                 "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                 "ipopt.warm_start_slack_bound_push": 1e-6}
         # cold solves: the oracles in turn; warm ones: IPOPT's default barrier oracle
-        self._colds = []
         shared = {}    # the first solver's derivatives, reused: each solver would rebuild them
+
+        def cold(prefix: str, oracle: str, cap: int, options: dict):
+            return ca.nlpsol(f"{prefix}_{oracle.replace('-', '_')}", "ipopt", nlp, {
+                **options, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user})
+
+        self._colds = []
         for oracle, cap in cold_oracles(N):
-            self._colds.append(ca.nlpsol(f"stl_cold_{oracle.replace('-', '_')}", "ipopt", nlp, {
-                **base, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user}))
+            self._colds.append(cold("stl_cold", oracle, cap, base))
             # (a quasi-Newton Hessian, opt.ipopt's hessian_approximation, makes no nlp_hess_l)
             shared = shared or {option: self._colds[0].get_function(name) for option, name in
                                 (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
@@ -400,11 +404,7 @@ class SplinePlanner:
         self._verified_colds = self._colds
         if opt.max_wall_time_s:
             unbounded = {key: val for key, val in base.items() if key != "ipopt.max_wall_time"}
-            self._verified_colds = [
-                ca.nlpsol(f"stl_verified_{oracle.replace('-', '_')}", "ipopt", nlp, {
-                    **unbounded, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter),
-                    **user})
-                for oracle, cap in cold_oracles(N)]
+            self._verified_colds = [cold("stl_verified", oracle, cap, unbounded) for oracle, cap in cold_oracles(N)]
         self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
