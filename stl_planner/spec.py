@@ -603,8 +603,9 @@ def normalize(phi: Formula, text: str | None = None) -> Fragment:
                              child.pos), text)
     if isinstance(child, (Eventually, Always)) and is_state(child.child):
         inner = "F" if isinstance(child, Eventually) else "G"
-        if inner == kind:
-            # F[a,b] F[c,d] s = F[a+c, b+d] s ; G[a,b] G[c,d] s = G[a+c, b+d] s
+        if inner == kind or child.b == child.a:
+            # F[a,b] F[c,d] s = F[a+c, b+d] s ; G[a,b] G[c,d] s = G[a+c, b+d] s; and F[c,c] s =
+            # G[c,c] s is s shifted by c (as a recurrence its windows would have zero width)
             return (ReachTask if kind == "F" else HoldTask)(phi.a + child.a, phi.b + child.b,
                                                             child.child, pos=phi.pos)
         return (ReachHoldTask if kind == "F" else RecurTask)(phi.a + child.a, phi.b + child.a, child.child,

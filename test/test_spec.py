@@ -60,6 +60,15 @@ def test_normalize_shifts_inner_interval():
     assert (same.kind, same.a, same.b) == ("F", 4, 6)
 
 
+def test_a_zero_width_inner_operator_is_a_shift():
+    """G[0,10] F[0,0] !A was a recurrence with windows of zero width: stl-bench and the planner
+    died of a ZeroDivisionError building it. F[c,c] s = G[c,c] s = s shifted by c."""
+    recur = stl.normalize(stl.parse("G[0,10] F[2,2] !A"))
+    assert (recur.kind, recur.a, recur.b) == ("G", 2, 12)
+    reach_hold = stl.normalize(stl.parse("F[1,5] G[3,3] A"))
+    assert (reach_hold.kind, reach_hold.a, reach_hold.b) == ("F", 4, 8)
+
+
 def test_normalize_state_formula_and_bare_atom():
     task = stl.normalize(stl.parse("F[0,5] (A & !O)"))
     assert task.kind == "F" and isinstance(task.state, stl.And)
