@@ -39,16 +39,27 @@ def _grid_index(x: float, dt: float, inward_up: bool) -> int:
     return math.ceil(r) if inward_up else math.floor(r)
 
 
-def _window(x: np.ndarray, lo: int, hi: int, running_filter) -> np.ndarray:
-    """out[j] = max or min of x[j+lo .. j+hi], in O(n) (van Herk / Gil-Werman running filters);
-    past the end the signal holds its last value."""
+def _sliding(x: np.ndarray, width: int, op) -> np.ndarray:
+    """out[j] = op over x[j .. j+width-1] for every full window (len(x) - width + 1 of them), in
+    O(n) whatever the width: van Herk / Gil-Werman, a forward and a backward running op in
+    each block of `width` samples; window j is the backward scan of its first block from j
+    joined with the forward scan of the next block up to j+width-1."""
+    n = len(x)
+    blocks = -(-n // width)
+    # padding past the end only fills the last block: no full window reaches it
+    xp = np.concatenate([x, np.full(blocks * width - n, x[-1])]).reshape(blocks, width)
+    forward = op.accumulate(xp, axis=1).ravel()
+    backward = op.accumulate(xp[:, ::-1], axis=1)[:, ::-1].ravel()
+    return op(backward[:n - width + 1], forward[width - 1:n])
+
+
+def _window(x: np.ndarray, lo: int, hi: int, op) -> np.ndarray:
+    """out[j] = op (np.maximum or np.minimum) over x[j+lo .. j+hi]; past the end the signal
+    holds its last value."""
     n = len(x)
     hi = max(hi, lo)
-    width = hi - lo + 1
     padded = np.concatenate([x, np.full(hi + 1, x[-1])])
-    # scipy centres the window; origin -(width // 2) makes it start at the output index
-    out = running_filter(padded, size=width, mode="nearest", origin=-(width // 2))
-    return out[lo:lo + n]
+    return _sliding(padded, hi - lo + 1, op)[lo:lo + n]
 
 
 class SampledSignals(stl.Semantics):
@@ -60,14 +71,20 @@ class SampledSignals(stl.Semantics):
     """
 
     def __init__(self, positions: np.ndarray, dt: float, regions: dict,
-                 unknown_from: int | None = None, unknown_value: float = -np.inf):
+                 unknown_from: int | None = None, unknown_value: float = -np.inf,
+                 atoms: dict | None = None):
         self.positions, self.dt, self.regions = positions, dt, regions
         self.unknown_from, self.unknown_value = unknown_from, unknown_value
+        # (region, negated) -> its signal: shared by evaluations of the same positions
+        self.atoms = {} if atoms is None else atoms
 
     def atom(self, atom: stl.Atom) -> np.ndarray:
-        box = self.regions[atom.region]
-        rho = box_robustness(self.positions, box.lo, box.hi)
-        rho = -rho if atom.negated else rho
+        key = (atom.region, atom.negated)
+        if key not in self.atoms:
+            box = self.regions[atom.region]
+            rho = box_robustness(self.positions, box.lo, box.hi)
+            self.atoms[key] = -rho if atom.negated else rho
+        rho = self.atoms[key].copy()
         if self.unknown_from is not None:
             rho[self.unknown_from:] = self.unknown_value
         return rho
@@ -82,14 +99,11 @@ class SampledSignals(stl.Semantics):
         lo, hi = _grid_index(a, self.dt, True), _grid_index(b, self.dt, False)
         if hi < lo:      # a window narrower than the grid step holds no sample: never optimistic
             return np.full(len(value), -np.inf)
-        # (imported here: scipy.ndimage is 0.15 s of every command's start-up, stl-analyze's too)
-        from scipy.ndimage import maximum_filter1d
-        return _window(value, lo, hi, maximum_filter1d)
+        return _window(value, lo, hi, np.maximum)
 
     def always(self, a, b, value) -> np.ndarray:          # outward
         lo, hi = _grid_index(a, self.dt, False), _grid_index(b, self.dt, True)
-        from scipy.ndimage import minimum_filter1d
-        return _window(value, lo, hi, minimum_filter1d)
+        return _window(value, lo, hi, np.minimum)
 
     def until(self, a, b, left, right) -> np.ndarray:
         return _until(left, right, _grid_index(a, self.dt, True), _grid_index(b, self.dt, False))
@@ -136,11 +150,22 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
                       dt: float = DEFAULT_DT) -> tuple[float, float]:
     """(worst, best) robustness of phi at t0 over every continuation of a trajectory known up
     to t_now: worst > 0 means satisfied whatever happens next, best < 0 violated whatever."""
+    (worst, best), = robustness_bounds_along(phi, sample, regions, [t_now], t0, dt)
+    return worst, best
+
+
+def robustness_bounds_along(phi: stl.Formula, sample, regions: dict, t_nows, t0: float = 0.0,
+                            dt: float = DEFAULT_DT) -> np.ndarray:
+    """robustness_bounds at each of t_nows, (len(t_nows), 2): the trajectory sampled and its
+    atoms' signals computed once for all of them."""
     times = grid(t0, stl.time_bound(phi), dt)
-    unknown = int(np.searchsorted(times, t_now + 1e-9))
-    positions = sample(times)
-    return (float(signal(phi, positions, dt, regions, unknown, -np.inf)[0]),
-            float(signal(phi, positions, dt, regions, unknown, np.inf)[0]))
+    positions, atoms = sample(times), {}
+    out = np.empty((len(t_nows), 2))
+    for k, t_now in enumerate(t_nows):
+        unknown = int(np.searchsorted(times, t_now + 1e-9))
+        for j, fill in enumerate((-np.inf, np.inf)):
+            out[k, j] = phi.evaluate(SampledSignals(positions, dt, regions, unknown, fill, atoms))[0]
+    return out
 
 
 class _Ceiling(stl.Semantics):

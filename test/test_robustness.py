@@ -1,10 +1,11 @@
 """Exact robustness against hand-computed values, including interval edges."""
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from stl_planner import spec as stl
 from stl_planner.mission import Box
-from stl_planner.robustness import SampledTrajectory, box_robustness, robustness
+from stl_planner.robustness import SampledTrajectory, _window, box_robustness, robustness
 
 REGIONS = {"A": Box(np.array([1.0, 0.0]), np.array([2.0, 1.0])),
            "O": Box(np.array([0.0, 2.0]), np.array([1.0, 3.0]))}
@@ -69,6 +70,19 @@ def test_window_not_on_the_grid_is_never_optimistic():
     f = robustness(stl.parse("F[0,12.5] A"), line(), REGIONS, dt=1.0)
     g = robustness(stl.parse("G[12.5,18] A"), line(), REGIONS, dt=1.0)
     assert f == pytest.approx(0.2) and g == pytest.approx(0.2)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-5, 5) | st.just(-np.inf), min_size=1, max_size=40),
+       st.integers(0, 45), st.integers(0, 45))
+def test_window_is_the_extreme_over_every_window(values, lo, hi):
+    """The O(n) running filter against the plain definition: out[j] = max (min) of x[j+lo ..
+    j+hi], the signal held at its last value past the end."""
+    x = np.array(values)
+    held = lambda k: x[min(k, len(x) - 1)]
+    for op, reduce in ((np.maximum, max), (np.minimum, min)):
+        expected = [reduce(held(k) for k in range(j + lo, j + max(hi, lo) + 1)) for j in range(len(x))]
+        assert list(_window(x, lo, hi, op)) == expected
 
 
 CEILING_FORMULAS = ["A", "!O", "A & !O", "A | !O", "F[0,5] A & G[0,5] !O", "!O U[0,4] A",
