@@ -34,7 +34,8 @@ from .disturbances import DisturbanceConfig
 from .dynamics import rotation_matrix
 from .params import VehicleParams
 from .simulator import SimConfig, Simulator
-from ros_common.node import NodeWithoutPublisherEvents, naming_parameters, robot_scope, run_node
+from ros_common.naming import robot_scope
+from ros_common.node import NodeWithoutPublisherEvents, naming_parameters, run_node
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import time_parts, to_time
 

@@ -48,7 +48,8 @@ from .reference import Reference, check_reference, reference_from_cdr
 from .tracker import Tracker, TrackerConfig, VehicleState, vehicle_state
 from ros_common.boundary import MAX_START_RECORD_CHARS, Watchdog, mission_limits
 from ros_common.messages import poses_msg
-from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos, robot_scope,
+from ros_common.naming import robot_scope
+from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos,
                              run_node)
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import time_parts, to_seconds, to_time

@@ -16,13 +16,11 @@ from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .interrupts import sigint_held, take_held_sigint
+from .naming import DEFAULT_ROBOT_NAME, DEFAULT_WORLD_FRAME
 from .params import Spec, usage
 
 RCLError = _rclpy.RCLError
 
-# the vehicle of the default configuration (topics /cf1/...): every node's robot_name default
-DEFAULT_ROBOT_NAME = "cf1"
-DEFAULT_WORLD_FRAME = "world"
 _NAMING = "the node's topics and frames are created at start-up"
 
 
@@ -57,21 +55,6 @@ class NodeWithoutPublisherEvents(Node):
         if event_callbacks is None:
             event_callbacks = PublisherEventCallbacks(use_default_callbacks=False)
         return super().create_publisher(msg_type, topic, qos_profile, event_callbacks=event_callbacks, **kwargs)
-
-
-def robot_scope(node, robot_name: str) -> tuple[str, str]:
-    """(the vehicle's name, the prefix of its topics), relative to the node's namespace.
-
-    In the root namespace the topics are `<robot_name>/...` (the default cf1: /cf1/pose, as
-    always). In another namespace with robot_name at its default the topics are the namespace's
-    own (`__ns:=/cf2`: /cf2/pose) and the vehicle is named after the namespace's last part (cf2:
-    odometry child_frame_id, diagnostics names); a robot_name set to anything else is a
-    sub-namespace there (`__ns:=/swarm -p robot_name:=cf3`: /swarm/cf3/pose). The names stay
-    relative, so `-r pose:=...` style remapping applies; /clock and /diagnostics are absolute."""
-    namespace = node.get_namespace()
-    if namespace != "/" and robot_name == DEFAULT_ROBOT_NAME:
-        return namespace.rstrip("/").rsplit("/", 1)[-1], ""
-    return robot_name, f"{robot_name}/"
 
 
 class LastLine:

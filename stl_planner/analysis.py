@@ -39,7 +39,7 @@ import numpy as np
 
 from ros_common.stamps import to_seconds
 
-from ros_common.node import DEFAULT_ROBOT_NAME
+from ros_common.naming import DEFAULT_ROBOT_NAME
 
 from . import spec as stl
 from .boundary import verdict as verdict_of
@@ -392,16 +392,22 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def segment_replans(data: BagData, segment: Segment, name: str = DEFAULT_ROBOT_NAME) -> int:
+    """How many plans of this mission were accepted (in a bag without mission_seq: at least 1
+    if any reference was recorded)."""
+    seq = segment.seq
+    replans = sum(d.get("accepted") == "True" for _, d in diagnostics(data, "planner_node", name)
+                  if seq is None or d.get("mission_seq") == str(seq))
+    if seq is None:
+        replans = max(replans, len(data.get(f"/{name}/reference_trajectory")[:1]))
+    return replans
+
+
 def judge(data: BagData, segment: Segment, name: str = DEFAULT_ROBOT_NAME) -> dict:
     """The verdict on one mission from what was flown of it (see the module docstring)."""
     m = segment.mission
     bound = stl.time_bound(m.formula)
-    seq = segment.seq
-    planner = [d for _, d in diagnostics(data, "planner_node", name)
-               if seq is None or d.get("mission_seq") == str(seq)]
-    replans = sum(d.get("accepted") == "True" for d in planner)
-    if seq is None:
-        replans = max(replans, len(data.get(f"/{name}/reference_trajectory")[:1]))
+    replans = segment_replans(data, segment, name)
     out = {"mission": m.name, "verdict": "undecided", "satisfied": False, "robustness": None,
            "robustness_worst": None, "robustness_best": None, "time_bound_s": float(bound),
            "start_s": segment.start, "end_s": segment.end, "flight_time_s": 0.0,

@@ -16,7 +16,9 @@ Figures (PNG, matplotlib headless), after thesis Figures 5.6-5.9:
 It prints the verdict: satisfied or violated when the flown data settles it, else undecided
 (a flight that ended before the formula's time bound). After a mission switch, the mission
 flown last is judged from its own start (metrics.json lists every mission in `missions`).
-A run that ended before the first plan gets metrics.json and no figures.
+A run that ended before the first plan gets metrics.json and no figures. Where it can fork
+(a command: no ROS loaded) a second process draws the path and tracking figures beside the
+metrics (`beside`).
 """
 from __future__ import annotations
 
@@ -27,16 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ros_common.node import DEFAULT_ROBOT_NAME
+from ros_common.naming import DEFAULT_ROBOT_NAME
 
 from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
-                       last_segment, mission_from_bag, mission_start, read_bag, stamp_s,
-                       truncation_warning)
+                       mission_from_bag, mission_segments, mission_start, read_bag, segment_replans,
+                       stamp_s, truncation_warning)
 from .mission import MissionError, load_mission
-from .robustness import SampledTrajectory, robustness_bounds
+from .robustness import SampledTrajectory, robustness_bounds_along
 from ros_common.stamps import to_seconds
 
-from .ros_messages import region_roles
 
 
 def _plt():
@@ -117,25 +118,40 @@ def first_plan(data: BagData, name: str = DEFAULT_ROBOT_NAME):
 
 
 def first_plan_markers(data: BagData, name: str = DEFAULT_ROBOT_NAME):
+    """The first plan's control points and, per segment, the top-down outline of its hull (the
+    marker's own ring in 2D; the outline of its triangles' shadow in 3D)."""
     msgs = data.get(f"/{name}/stl_plan/markers")
     if not msgs:
         return np.zeros((0, 3)), []
     refs = recorded_references(data, name) if data.get(f"/{name}/reference_trajectory") else []
     start = mission_start(data, name)
     index = next((k for k, r in enumerate(refs) if r is not None and r.stamp >= start - 1e-6), 0)
-    points, hulls = np.zeros((0, 3)), []
+    points, outlines = np.zeros((0, 3)), []
     for m in msgs[min(index, len(msgs) - 1)][1].markers:
         pts = np.array([(p.x, p.y, p.z) for p in m.points])
         if m.ns == "control_points":
             points = pts
         elif m.ns == "segment_hulls" and len(pts):
-            hulls.append(pts)
-    return points, hulls
+            outline = pts[:, :2] if m.type == m.LINE_STRIP else _shadow(pts[:, :2])   # 2D: a ring
+            if outline is not None:
+                outlines.append(outline)
+    return points, outlines
+
+
+def _shadow(xy: np.ndarray):
+    """The convex outline of points in the plane, in order; None where they are flat (a
+    straight segment: nothing to fill)."""
+    from scipy.spatial import ConvexHull, QhullError    # 3D missions only: 0.2 s of start-up
+
+    try:
+        return xy[ConvexHull(xy).vertices]
+    except QhullError:
+        return None
 
 
 def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
-    roles = region_roles(mission)
+    roles = mission.region_roles()
     groups = max([g for r, g in roles.values() if r == "target"] + [0]) + 1
     times, flown = flown_trajectory(data, mission, name)
     first_xyz = first_plan(data, name).positions
@@ -148,17 +164,8 @@ def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
         c = _region_colour(role, g, groups)
         ax.add_patch(plt.Rectangle(box.lo[:2], *(box.hi[:2] - box.lo[:2]), color=c, alpha=0.35))
         ax.text(*box.center[:2], rname, ha="center", va="center", fontsize=8)
-    for h in hulls:
-        from scipy.spatial import ConvexHull
-
-        from scipy.spatial import QhullError
-
-        xy = h[:, :2]
-        try:
-            ring = ConvexHull(xy).vertices
-        except QhullError:      # a flat hull (a straight segment): nothing to fill
-            continue
-        ax.fill(xy[ring, 0], xy[ring, 1], color=(0.4, 0.4, 0.9), alpha=0.12, lw=0)
+    for outline in hulls:
+        ax.fill(outline[:, 0], outline[:, 1], color=(0.4, 0.4, 0.9), alpha=0.12, lw=0)
     ax.plot(first_xyz[:, 0], first_xyz[:, 1], "--", color="green", lw=1.2, label="first plan")
     if len(cps):
         ax.plot(cps[:, 0], cps[:, 1], "o", color="green", ms=4, label="its control points")
@@ -240,7 +247,7 @@ def robustness_over_time(data, mission, name=DEFAULT_ROBOT_NAME, step: float = 0
     times, pos = flown_trajectory(data, mission, name)
     flown = SampledTrajectory(times, pos)
     grid = np.arange(0.0, min(times[-1], mission.horizon) + 1e-9, step)
-    bounds = np.array([robustness_bounds(mission.formula, flown, mission.regions, t, dt=0.05) for t in grid])
+    bounds = robustness_bounds_along(mission.formula, flown, mission.regions, grid, dt=0.05)
     return grid, bounds
 
 
@@ -282,20 +289,89 @@ def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, wa
         if set(mission.regions) != flown_regions:
             raise BagError(f"{mission_file} does not match the mission recorded in {bag} "
                            f"(regions {sorted(mission.regions)} vs {sorted(flown_regions)})")
-    metrics = flight_metrics(data, mission if mission_file else None, name)
-    line = truncation_warning(data, metrics["missions"][-1].get("start_s"))
-    if line:
-        (warn or (lambda text: print(f"stl-analyze: {text}", file=sys.stderr)))(line)
+    judged = mission if mission_file else None
+    last = mission_segments(data, name, judged)[-1]
+    planned = segment_replans(data, last, name) > 0      # else metrics.json and no figures
+    drawn = last.mission if not mission_file else mission
     out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
     out.mkdir(parents=True, exist_ok=True)
-    if metrics["planned"]:
-        mission = last_segment(data, name).mission if not mission_file else mission
-        figure_path(data, mission, out, name)
-        figure_tracking(data, mission, out, name)
-        figure_solve_times(data, out, name)
-        figure_robustness(data, mission, out, name)
+
+    def metrics_and_the_last_figures():
+        metrics = flight_metrics(data, judged, name)
+        line = truncation_warning(data, metrics["missions"][-1].get("start_s"))
+        if line:
+            (warn or (lambda text: print(f"stl-analyze: {text}", file=sys.stderr)))(line)
+        if planned:
+            figure_solve_times(data, out, name)
+            figure_robustness(data, drawn, out, name)
+        return metrics
+
+    def the_flown_path_figures():
+        figure_path(data, drawn, out, name)
+        figure_tracking(data, drawn, out, name)
+
+    if planned:     # about half the drawing each (the metrics are the smaller part)
+        metrics = beside(the_flown_path_figures, metrics_and_the_last_figures)
+    else:
+        metrics = metrics_and_the_last_figures()
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     return metrics
+
+
+def beside(task, body):
+    """body() here while task() runs in a forked process: the figures are most of stl-analyze's
+    time, and a second core draws half of them beside the metrics. task's BagError or
+    MissionError is raised here as the same error once body is done (body's own errors first);
+    any other failure of task prints its traceback (in the child) and raises RuntimeError here.
+    Where fork is missing, or unsafe, task() runs after body(): with other Python threads, or
+    with ROS loaded (rclpy's threads, and DDS's once it is initialised, e.g. stl-analyze called
+    from a test or a node), whose locks a fork could copy held. numpy's BLAS threads are safe:
+    OpenBLAS mends its pool across a fork."""
+    import multiprocessing
+    import threading
+
+    if ("fork" not in multiprocessing.get_all_start_methods() or "rclpy" in sys.modules
+            or threading.active_count() > 1):
+        result = body()
+        task()
+        return result
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_report_to, args=(send, task), daemon=True)
+    child.start()
+    send.close()
+    try:
+        result = body()
+        try:
+            report = receive.recv()
+        except EOFError:     # the child died without a word (a traceback, or a signal)
+            report = ("crash", None)
+        child.join()
+    finally:
+        if child.is_alive():
+            child.terminate()
+            child.join()
+        receive.close()
+    if report is not None:
+        kind, message = report
+        if kind == "crash":
+            raise RuntimeError(f"stl-analyze: drawing the figures failed (exit code {child.exitcode})")
+        raise (BagError if kind == "bag" else MissionError)(message)
+    return result
+
+
+def _report_to(send, task):
+    """In the forked child: task(), then None or (kind, message) of a bad bag or mission."""
+    try:
+        task()
+    except BagError as err:
+        send.send(("bag", str(err)))
+    except MissionError as err:
+        send.send(("mission", str(err)))
+    except KeyboardInterrupt:
+        sys.exit(130)    # Ctrl-C reached the parent too: it reports it
+    else:
+        send.send(None)
 
 
 def verdict_line(r: dict, upper: bool = False) -> str:
@@ -356,7 +432,7 @@ def main(argv=None) -> int:
             return 0
         if len(args.bags) != 1:
             ap.error("give one bag, or --compare with several")
-        from .fleet import analyze_fleet, recorded_fleet
+        from .fleet_analysis import analyze_fleet, recorded_fleet
         fleet = recorded_fleet(args.bags[0])
         if fleet is not None:     # several vehicles: each one, and the distances between them
             if args.mission:

@@ -53,10 +53,8 @@ recorded poses, every pair at the same moments) with `min_separation_pair`/`_tim
 """
 from __future__ import annotations
 
-import json
 import math
 import re
-import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -71,7 +69,8 @@ from ros_common.node import NodeWithoutPublisherEvents, run_node
 from ros_common.params import ParameterError, Spec, declare
 
 from . import spec as stl
-from .analysis import BagData, flight_metrics, metric_topics, read_bag, stamp_s
+from .analysis import read_bag
+from .fleet_analysis import FLEET_INFO_TOPIC, fleet_metrics, fleet_topics, print_fleet_summary
 from .mission import Mission, MissionError, UniqueKeyLoader, load_mission, resolve_mission
 from .recorder import Recorder
 from .separation import DEFAULT_SEPARATION_M
@@ -83,10 +82,8 @@ MAX_VEHICLES = 16
 # where the planners run (stl-mission --planner-executor); not in threads: each would still share
 # this process's interpreter with every MPC and simulator
 FLEET_PLANNER_EXECUTORS = ("auto", "shared", "process")
-FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
 SIM_CLOCK = "sim_clock"                       # /<ns>/sim_clock: a fleet sim_node's own clock
 GATED_COMMAND = "fleet/cmd_vel_legacy"        # /<ns>/fleet/cmd_vel_legacy: lockstep commands let through
-VERDICT_ORDER = ("satisfied", "undecided", "violated")      # worst last
 
 
 class FleetError(ValueError):
@@ -281,191 +278,6 @@ def fleet_argument(value: str, mission_file=None, altitude_2d: float = 0.5) -> F
     if mission_file is not None:
         raise FleetError(f"--fleet {value}: a fleet file names every vehicle's mission; give no MISSION")
     return load_fleet(value, altitude_2d)
-
-
-# ---------------------------------------------------------------------------- judged from the bag
-def vehicle_poses(data: BagData, ns: str) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps [s] (increasing) and world positions (K, 3) of /<ns>/pose."""
-    poses = data.get(f"/{ns}/pose")
-    if not poses:
-        return np.zeros(0), np.zeros((0, 3))
-    t = np.array([stamp_s(m) for _, m in poses])
-    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
-    order = np.argsort(t, kind="stable")
-    return t[order], p[order]
-
-
-def min_separation(data: BagData, namespaces) -> tuple[float | None, tuple | None, float | None]:
-    """(the smallest distance between any two vehicles' recorded positions at the same moment,
-    that pair, that time [s]); each pair compared at both vehicles' pose stamps within the time
-    they both flew, the other one's position joined linearly between its samples. (None, None,
-    None) with fewer than two vehicles recorded."""
-    tracks = {ns: vehicle_poses(data, ns) for ns in namespaces}
-    tracks = {ns: tp for ns, tp in tracks.items() if len(tp[0])}
-    best, pair, when = math.inf, None, None
-    names = list(tracks)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            (ta, pa), (tb, pb) = tracks[a], tracks[b]
-            lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
-            if hi < lo:
-                continue
-            for (t1, p1), (t2, p2) in (((ta, pa), (tb, pb)), ((tb, pb), (ta, pa))):
-                keep = (t1 >= lo) & (t1 <= hi)
-                if not keep.any():
-                    continue
-                ts = t1[keep]
-                other = np.stack([np.interp(ts, t2, p2[:, j]) for j in range(3)], axis=1)
-                d = np.linalg.norm(p1[keep] - other, axis=1)
-                k = int(np.argmin(d))
-                if d[k] < best:
-                    best, pair, when = float(d[k]), (a, b), float(ts[k])
-    return (best, pair, when) if pair is not None else (None, None, None)
-
-
-def fleet_topics(namespaces) -> tuple[set, set]:
-    topics, first = set(), set()
-    for ns in namespaces:
-        t, f = metric_topics(ns)
-        topics |= t
-        first |= f
-    return topics | {FLEET_INFO_TOPIC}, first
-
-
-def _worst(values, pick=min):
-    values = [v for v in values if v is not None]
-    return pick(values) if values else None
-
-
-def combine(vehicles: list, name: str, separation_m: float, min_sep) -> dict:
-    """The fleet report from the vehicles' reports (see the module docstring)."""
-    d_min, pair, when = min_sep
-    separation_ok = None if d_min is None else bool(d_min >= separation_m)
-    verdict = max((v["verdict"] for v in vehicles), key=VERDICT_ORDER.index)
-    if separation_ok is False:
-        verdict = "violated"       # G (distance >= separation) broken: whatever comes next
-    first = vehicles[0]
-    report = {
-        "mission": name, "verdict": verdict,
-        "satisfied": all(v["satisfied"] for v in vehicles) and separation_ok is not False,
-        "robustness": _worst(v["robustness"] for v in vehicles),
-        "robustness_worst": _worst(v["robustness_worst"] for v in vehicles),
-        "robustness_best": _worst(v["robustness_best"] for v in vehicles),
-        "time_bound_s": _worst((v["time_bound_s"] for v in vehicles), max),
-        "min_obstacle_clearance": _worst(v["min_obstacle_clearance"] for v in vehicles),
-        "flight_time_s": _worst(v["flight_time_s"] for v in vehicles),
-        "planned": all(v["planned"] for v in vehicles),
-        "replans": sum(v["replans"] for v in vehicles),
-        "dropped_replans": sum(v["dropped_replans"] for v in vehicles),
-    }
-    for key in ("planner_solve_time_median_s", "planner_solve_time_p95_s", "planner_solve_time_max_s",
-                "mpc_solve_time_median_s", "mpc_solve_time_p95_s", "mpc_solve_time_max_s",
-                "mpc_tick_interval_p99_s", "mpc_tick_interval_max_s", "rms_tracking_error_m"):
-        report[key] = _worst((v.get(key) for v in vehicles), max)
-    for key in ("wall_time_s", "real_time_factor", "time_mode", "planner_executor", "disturbances",
-                "bag_truncated_after_s"):
-        report[key] = first.get(key)
-    report["missions"] = [{"namespace": v["namespace"], **m} for v in vehicles for m in v["missions"]]
-    notes = [f"{v['namespace']}: {v['note']}" for v in vehicles if v.get("note")]
-    if notes:
-        report["note"] = "; ".join(notes)
-    report.update({"separation_m": float(separation_m), "min_separation_m": d_min,
-                   "min_separation_pair": list(pair) if pair else None, "min_separation_time_s": when,
-                   "separation_ok": separation_ok, "vehicles": vehicles})
-    return report
-
-
-def fleet_metrics(data: BagData, namespaces, separation_m: float, name: str = "fleet",
-                  fallbacks: dict | None = None) -> dict:
-    """The fleet report from the recorded messages alone."""
-    vehicles = [{"namespace": ns, **flight_metrics(data, name=ns, fallback=(fallbacks or {}).get(ns))}
-                for ns in namespaces]
-    return combine(vehicles, name, separation_m, min_separation(data, namespaces))
-
-
-def bag_topics(path) -> set:
-    """The topics of a bag, from its metadata.yaml or its MCAP summary, without reading messages
-    (empty if neither is there: a bag cut short)."""
-    path = Path(path)
-    root = path if path.is_dir() else path.parent
-    meta = root / "metadata.yaml"
-    if meta.exists():
-        try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            return {t["topic_metadata"]["name"] for t in info.get("topics_with_message_count", [])}
-        except (OSError, yaml.YAMLError, KeyError, TypeError):
-            pass
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
-    topics = set()
-    for mcap in ([path] if path.is_file() else sorted(root.glob("*.mcap"))):
-        try:
-            with open(mcap, "rb") as handle:
-                summary = make_reader(handle).get_summary()
-        except (OSError, McapError):
-            continue
-        if summary is not None:
-            topics |= {c.topic for c in summary.channels.values()}
-    return topics
-
-
-def recorded_fleet(path) -> dict | None:
-    """The fleet recorded in a bag ({"name", "namespaces", "separation_m"}), or None for a bag of
-    one vehicle: a bag stl-mission --fleet wrote (its FLEET_INFO_TOPIC), or one with the
-    mission_active topic of several namespaces (e.g. ros2 bag record of fleet.launch.py;
-    separation_m is then planner_node's default)."""
-    topics = bag_topics(path)
-    if FLEET_INFO_TOPIC in topics:
-        info = read_bag(path, {FLEET_INFO_TOPIC}).get(FLEET_INFO_TOPIC)
-        if info:
-            return json.loads(info[-1][1].data)
-    namespaces = sorted(t.split("/")[1] for t in topics
-                        if t.count("/") == 3 and t.endswith("/stl_plan/mission_active"))
-    if len(namespaces) < 2:
-        return None
-    root = Path(path) if Path(path).is_dir() else Path(path).parent
-    return {"name": root.name, "namespaces": namespaces, "separation_m": DEFAULT_SEPARATION_M}
-
-
-def print_fleet_summary(r: dict, out=None):
-    from .analyze import verdict_line
-    from .mission_runner import print_summary
-
-    out = out or sys.stdout
-    print_summary({**r, "missions": []}, out)
-    d = r["min_separation_m"]
-    if d is None:
-        print(f"  separation: - (fewer than two vehicles recorded), required {r['separation_m']:g} m", file=out)
-    else:
-        print(f"  separation: min {d:.3f} m between {' and '.join(r['min_separation_pair'])} at "
-              f"{r['min_separation_time_s']:.2f} s (required {r['separation_m']:g} m: "
-              f"{'ok' if r['separation_ok'] else 'VIOLATED'})", file=out)
-    for v in r["vehicles"]:
-        print(f"  {v['namespace']}: {verdict_line(v)}; {v['replans']} replans, min obstacle clearance "
-              f"{'-' if v['min_obstacle_clearance'] is None else format(v['min_obstacle_clearance'], '.3f') + ' m'}",
-              file=out)
-
-
-def analyze_fleet(bag, out=None, fleet: dict | None = None, stream=None) -> dict:
-    """stl-analyze of a fleet bag: each vehicle's figures and metrics.json in <out>/<namespace>,
-    the fleet's metrics.json (fleet_metrics) in <out>; the fleet report. The bag is read once per
-    vehicle (analyze.analyze) and once for the fleet."""
-    from .analyze import analyze
-
-    fleet = fleet or recorded_fleet(bag)
-    out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
-    for ns in fleet["namespaces"]:
-        analyze(bag, None, out / ns, name=ns)
-    topics, first = fleet_topics(fleet["namespaces"])
-    metrics = fleet_metrics(read_bag(bag, topics, first), fleet["namespaces"], fleet["separation_m"],
-                            fleet.get("name", "fleet"))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
-    print_fleet_summary(metrics, stream)
-    print(f"  each vehicle's figures and metrics.json in {out}/<namespace>, the fleet's metrics.json in {out}",
-          file=stream or sys.stdout)
-    return metrics
 
 
 # ---------------------------------------------------------------------------- ROS: the flight

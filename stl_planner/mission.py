@@ -90,6 +90,22 @@ class Mission:
     def region(self, name: str) -> Box:
         return self.regions[name]
 
+    def region_roles(self) -> dict:
+        """region -> ('obstacle', None) | ('target', group index: one per part of the formula's
+        conjunction) | ('other', None), for colouring the regions (RViz markers, stl-analyze)."""
+        roles = {name: ("other", None) for name in self.regions}
+        rest, avoid = stl.split_avoidance(self.fragment)
+        for task in avoid:
+            for at in stl.atoms(task.state):
+                roles[at.region] = ("obstacle", None)
+        if rest is not None:
+            parts = rest.operands("&")
+            for g, part in enumerate(parts):
+                for at in stl.atoms(part.to_formula()):
+                    if not at.negated and roles[at.region][0] == "other":
+                        roles[at.region] = ("target", g)
+        return roles
+
     def to_dict(self) -> dict:
         return {
             "name": self.name, "horizon": self.horizon, "start": self.start.tolist(),

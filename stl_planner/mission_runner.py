@@ -62,7 +62,8 @@ from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
 from .recorder import Recorder
 from ros_common.interrupts import InterruptFlag
-from ros_common.node import DEFAULT_ROBOT_NAME, NodeWithoutPublisherEvents, shutdown
+from ros_common.naming import DEFAULT_ROBOT_NAME
+from ros_common.node import NodeWithoutPublisherEvents, shutdown
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}

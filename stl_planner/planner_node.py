@@ -66,7 +66,8 @@ from visualization_msgs.msg import MarkerArray
 
 from ros_common.boundary import Watchdog
 from ros_common.interrupts import sigint_pending
-from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos, robot_scope,
+from ros_common.naming import robot_scope
+from ros_common.node import (LastLine, NodeWithoutPublisherEvents, naming_parameters, reference_qos,
                              run_node)
 from ros_common.params import Spec, changed, check_set, declare
 from ros_common.stamps import to_seconds, to_time

@@ -23,7 +23,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from ros_common.node import DEFAULT_ROBOT_NAME, NodeWithoutPublisherEvents
+from ros_common.naming import DEFAULT_ROBOT_NAME
+from ros_common.node import NodeWithoutPublisherEvents
 
 # topic name (with {name} for the robot) -> message type
 RECORDED_TOPICS = {

@@ -16,7 +16,6 @@ from rclpy.serialization import deserialize_message
 from ros_common.messages import poses_msg
 from ros_common.stamps import time_parts, to_seconds
 
-from . import spec as stl
 from .boundary import Rejected
 from .splines import hull_halfwidths
 
@@ -105,22 +104,6 @@ def path_msg(plan, t_from: float, mission_start: float, frame: str, altitude: fl
     return poses_msg(mission_start + t_from, frame, mission_start + times, p)
 
 
-def region_roles(mission) -> dict:
-    """region -> ('obstacle', None) | ('target', group index) | ('other', None)."""
-    roles = {name: ("other", None) for name in mission.regions}
-    rest, avoid = stl.split_avoidance(mission.fragment)
-    for task in avoid:
-        for at in stl.atoms(task.state):
-            roles[at.region] = ("obstacle", None)
-    if rest is not None:
-        parts = rest.operands("&")
-        for g, part in enumerate(parts):
-            for at in stl.atoms(part.to_formula()):
-                if not at.negated and roles[at.region][0] == "other":
-                    roles[at.region] = ("target", g)
-    return roles
-
-
 def _colour(r, g, b, a) -> ColorRGBA:
     return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
 
@@ -137,7 +120,7 @@ def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
     clear = Marker(action=Marker.DELETEALL)
     clear.header.frame_id = frame
     out.markers.append(clear)
-    roles = region_roles(mission)
+    roles = mission.region_roles()
     groups = max([g for role, g in roles.values() if role == "target"] + [0]) + 1
     for i, (name, box) in enumerate(mission.regions.items()):
         role, g = roles[name]

@@ -30,6 +30,68 @@ def test_analysis_reproduces_the_mission_report_exactly(short_flight, tmp_path, 
     assert "satisfied" in capsys.readouterr().out
 
 
+@pytest.mark.timeout(120)
+def test_stl_analyze_as_a_command_draws_the_same_beside_its_metrics(short_flight, tmp_path):
+    """As a command (no ROS loaded) stl-analyze draws half the figures in a forked process: the
+    same metrics.json and figures as in this process, where ROS is loaded and all is drawn here."""
+    import subprocess
+    import sys
+
+    bag, _, _ = short_flight
+    here, there = tmp_path / "here", tmp_path / "there"
+    assert cli.main([str(bag), "--out", str(here)]) == 0
+    done = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(there)],
+                          capture_output=True, text=True, timeout=100)
+    assert done.returncode == 0, done.stderr
+    assert "satisfied" in done.stdout and not done.stderr
+    assert json.loads((there / "metrics.json").read_text()) == json.loads((here / "metrics.json").read_text())
+    for name in ("path.png", "tracking.png", "solve_times.png", "robustness.png"):
+        assert (there / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+BESIDE = """
+import os, sys
+from pathlib import Path
+from stl_planner import analyze, fleet_analysis
+from stl_planner.analysis import BagError
+assert "rclpy" not in sys.modules, "stl-analyze loads ROS"
+out = Path(sys.argv[1])
+def where():
+    (out / "pid").write_text(str(os.getpid()))
+assert analyze.beside(where, lambda: 42) == 42
+assert int((out / "pid").read_text()) != os.getpid(), "not forked"
+def bad():
+    raise BagError("no messages on /cf1/pose")
+def bug():
+    raise TypeError("a bug")
+def body_fails():
+    raise BagError("the metrics' error")
+for task, body, expected, text in ((bad, lambda: 1, BagError, "no messages on /cf1/pose"),
+                                   (bug, lambda: 1, RuntimeError, "drawing the figures failed"),
+                                   (bad, body_fails, BagError, "the metrics' error")):
+    try:
+        analyze.beside(task, body)
+    except expected as err:
+        assert text in str(err), err
+    else:
+        raise AssertionError(f"{task.__name__}: no {expected.__name__}")
+print("ok")
+"""
+
+
+@pytest.mark.timeout(60)
+def test_what_goes_wrong_in_the_forked_figures_comes_back(tmp_path):
+    """beside(): the task runs in another process; its bad-bag error is raised again here (after
+    the body's own, which comes first), a bug in it (its traceback printed there) as RuntimeError."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", BESIDE, str(tmp_path)], capture_output=True, text=True,
+                          timeout=50)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+    assert "TypeError: a bug" in done.stderr          # the child's traceback, once
+
+
 def test_replay_calls_only_a_reader_error_a_bad_bag(short_flight, tmp_path, monkeypatch):
     """stl-replay's reader turned every exception into "cannot read the bag", a bug in the
     loop too; now only what the bag readers raise for a file that is not a complete bag."""

@@ -189,7 +189,8 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     from rosutil import domain_id
     from stl_planner.analysis import read_bag
     from stl_planner.analyze import main as analyze_main
-    from stl_planner.fleet import FLEET_INFO_TOPIC, fleet_topics, min_separation, run_fleet
+    from stl_planner.fleet import run_fleet
+    from stl_planner.fleet_analysis import FLEET_INFO_TOPIC, fleet_topics, min_separation
 
     fleet = load_fleet(write_swap(tmp_path))
     bag = tmp_path / "bag"
@@ -208,7 +209,7 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     assert pair == ("cf1", "cf2") and d >= fleet.separation_m
     assert result["min_separation_m"] == pytest.approx(d) and result["separation_ok"]
     # their paths did cross: cf1 starts west of cf2 and got east of it
-    from stl_planner.fleet import vehicle_poses
+    from stl_planner.fleet_analysis import vehicle_poses
     (t1, p1), (t2, p2) = vehicle_poses(data, "cf1"), vehicle_poses(data, "cf2")
     ahead = p1[:, 0] - np.stack([np.interp(t1, t2, p2[:, j]) for j in range(3)], axis=1)[:, 0]
     assert ahead[0] < -1.5 and ahead.max() > 1.0
