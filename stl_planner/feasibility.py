@@ -7,11 +7,16 @@ and says why:
 * a start outside every region that a top-level `G[0,b] (R1 | R2 | ...)` keeps the vehicle in;
 * a target that a top-level `F[a,b] T` (a <= b_stay) needs, outside the part of that union
   connected to the start: the vehicle cannot leave its connected component of the union
-  without leaving the union (boxes connect where their interiors overlap).
+  without leaving the union (boxes connect where their interiors overlap);
+* a top-level `F[a,b] T` (or a disjunction of them) whose every target lies inside obstacles
+  that always-avoid conjuncts forbid throughout [a, b] (`F[0,10] A & G[0,10] !A`): being
+  strictly inside T there means being inside one of those closed boxes.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from itertools import product
 
 from . import spec as stl
 
@@ -42,6 +47,36 @@ def _component(names: list, regions: dict, seeds: list) -> set:
                 reached.add(other)
                 todo.append(other)
     return reached
+
+
+def _covered(box, covers: list) -> bool:
+    """Does the union of the closed boxes `covers` contain every interior point of `box`? The
+    boxes' faces cut `box` into cells each of which lies wholly inside or outside every cover,
+    so the cells' centres decide."""
+    if not covers:
+        return False
+    lo, hi = np.array([c.lo for c in covers]), np.array([c.hi for c in covers])
+    cuts = [np.unique(np.clip(np.concatenate([[box.lo[j], box.hi[j]], lo[:, j], hi[:, j]]), box.lo[j], box.hi[j]))
+            for j in range(len(box.lo))]
+    centres = np.array(list(product(*[(c[1:] + c[:-1]) / 2 for c in cuts])))
+    inside = np.all((centres[:, None, :] >= lo) & (centres[:, None, :] <= hi), axis=2)
+    return bool(inside.any(axis=1).all())
+
+
+def _unreachable_targets(task, avoids: list, regions: dict) -> str | None:
+    """Why every alternative of `task` (reach tasks of positive atoms) is in forbidden space
+    throughout its window, or None."""
+    covering = []
+    for alt in task.operands("|"):
+        wanted = _positive_atoms(alt.state) if isinstance(alt, stl.ReachTask) else None
+        if wanted is None:
+            return None
+        forbidden = list(dict.fromkeys(atom.region for avoid in avoids if avoid.a <= alt.a and alt.b <= avoid.b
+                                       for atom in stl.atoms(avoid.state)))
+        if not all(_covered(regions[w], [regions[o] for o in forbidden]) for w in wanted):
+            return None
+        covering.append(f"{', '.join(wanted)} in {', '.join(forbidden)}")
+    return f"{task} cannot be met: its targets lie inside obstacles it must avoid then ({'; '.join(covering)})"
 
 
 def refusal(mission, start) -> str | None:
@@ -81,4 +116,9 @@ def refusal(mission, start) -> str | None:
                     return (f"{task} cannot be met: {stay} keeps the vehicle in {', '.join(sorted(reachable))} "
                             f"(the regions connected to the start), and none of them overlaps "
                             f"{', '.join(dict.fromkeys(targets))}")
+    avoids = [task for task in conjuncts if stl.is_avoidance(task)]
+    for task in conjuncts:
+        reason = _unreachable_targets(task, avoids, regions) if avoids else None
+        if reason is not None:
+            return reason
     return None
