@@ -72,3 +72,12 @@ def test_covered_means_every_interior_point_is_in_a_cover(box, covers, seed):
         assert in_some.all()
     covers_whole = [Box(box.lo - 0.1, box.hi + 0.1)]
     assert _covered(box, covers + covers_whole)
+
+
+def test_no_random_mission_is_refused():
+    """Every random mission has a witness trajectory that satisfies it: no refusal may prove it
+    infeasible (a refusal that is not sound would show here)."""
+    from stl_planner.random_missions import FAMILIES, generate_batch
+
+    for rm in generate_batch(100, 3, tuple(FAMILIES) + ("stopover",)):
+        assert refusal(rm.mission, rm.mission.start) is None, rm.mission.name
