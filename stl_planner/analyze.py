@@ -39,7 +39,6 @@ from .robustness import SampledTrajectory, robustness_bounds_along
 from ros_common.stamps import to_seconds
 
 
-
 def _plt():
     import matplotlib
 

@@ -67,7 +67,8 @@ class SampledSignals(stl.Semantics):
 
     unknown_from: grid index from which the trajectory is not known yet; every atom is then taken
     as `unknown_value` there: with -inf a positive result means "satisfied whatever happens
-    next", with +inf a negative one means "violated whatever happens next".
+    next", with +inf a negative one means "violated whatever happens next". atoms: the atoms'
+    signals on these positions, shared by evaluations that differ only in what is unknown.
     """
 
     def __init__(self, positions: np.ndarray, dt: float, regions: dict,
@@ -75,7 +76,6 @@ class SampledSignals(stl.Semantics):
                  atoms: dict | None = None):
         self.positions, self.dt, self.regions = positions, dt, regions
         self.unknown_from, self.unknown_value = unknown_from, unknown_value
-        # (region, negated) -> its signal: shared by evaluations of the same positions
         self.atoms = {} if atoms is None else atoms
 
     def atom(self, atom: stl.Atom) -> np.ndarray:
@@ -151,7 +151,7 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
     """(worst, best) robustness of phi at t0 over every continuation of a trajectory known up
     to t_now: worst > 0 means satisfied whatever happens next, best < 0 violated whatever."""
     (worst, best), = robustness_bounds_along(phi, sample, regions, [t_now], t0, dt)
-    return worst, best
+    return float(worst), float(best)
 
 
 def robustness_bounds_along(phi: stl.Formula, sample, regions: dict, t_nows, t0: float = 0.0,
