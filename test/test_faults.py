@@ -685,11 +685,14 @@ def test_mpc_refuses_absurd_references_and_keeps_the_last_good_one():
             wait_for(lambda: mpc.tracker.reference is not None, 10, "the good reference")
             good = mpc.tracker.reference
             far = Time(sec=now.sec + int(68 * 365.25 * 86400), nanosec=0)
+            # the bad odometry first, refused before the references are sent: two topics' messages
+            # reach the node in no set order, and the last rejection named below must be a reference's
+            probe.send_odom((math.nan, 0.0, 0.5))
+            wait_for(lambda: mpc.rejected_odometry == 1, 10, "the odometry's rejection")
             for msg in [_trajectory_msg(now, (0, 0, 0.5), (1e6, 1e6, 1e6)), _trajectory_msg(far, (0, 0, 0.5), (0.5, 0, 0.5)),
                         _trajectory_msg(now, (0, 0, 0.5), (0.5, 0, 0.5), transforms=False),
                         _trajectory_msg(now, (0, 0, 0.5), (math.nan, 0, 0.5))]:
                 probe.ref.publish(msg)
-            probe.send_odom((math.nan, 0.0, 0.5))
             wait_for(lambda: mpc.rejected_references == 4 and mpc.rejected_odometry == 1, 10, "the rejections")
             assert mpc.tracker.reference is good
             wait_for(lambda: any(m.startswith("reference rejected") for m in probe.messages("mpc_node")), 10,
