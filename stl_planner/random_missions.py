@@ -530,15 +530,8 @@ def _check_seed(seed) -> int:
     return int(seed)
 
 
-def seed_argument(text: str) -> int:
-    """argparse type of a command line's --seed: a non-negative whole number."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {value}")
-    return value
+# argparse type of a command line's --seed (stl-bench's too)
+seed_argument = whole_number_argument("seed", 0, "a non-negative whole number")
 
 
 def generate(family: str, seed: int) -> RandomMission:

@@ -154,7 +154,7 @@ def test_a_negative_seed_is_a_usage_error_before_any_mission_is_made(monkeypatch
     with pytest.raises(SystemExit) as exit_:
         bench.main(["--random", "2", "--seed", "-1"])
     assert exit_.value.code == 2
-    assert "--seed: seed must be a non-negative integer, got -1" in capsys.readouterr().err
+    assert "--seed: seed must be >= 0, got -1" in capsys.readouterr().err
 
 
 def test_repeated_list_options_add_up_and_random_takes_one_spline_and_mode(tmp_path, capsys):

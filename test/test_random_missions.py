@@ -196,8 +196,8 @@ def test_describe_is_one_line(missions):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--seed", "-1"], "seed must be a non-negative integer, got -1"),
-    (["--seed", "1.5"], "seed must be a non-negative integer, got '1.5'"),
+    (["--seed", "-1"], "seed must be >= 0, got -1"),
+    (["--seed", "1.5"], "expected a non-negative whole number, got '1.5'"),
     (["--count", "0"], "count must be >= 1, got 0"),
     (["--count", "-4"], "count must be >= 1, got -4"),
 ])
