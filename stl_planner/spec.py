@@ -489,6 +489,13 @@ class ReachHoldTask(TemporalTask):
         return self.a, self.b, self.tau
 
 
+# More revisits than this and a recurrence G[a,b] F[0,tau] s is planned as the hold G[a+tau,b] s
+# that implies it (any t in [a,b] has t' = min(t + tau, b) in [t, t+tau]): a spline of at most 40 points cannot make them, and the relaxation's windows
+# (4 per tau) and the first stage's revisits grow without bound as tau shrinks (G[10,12]
+# F[0,0.001] s: 8,000 windows, minutes to build). The exact monitor still judges the formula.
+DENSE_RECURRENCE_REVISITS = 16
+
+
 @dataclass(frozen=True)
 class RecurTask(TemporalTask):
     """G[a,b] F[0,tau] s"""
@@ -497,11 +504,18 @@ class RecurTask(TemporalTask):
     def to_formula(self) -> Formula:
         return Always(self.a, self.b, Eventually(0.0, self.tau, self.state), self.pos)
 
+    @property
+    def dense(self) -> bool:
+        return self.b - self.a > DENSE_RECURRENCE_REVISITS * self.tau
+
+    def implied_hold(self) -> HoldTask:
+        return HoldTask(self.a + self.tau, self.b, self.state, pos=self.pos)
+
     def encode(self, encoding):
-        return encoding.recur(self)
+        return encoding.always(self.implied_hold()) if self.dense else encoding.recur(self)
 
     def visit(self):
-        return self.a, self.b + self.tau, -self.tau / 2
+        return self.implied_hold().visit() if self.dense else (self.a, self.b + self.tau, -self.tau / 2)
 
 
 @dataclass(frozen=True)

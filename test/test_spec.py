@@ -1,6 +1,8 @@
+import numpy as np
 import pytest
 
 from stl_planner import spec as stl
+from stl_planner.mission import Box
 
 
 def test_precedence_and_atoms():
@@ -67,6 +69,25 @@ def test_a_zero_width_inner_operator_is_a_shift():
     assert (recur.kind, recur.a, recur.b) == ("G", 2, 12)
     reach_hold = stl.normalize(stl.parse("F[1,5] G[3,3] A"))
     assert (reach_hold.kind, reach_hold.a, reach_hold.b) == ("F", 4, 8)
+
+
+def test_a_dense_recurrence_is_planned_as_the_hold_that_implies_it():
+    """G[10,12] F[0,0.001] A asks for a visit every millisecond: 8,000 windows of the relaxation
+    and as many revisits in the first stage took minutes to build. More revisits than
+    DENSE_RECURRENCE_REVISITS and the planner asks for G[10.001,12] A, which implies it."""
+    from stl_planner.robustness import SampledTrajectory, robustness
+
+    dense = stl.normalize(stl.parse("G[10,12] F[0,0.001] A"))
+    hold = dense.implied_hold()
+    assert dense.dense and (hold.kind, hold.a, hold.b) == ("G", 10.001, 12)
+    assert dense.visit() == hold.visit()
+    assert not stl.normalize(stl.parse("G[20,40] F[0,20] A")).dense      # persistent surveillance's
+    # the hold implies the recurrence: a trajectory in A over [a + tau, b] only (sampled at 1 ms)
+    regions = {"A": Box(np.array([1.0, 0.0]), np.array([2.0, 1.0]))}
+    times = np.array([0.0, 10.0, 10.001, 12.0, 12.001, 20.0])
+    inside, out = [1.5, 0.5], [3.0, 0.5]
+    traj = SampledTrajectory(times, np.array([out, out, inside, inside, out, out]))
+    assert robustness(dense.to_formula(), traj, regions, dt=0.001) > 0
 
 
 def test_normalize_state_formula_and_bare_atom():
