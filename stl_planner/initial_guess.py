@@ -467,9 +467,18 @@ class GuessBuilder:
         return now + need
 
     def _cycle(self, goals: list, now, N):
-        """G[a,b] F[0,tau]: keep visiting the regions round-robin until the last window closes."""
+        """G[a,b] F[0,tau]: keep visiting the regions round-robin until the last window closes;
+        at one region (or several with one centre), stay there: each leg to where the tour already
+        is took no time, so the round-robin filled every point up to N with the same visit
+        (G[0,5] F[0,2] A: N = 29, G[10.5,11] F[0,1] A: 40)."""
         end = max(g.b for g in goals)
+        centres = [g.box.center for g in goals]
         i = 0
         while now < end and len(self.pts) < N:
-            now = self._go(goals[i % len(goals)].box.center, now)
+            target = centres[i % len(centres)]
             i += 1
+            if np.array_equal(target, self.pts[-1]):
+                if all(np.array_equal(c, target) for c in centres):
+                    break        # hovering here from now on visits it as often as asked
+                continue
+            now = self._go(target, now)

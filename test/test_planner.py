@@ -718,3 +718,23 @@ spec: "{spec}"
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.4
 
+
+def test_a_recurrence_of_one_region_needs_one_visit_then_a_hover():
+    """G[3,8] F[0,2] A: the first stage's round-robin of revisits went from A's centre to A's
+    centre in no time, adding points until N = 40 (3.2 s to a plan); one visit, then hovering
+    there, is the plan (N = 4)."""
+    m = mission_from_yaml("""
+name: one_region
+horizon: 25
+start: [0, 0]
+workspace: {min: [-1, -1], max: [6, 6]}
+limits: {velocity: 1.0, acceleration: 0.5}
+regions:
+  A: {min: [1, 1], max: [2, 2]}
+spec: "G[3,8] F[0,2] A"
+""")
+    planner = SplinePlanner(m, options_for(m))
+    assert planner.N <= 6
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.4
+
