@@ -14,9 +14,9 @@ and says why:
 """
 from __future__ import annotations
 
-import numpy as np
-
 from itertools import product
+
+import numpy as np
 
 from . import spec as stl
 

@@ -490,9 +490,10 @@ class ReachHoldTask(TemporalTask):
 
 
 # More revisits than this and a recurrence G[a,b] F[0,tau] s is planned as the hold G[a+tau,b] s
-# that implies it (any t in [a,b] has t' = min(t + tau, b) in [t, t+tau]): a spline of at most 40 points cannot make them, and the relaxation's windows
-# (4 per tau) and the first stage's revisits grow without bound as tau shrinks (G[10,12]
-# F[0,0.001] s: 8,000 windows, minutes to build). The exact monitor still judges the formula.
+# that implies it (any t in [a,b] has t' = min(t + tau, b) in [t, t+tau]): a spline of at most
+# 40 points cannot make them, and the relaxation's windows (4 per tau) and the first stage's
+# revisits grow without bound as tau shrinks (G[10,12] F[0,0.001] s: 8,000 windows, minutes to
+# build). The exact monitor still judges the formula.
 DENSE_RECURRENCE_REVISITS = 16
 
 
