@@ -18,14 +18,15 @@ REGIONS = """
 """
 
 
-def mission(spec, start=(0.0, 0.0)):
+def mission(spec, start=(0.0, 0.0), horizon=10, regions=REGIONS):
+    """A 2D mission in [-1, 5]^2 with stlpy's limits (test_planner and test_formula_fuzz too)."""
     return mission_from_yaml(f"""
 name: m
-horizon: 10
+horizon: {horizon}
 start: [{start[0]}, {start[1]}]
 workspace: {{min: [-1, -1], max: [5, 5]}}
 limits: {{velocity: 1.0, acceleration: 0.5}}
-regions:{REGIONS}
+regions:{regions}
 spec: "{spec}"
 """)
 

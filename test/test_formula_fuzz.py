@@ -3,11 +3,12 @@ parser accepts builds an NLP of bounded size and is planned without an exception
 a zero-width inner operator's ZeroDivisionError, a dense recurrence's 8,000 windows and a
 one-region recurrence that filled N up to 40."""
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from stl_planner import spec as stl
-from stl_planner.mission import MissionError, mission_from_yaml
+from stl_planner.mission import MissionError
 from stl_planner.planner import N_MAX, SplinePlanner, options_for
+from test_feasibility import mission
 
 TIMES = st.sampled_from([0, 0.5, 1, 2, 3.3, 5, 10])
 WIDTHS = st.sampled_from([0, 0.001, 0.5, 1, 2, 5])
@@ -35,26 +36,20 @@ FORMULAS = st.lists(tasks(), min_size=1, max_size=3).flatmap(
     lambda parts: st.sampled_from([" & ", " | "]).map(lambda op: op.join(parts)))
 
 
-def mission(spec: str):
-    return mission_from_yaml(f"""
-name: fuzz
-horizon: 25
-start: [0, 0]
-workspace: {{min: [-1, -1], max: [6, 6]}}
-limits: {{velocity: 1.0, acceleration: 0.5}}
-regions:
-  A: {{min: [1, 1], max: [2, 2]}}
-  B: {{min: [3, 0], max: [4, 1]}}
-  O: {{min: [1.5, 3], max: [2.5, 4]}}
-spec: "{spec}"
-""")
+REGIONS = """
+  A: {min: [1, 1], max: [2, 2]}
+  B: {min: [3, 0], max: [4, 1]}
+  O: {min: [1.5, 3], max: [2.5, 4]}
+"""
 
 
 @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(FORMULAS)
+@example("G[0,10] F[0,0] !A & F[5,10] B")          # the ones it found, always tried
+@example("G[3,8] F[0,2] A")
 def test_every_accepted_formula_builds_a_bounded_nlp_and_is_planned(spec):
     try:
-        m = mission(spec)
+        m = mission(spec, horizon=25, regions=REGIONS)
     except (MissionError, stl.SpecError):
         return                      # refused with its reason: what the parser tests check
     planner = SplinePlanner(m, options_for(m, max_iter=30))

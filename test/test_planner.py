@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from stl_planner.bench import THESIS
-from stl_planner.mission import load_mission, mission_from_dict, mission_from_yaml, missions_dir
+from stl_planner.mission import load_mission, mission_from_dict, missions_dir
 from stl_planner.planner import PlannerOptions, SplinePlanner, options_for
 from stl_planner.robustness import robustness
 from stl_planner.splines import CatmullRomSpline, HermiteSpline, RestToRestSpline
@@ -701,18 +701,9 @@ def test_a_cold_solve_ends_between_its_nlp_solves_when_asked(monkeypatch):
 def test_a_dense_recurrence_builds_the_nlp_of_its_implied_hold():
     """G[0,20] F[0,0.01] A: the NLP of G[0.01,20] A (before, 8,000 windows of the relaxation),
     and a vehicle that starts in A plans to stay there."""
-    def mission(spec):
-        return mission_from_yaml(f"""
-name: dense
-horizon: 25
-start: [1.5, 1.5]
-workspace: {{min: [-1, -1], max: [6, 6]}}
-limits: {{velocity: 1.0, acceleration: 0.5}}
-regions:
-  A: {{min: [1, 1], max: [2, 2]}}
-spec: "{spec}"
-""")
-    dense, hold = mission("G[0,20] F[0,0.01] A"), mission("G[0.01,20] A")
+    from test_feasibility import mission as box_mission
+
+    dense, hold = (box_mission(spec, start=(1.5, 1.5), horizon=25) for spec in ("G[0,20] F[0,0.01] A", "G[0.01,20] A"))
     planner = SplinePlanner(dense, options_for(dense))
     assert planner.n_g == SplinePlanner(hold, options_for(hold)).n_g
     plan = planner.solve()
@@ -723,18 +714,10 @@ def test_a_recurrence_of_one_region_needs_one_visit_then_a_hover():
     """G[3,8] F[0,2] A: the first stage's round-robin of revisits went from A's centre to A's
     centre in no time, adding points until N = 40 (3.2 s to a plan); one visit, then hovering
     there, is the plan (N = 4)."""
-    m = mission_from_yaml("""
-name: one_region
-horizon: 25
-start: [0, 0]
-workspace: {min: [-1, -1], max: [6, 6]}
-limits: {velocity: 1.0, acceleration: 0.5}
-regions:
-  A: {min: [1, 1], max: [2, 2]}
-spec: "G[3,8] F[0,2] A"
-""")
+    from test_feasibility import mission as box_mission
+
+    m = box_mission("G[3,8] F[0,2] A", horizon=25)
     planner = SplinePlanner(m, options_for(m))
     assert planner.N <= 6
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.4
-
