@@ -34,6 +34,7 @@ class Goal:
 
 
 MAX_ALTERNATIVES = 16   # alternatives of one group the first stage may choose from
+MIN_STAY_S = 0.2        # the shortest a stay becomes when the tour runs late (`fitted_holds`)
 DWELL_START_AFTER_S = 0.25   # a dwell's start variable, this long after its arrival (or opening)
 
 
@@ -277,7 +278,7 @@ class GuessBuilder:
         every goal is due at the horizon (N 10 -> 11, 91 -> 257 ms; measured once).
         """
         start = np.asarray(start, float)
-        wanted = [g for g in self.wanted(skip) if any(goal.dwell >= 0 for alt in self.groups[g] for goal in alt)]
+        wanted = self.wanted(skip)
         frontier = self._beam(start, t0, wanted, beam, budget, lambda t: np.inf)
         if frontier and frontier[0][3] < 0:
             retry = self._beam(start, t0, wanted, beam, budget, lambda t: self._missed_by(t, wanted))
@@ -348,17 +349,26 @@ class GuessBuilder:
 
     def _extend(self, order, here, now, worst, guards, alt):
         self.guards = guards
+        cycled = any(goal.dwell < 0 for g, a in order[:-1] for goal in self.groups[g][a])
         for goal in alt:
-            if goal.dwell < 0:
-                continue
+            if goal.dwell < 0 and cycled:
+                continue          # (build's round-robin of every recurrence in the tour has it)
             waypoints = self.shortest_path(here, goal.box.center)
             if waypoints is None:        # walled in (e.g. a door whose key is not visited yet)
                 self.guards = ()
                 return None
             legs = zip([here] + waypoints[:-1], waypoints)
             now += sum(self.seg_time(a, b) for a, b in legs)
-            now = max(now, goal.a + 0.5) + max(goal.dwell, 0.0)
-            worst = min(worst, goal.b - (now - max(goal.dwell, 0.0)))
+            if goal.dwell < 0:
+                # the recurrences take turns from here until the last of their windows closes
+                # (build's _cycle): first visit due a + tau, leave tau/2 after the last opens
+                worst = min(worst, goal.a - 2 * goal.dwell - now)
+                recurrences = [x for g, a in order for x in self.groups[g][a] if x.dwell < 0]
+                now = max(now, max(x.b + x.dwell for x in recurrences))
+                cycled = True
+            else:
+                now = max(now, goal.a + 0.5) + goal.dwell
+                worst = min(worst, goal.b - (now - goal.dwell))
             here = goal.box.center
             guards = tuple(g for g in guards if all(g is not x for x in goal.guards))
         self.guards = ()
@@ -373,20 +383,22 @@ class GuessBuilder:
         """
         self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
         self.arrival_point: dict = {}    # task index -> (the point its visit arrives at, the window's opening)
+        self.holds: dict = {}            # point index -> seconds its segment's stay may give back (`fitted_holds`)
         now = t0
         order = self.greedy_order(start, last_groups, skip) if order is None else order
         self.guards = tuple(gd for g, a in order for goal in self.groups[g][a] for gd in goal.guards)
-        cyclic = []
-        for k, (g, a) in enumerate(order):
-            alt = self.groups[g][a]
-            for goal in alt:
-                if goal.dwell < 0:
-                    cyclic.append(goal)
-                else:
-                    now = self._visit(goal, now, final=(k == len(order) - 1 and goal is alt[-1]))
-                    self.guards = tuple(x for x in self.guards if all(x is not y for y in goal.guards))
-        if cyclic:
-            self._cycle(cyclic, now, N)
+        goals = [goal for g, a in order for goal in self.groups[g][a]]
+        cycled = False
+        for i, goal in enumerate(goals):
+            final = all(later.dwell < 0 for later in goals[i + 1:])    # no visit after this goal
+            if goal.dwell >= 0:
+                now = self._visit(goal, now, final=final and (cycled or i == len(goals) - 1))
+                self.guards = tuple(x for x in self.guards if all(x is not y for y in goal.guards))
+            elif not cycled:
+                # the tour's recurrences take turns from where the first of them stands in it
+                # until their last window closes; the goals after them wait
+                now = self._cycle([later for later in goals[i:] if later.dwell < 0], now, N, final)
+                cycled = True
         self.guards = ()
         self.needed = len(self.pts)
         pts, stay = self.pts[:N], self.stay[:N]
@@ -398,14 +410,32 @@ class GuessBuilder:
             pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
             stay.insert(i + 1, 0.0)
             self.arrival_point = {task: (k + (k > i), a) for task, (k, a) in self.arrival_point.items()}
+            self.holds = {k + (k > i): seconds for k, seconds in self.holds.items()}
         while len(pts) < N:       # spare points hover at the end
             pts.append(pts[-1] + 1e-3 * (len(pts) % 2))
             stay.append(0.0)
         self.arrival_point = {task: (min(k, N - 1), a) for task, (k, a) in self.arrival_point.items()}
+        self.holds = {k: seconds for k, seconds in self.holds.items() if k < N}
         points = np.clip(np.array(pts), self.ws_lo, self.ws_hi)
         points[0] = start
         durs = np.array([max(self.seg_time(points[i], points[i + 1]), stay[i + 1]) for i in range(N - 1)])
         return points, durs, self.aux
+
+    def fitted_holds(self, planned, fitted) -> np.ndarray:
+        """The last build's segment durations `fitted` to the limits (stretched from `planned`,
+        its own clock), with each stay that waits for an absolute time (a window to open, a hold
+        or the recurrences' windows to close) shortened by as much as the tour now runs late
+        there: the first stage's clock is optimistic about legs from rest (2.1 s to A, 4.0 s fitted),
+        and a stay of the planned length then pushed every later goal back (F[0,4] G[0,6] A &
+        F[0,15] B: B after the deadline). A dwell's own length is never shortened."""
+        fitted = np.array(fitted, float)
+        for point in sorted(self.holds):
+            k = point - 1                 # the segment that ends at the point
+            late = float(np.sum(fitted[:k]) - np.sum(planned[:k]))
+            cut = min(late, self.holds[point], fitted[k] - MIN_STAY_S)
+            if cut > 0:
+                fitted[k] -= cut
+        return fitted
 
     def retimed_aux(self, times) -> dict:
         """The last build's auxiliary start times for the control points' times `times` (the
@@ -445,32 +475,54 @@ class GuessBuilder:
             self.arrival_point[goal.task] = (len(self.pts) - 1, goal.a)
         if final:                      # the hover after the last point does the dwelling
             return now + dwell
-        need = wait + dwell
+        # a dwell's start variable follows its arrival: only the wait is tied to the clock
+        return self._stay(goal.box, now, wait + dwell, wait if task.has_start_variable else wait + dwell)
+
+    def _stay(self, box: Box, now, need, until_clock: float) -> float:
+        """Stay `need` seconds in `box`, where the tour has just arrived; the last
+        `until_clock` of them only wait for an absolute time (`fitted_holds`)."""
         if need <= 0:
             return now
         if self.spline == "rest_to_rest":
             self.pts.append(self.pts[-1] + 1e-3)   # stay: a second point in the region, its duration is free
             self.stay.append(need)
+            self.holds[len(self.pts) - 1] = until_clock
             return now + need
         if self.free_timing:
             # brake, then hold: a long segment right after the arrival would keep the arrival
             # speed as its tangent and bulge out of the region; a short braking segment first
-            # leaves the holding segment with near-zero tangents at both ends
+            # leaves the hold a near-zero tangent there. The braking is time in the region too
+            # (G[4,20] A & F[0,25] B: holding `need` after braking left A at 23 s, too late for
+            # B, and the plan from there missed B).
             brake = self.m.limits.velocity / self.m.limits.acceleration
-            self.pts += [self.pts[-1] + 1e-3, self.pts[-1] + 2e-3]
-            self.stay += [brake, need]
-            return now + brake + need
-        extra = self.dwell_points(goal.box, need)
+            if need <= 3 * brake:
+                self.pts += [self.pts[-1] + 1e-3, self.pts[-1] + 2e-3]
+                self.stay += [brake, max(need - brake, 0.0)]
+                self.holds[len(self.pts) - 1] = min(until_clock, need - brake)
+                return now + max(brake, need)
+            # A long hold also takes the next leg's speed as its end tangent ((2.46): about the
+            # leg's length over its duration) and bulges back by ~0.15 x that x the hold's
+            # duration (0.66 m for 12.5 s before a 4 s leg: F[0,5] G[0,14] A & F[0,25] B): a
+            # short segment to pull away leaves it near zero at that end too. Not for short holds:
+            # the extra point made stlpy_either_or's 5 s dwell slower (130 -> 2,800 ms, rho
+            # 0.492 -> 0.422; measured once)
+            self.pts += [self.pts[-1] + 1e-3, self.pts[-1] + 2e-3, self.pts[-1] + 3e-3]
+            self.stay += [brake, need - 2 * brake, brake]
+            self.holds[len(self.pts) - 2] = min(until_clock, need - 2 * brake)
+            return now + need
+        extra = self.dwell_points(box, need)
         self.pts[-1] = extra[0]       # the centre we headed for becomes the zig-zag's entry
         self.pts.extend(extra[1:])
         self.stay.extend([0.0] * (len(extra) - 1))
         return now + need
 
-    def _cycle(self, goals: list, now, N):
+    def _cycle(self, goals: list, now, N, final: bool) -> float:
         """G[a,b] F[0,tau]: keep visiting the regions round-robin until the last window closes;
         at one region (or several with one centre), stay there: each leg to where the tour already
         is took no time, so the round-robin filled every point up to N with the same visit
-        (G[0,5] F[0,2] A: N = 29, G[10.5,11] F[0,1] A: 40)."""
+        (G[0,5] F[0,2] A: N = 29, G[10.5,11] F[0,1] A: 40). The hover after the last point
+        does that staying when no visit follows (`final`); else the tour leaves half a window
+        after the last one opens (dwell = -tau/2). Returns the time it leaves."""
         end = max(g.b for g in goals)
         centres = [g.box.center for g in goals]
         i = 0
@@ -479,6 +531,10 @@ class GuessBuilder:
             i += 1
             if np.array_equal(target, self.pts[-1]):
                 if all(np.array_equal(c, target) for c in centres):
-                    break        # hovering here from now on visits it as often as asked
+                    if final:
+                        break    # hovering here from now on visits it as often as asked
+                    leave = max(g.b + g.dwell for g in goals)
+                    return self._stay(goals[0].box, now, leave - now, leave - now)
                 continue
             now = self._go(target, now)
+        return now

@@ -56,6 +56,7 @@ FEASIBILITY_TOL = 1e-6    # summed constraint violation below which an iterate c
 # with its status), except an interrupted solve (Ctrl-C), whose iterate is never used
 INTERRUPTED = ("User_Requested_Stop",)
 NOT_SATISFYING = "not_satisfying"   # a verified plan's status: feasible, exact robustness <= 0
+FIRST_STAGE = "first_stage"   # the solver_status of a plan that is its first stage's start, unpolished
 SAFETY_PENALTY = 1000.0  # objective cost per metre of elastic safety slack (planner._build)
 # Cold solves try IPOPT's barrier-parameter oracles in turn, each with an iteration cap, until
 # a plan is ok: the default "quality-function" keeps the thesis missions' robustness but runs
@@ -610,7 +611,11 @@ class SplinePlanner:
         Timing.scale_guess)."""
         if not self.timing.has_duration_variables:
             return durations
-        return self.timing.scale_guess(points, np.asarray(durations, float), self._start_velocity(p))
+        v0 = self._start_velocity(p)
+        fitted = self.timing.scale_guess(points, np.asarray(durations, float), v0)
+        # the stays that wait for a time given back where the fitted legs run late; the
+        # neighbours' tangents change with them, so fitted to the limits once more
+        return self.timing.scale_guess(points, self.guess.fitted_holds(durations, fitted), v0)
 
     def _retimed(self, durations, t0: float, aux: dict) -> dict:
         """The guess's start variables on its fitted clock (durations: the control points' time
@@ -827,7 +832,29 @@ class SplinePlanner:
                     break
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
+        if verify and not best.ok:
+            best = self._satisfying_start(starts[:self.opt.first_stage_polish], p, first_duration) or best
         return best, spent
+
+    def _satisfying_start(self, starts, p, first_duration) -> "Plan | None":
+        """The most robust of the primal starts that is itself an ok plan, if polishing made
+        every one of them worse: IPOPT's barrier steps can leave a satisfying start for a
+        KKT point that misses the formula (F[0,5] G[0,14] A & F[0,25] B: from its first
+        stage's tour at exact rho 0.45 both oracles stopped at -0.73, Solve_Succeeded). Its
+        solver_status is FIRST_STAGE: no IPOPT solve made it."""
+        best = None
+        for x_start in starts:
+            p_start, x_start = self._with_reference(p, x_start, first_duration)
+            p_start = self._with_peers(p_start, x_start)
+            # (the exact verdict, not the smooth rho: that plans deadlines early, and a start
+            # that meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
+            plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
+            plan.repaired = False
+            plan._warm = {"x": x_start, "lam_x": np.zeros(self._lbx.size), "lam_g": np.zeros(self.n_g),
+                          "nlp": self._nlp_shape}
+            if plan.ok and (best is None or plan.robustness > best.robustness):
+                best = plan
+        return best
 
     def _rest_legs_retry(self, best: Plan, p, args) -> Plan:
         """The last try of a verified cold solve whose every candidate and fallback failed, with

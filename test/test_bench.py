@@ -95,13 +95,24 @@ def test_bench_no_refine_returns_the_free_timing_plan(tmp_path, missions_path):
     assert rows[False]["robustness"] > rows[True]["robustness"] > 0
 
 
-def test_a_rows_N_is_its_plans_when_a_fallback_with_more_points_gave_it():
-    """sequenced:3082055100 is solved by the more-points fallback (test_planner): the row's N
+def test_a_rows_N_is_its_plans_when_a_fallback_with_more_points_gave_it(monkeypatch, missions_path):
+    """A plan from the more-points fallback (here: every polish of the planner's own NLP is made
+    to miss the formula; sequenced:3082055100 was such a mission until 23 December): the row's N
     was the first planner's, not the returned plan's."""
-    from stl_planner.random_missions import generate
+    from stl_planner.mission import load_mission
 
-    m = generate("sequenced", 3082055100).mission
-    row = bench.bench_row(m, "sequenced", "catmull_rom", "robust", None, 1)
+    m = load_mission(missions_path / "many_target_25.yaml")
+    real = bench.SplinePlanner._polish
+
+    def polish(self, *args, **kwargs):
+        best, spent = real(self, *args, **kwargs)
+        if self.fall_back:            # the planner itself, not its fallbacks
+            best.status = "not_satisfying"
+        return best, spent
+
+    monkeypatch.setattr(bench.SplinePlanner, "_polish", polish)
+    monkeypatch.setattr(bench.SplinePlanner, "_rest_legs_retry", lambda self, best, p, args: best)
+    row = bench.bench_row(m, "many_target_25", "catmull_rom", "robust", None, 1)
     assert row["status"] == "ok"
     assert row["N"] == len(row["control_points"]) == len(row["times"])
     assert row["N"] == bench.SplinePlanner(m, bench.options_for(m)).N + 3

@@ -528,20 +528,60 @@ def test_random_stopover_missions_are_satisfied_within_the_limits():
         assert ok, (rm.seed, v, a)
 
 
-def test_a_late_guess_that_a_squeeze_brings_to_the_edge_of_the_formula_starts_squeezed(monkeypatch):
-    """stlpy_either_or (T = 20): every tour's guess, stretched into the limits, takes 21-24.5 s
-    and no squeeze makes one meet the formula; the tour through T2 at 0.8 of its time misses
-    it by 0.012 (smooth robustness; -2.98 unsqueezed). It starts first now, and IPOPT's first
-    oracle finds an ok plan from it. Before, the T1 tour started unsqueezed: both oracles ran
-    into their iteration caps (60 + 300) before the next tour gave the plan."""
-    from stl_planner.planner import SQUEEZE_NEAR
+@pytest.mark.parametrize("seed", [None, 3941510019])
+def test_random_patrol_missions_are_satisfied_within_the_limits(seed):
+    """The patrol family (a hold or a recurrence between other goals, conjuncts in a random
+    order): the first three of `stl-bench --random 3 --seed 0 --family patrol`, and
+    patrol:3941510019 (`G[13,21] F[0,3] P & F[0,47] G & G[0,47] !O1`), which failed until 23
+    December (-0.744: every recurrence was toured after every other goal)."""
+    from stl_planner.random_missions import generate, generate_batch
+
+    batch = generate_batch(3, 0, families=("patrol",)) if seed is None else [generate("patrol", seed)]
+    for rm in batch:
+        m = rm.mission
+        plan = SplinePlanner(m, options_for(m)).solve()
+        assert plan.ok and plan.robustness > 0, (rm.seed, plan.status, plan.robustness)
+        ok, (v, a) = _limits_hold(m, plan)
+        assert ok, (rm.seed, v, a)
+
+
+def test_a_late_guess_starts_squeezed_only_where_a_squeeze_meets_or_nearly_meets_the_formula(monkeypatch):
+    """SplinePlanner._squeezed on stlpy_either_or's first tour timed at 25 s of the 20 left, with
+    a stand-in smooth robustness c - (its duration): the first squeeze that meets the formula
+    (0.9 x 25 s, then 0.8, none below SQUEEZE_FLOOR of the time left); else the nearest, if
+    within SQUEEZE_NEAR of it; else the guess as it was. (Until 23 December either-or's own
+    guesses were late and its tour through T2 started at 0.8 of its time, 0.012 short of the
+    formula; since the braking counts as part of its dwell its first guess meets the formula
+    unsqueezed: the next test.)"""
+    from stl_planner.planner import SQUEEZE_FLOOR, SQUEEZE_NEAR
 
     m = mission("stlpy_either_or")
     planner = SplinePlanner(m, options_for(m))
     p = planner._params(np.asarray(m.start, float), 0.0)
-    first = planner._guesses(p)[0]
-    assert -SQUEEZE_NEAR < float(planner._rho(first, p)) <= 0
-    assert float(np.sum(first[planner._duration_slice()])) <= m.horizon
+    start = np.asarray(m.start, float)
+    pts, durs, aux = planner.guess.build(start, 0.0, planner.N, order=planner.guess.tours(start, 0.0)[0])
+    durs = durs * 25.0 / np.sum(durs)
+    assert 0.8 * 25.0 >= SQUEEZE_FLOOR * m.horizon > 0.7 * 25.0
+    x = planner._pack(pts, durs, aux, p)
+    total = lambda x: float(np.sum(x[planner._duration_slice()]))
+    for c, factor in ((20.05, 0.8), (22.6, 0.9), (20.0 - 0.5 * SQUEEZE_NEAR, 0.8), (20.0 - 2 * SQUEEZE_NEAR, None)):
+        monkeypatch.setattr(planner, "_rho", lambda x, p, c=c: c - total(x))
+        squeezed, rho = planner._squeezed(pts, durs, aux, p, x, c - 25.0)
+        if factor is None:
+            assert squeezed is x and rho == c - 25.0
+        else:
+            assert total(squeezed) == pytest.approx(factor * 25.0) and rho == pytest.approx(c - factor * 25.0)
+
+
+def test_either_or_is_planned_from_its_first_guess_by_the_first_oracle(monkeypatch):
+    """stlpy_either_or (T = 20): the first guess meets the formula (squeezed, by the first
+    factor of GUESS_SQUEEZES that does), and IPOPT's first oracle finds an ok plan from it
+    (before 23 December no squeeze of a guess met the formula, and the best came within 0.012
+    of it)."""
+    m = mission("stlpy_either_or")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    assert float(planner._rho(planner._guesses(p)[0], p)) > 0
     runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0, plan.status
@@ -612,19 +652,31 @@ def test_a_guess_keeps_its_dwell_start_on_the_clock_its_durations_were_fitted_to
     assert plan.ok and plan.robustness > 0.3, plan.status
 
 
-def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too():
-    """sequenced:3082055100 (random family, seed 1 batch of 800): at automatic N and at N + 3
-    (the more-points fallback) its first three guesses end in local optima that miss two
-    windows, and the free-tangent fallback does too (rho -0.105); polishing up to four
-    candidates, the more-points fallback's fourth is solved (rho 0.218)."""
-    from stl_planner.random_missions import generate
-
-    m = generate("sequenced", 3082055100).mission
+def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too(monkeypatch):
+    """Up to four candidates are polished, stopping at the first ok plan (3 until 15 December:
+    sequenced:3082055100 missed two windows from its first three, at automatic N and N + 3, and
+    was solved from the fourth at N + 3; since 23 December it is solved at once). Here every
+    solve from the first three starts is made to fail."""
+    m = mission("many_target_25")
     planner = SplinePlanner(m, options_for(m))
     assert planner.opt.first_stage_polish == 4
+    starts = planner._guesses(planner._params(np.asarray(m.start, float), 0.0))
+    assert len(starts) >= 4
+    polished = []
+    real = planner._run
+
+    def run(solver, p, args, verify=True, **kwargs):
+        index = next(i for i, x in enumerate(starts) if np.array_equal(x, args["x0"]))
+        polished.append(index)
+        if index < 3:
+            return planner._failed(p[:planner.d], 0.0, "solver_error: made to fail")
+        return real(solver, p, args, verify, **kwargs)
+
+    monkeypatch.setattr(planner, "_run", run)
+    monkeypatch.setattr(planner, "_satisfying_start", lambda *args: None)
     plan = planner.solve()
-    assert plan.ok and plan.robustness > 0.1, (plan.status, plan.robustness)
-    assert len(plan.times) == planner._fallbacks["more points"].N
+    assert plan.ok and plan.robustness > 0
+    assert sorted(set(polished)) == [0, 1, 2, 3] and not planner._fallbacks
 
 
 def test_the_first_stage_keeps_tours_that_take_an_early_deadline_first():
@@ -721,3 +773,71 @@ def test_a_recurrence_of_one_region_needs_one_visit_then_a_hover():
     assert planner.N <= 6
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.4
+
+
+@pytest.mark.parametrize("spec, horizon", [
+    # the first stage held A for 16.5 s after braking 2 s, left at 23 s and missed B (-0.076)
+    ("G[4,20] A & F[0,25] B", 26),
+    # every recurrence was planned after every other goal: B first, then A after its first
+    # window had closed (-0.487)
+    ("F[0,14] B & G[4,8] F[0,1] A", 15),
+    # the fitted legs from rest ran 2.4 s late and the hold kept its length: B after its
+    # deadline (-0.126); now the hold gives that time back, and the start, 0.17 by the exact
+    # monitor, is the plan when polishing fails
+    ("F[0,23] B & G[3,16] A", 24),
+])
+def test_a_hold_or_recurrence_then_a_reach_is_planned_in_that_order(spec, horizon):
+    from test_feasibility import mission as box_mission
+
+    m = box_mission(spec, horizon=horizon)
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert plan.ok and plan.robustness > 0, (plan.status, plan.robustness)
+
+
+def test_the_first_stage_tour_visits_a_recurrence_before_a_later_deadline():
+    """F[0,14] B & G[4,8] F[0,1] A: the best tour stays at A through its windows (leaving tau/2
+    after the last opens, 8.5 s), then goes to B."""
+    from test_feasibility import mission as box_mission
+
+    m = box_mission("F[0,14] B & G[4,8] F[0,1] A", horizon=15)
+    planner = SplinePlanner(m, options_for(m))
+    guess = planner.guess
+    start = np.asarray(m.start, float)
+    best = guess.tours(start, 0.0)[0]
+    assert [g for g, _ in best] == [1, 0]
+    points, durations, _ = guess.build(start, 0.0, planner.N, order=best)
+    times = np.concatenate([[0.0], np.cumsum(durations)])
+    A, B = m.regions["A"], m.regions["B"]
+    inside = lambda q, box: bool(np.all(q >= box.lo) and np.all(q <= box.hi))
+    in_A = [i for i, q in enumerate(points) if inside(q, A)]
+    at_B = next(i for i, q in enumerate(points) if inside(q, B))
+    assert in_A and max(in_A) < at_B and times[max(in_A)] >= 8.5
+
+
+def test_the_first_stage_guess_of_a_long_hold_stays_in_its_region():
+    """F[0,5] G[0,14] A & F[0,25] B: the 12.5 s hold segment took the leg to B's speed as its
+    end tangent and bulged 0.66 m back out of A (the guess's exact rho -0.16); a short segment to
+    pull away keeps it inside (0.45)."""
+    from test_feasibility import mission as box_mission
+
+    m = box_mission("F[0,5] G[0,14] A & F[0,25] B", horizon=26)
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    x = planner._guesses(p)[0]
+    assert robustness(m.formula, planner._spline_of(x, p), m.regions, 0.0, 0.01) > 0.3
+
+
+def test_a_satisfying_start_is_kept_when_every_polish_misses_the_formula(monkeypatch):
+    """IPOPT can leave a satisfying start for a KKT point that misses the formula (from the
+    guess above, both oracles stopped at -0.73, Solve_Succeeded): then the start itself is the
+    plan, and no fallback planner is built for it."""
+    from test_feasibility import mission as box_mission
+    from stl_planner.planner import FIRST_STAGE
+
+    m = box_mission("F[0,5] G[0,14] A & F[0,25] B", horizon=26)
+    planner = SplinePlanner(m, options_for(m, refine=False))
+    monkeypatch.setattr(planner, "_run", lambda solver, p, args, verify=True, **kw:
+                        planner._failed(p[:planner.d], 0.0, "solver_error: made to fail"))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.3 and plan.solver_status == FIRST_STAGE
+    assert not planner._fallbacks
