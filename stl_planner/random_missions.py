@@ -4,7 +4,7 @@
     python -m stl_planner.random_missions --family sequenced --seed 7 --yaml   # one document
     python -m stl_planner.random_missions --count 30 --seed 0 --out DIR  # DIR/<name>.yaml
 
-Five families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
+Six families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy's benchmarks
 (1 m/s, 0.5 m/s^2 per axis), at most 10 targets:
 
 * multitarget: k = 2..4 groups of m = 1..3 targets, 1-3 obstacles: reach one target of every
@@ -20,6 +20,10 @@ Five families of 2D missions in a 10 m x 10 m workspace with the limits of stlpy
 * stopover (only when named: `--family stopover`; not in a default batch): 1-2 stopovers, each
   a dwell `F[0,d] (G[0,w] S_1 | G[0,w] S_2)` of w = 2-5 s in one of 1-2 regions, then a goal
   `F[0,T] G`, 1-3 obstacles: stlpy's either-or in general, a dwell in the middle of the mission.
+* patrol (only when named): a watch over a region P from a to b, the hold `G[a,b] P` or the
+  recurrence `G[a,b] F[0,tau] P` (tau = 1-3 s), then a goal `F[0,T] G`, perhaps a first visit
+  `F[0,d] E` before the watch, 1-2 obstacles; the conjuncts in a random order. The witness
+  stays at P's centre from PATROL_MARGIN before a to PATROL_MARGIN after b.
 
 Every mission comes with a *witness*: a rest-to-rest minimum-jerk spline that satisfies it within
 the limits, checked with the exact monitor (robustness.py), so a planner that fails on one of
@@ -60,7 +64,7 @@ from .splines import RestToRestSpline
 
 FAMILIES = ("multitarget", "sequenced", "obstacle_field", "doors")
 # families only a --family names: a batch of the default FAMILIES stays the batch it was
-EXTRA_FAMILIES = ("stopover",)
+EXTRA_FAMILIES = ("stopover", "patrol")
 ALL_FAMILIES = FAMILIES + EXTRA_FAMILIES
 
 # stlpy benchmark settings
@@ -87,6 +91,7 @@ TIME_STEP = 0.01              # witness segment durations are rounded up to this
 MAX_ATTEMPTS = 200
 PLACE_TRIES = 300             # rejection-sampling tries per box
 STOPOVER_MARGIN = 1.0         # the stopover witness stays this much longer than the dwell
+PATROL_MARGIN = 1.0           # the patrol witness arrives this much before the watch and leaves this much after
 
 
 @dataclass(frozen=True)
@@ -518,8 +523,48 @@ def _stopover(rng):
     return start, regions, " & ".join(parts + _avoid(obs_names, T)), T, np.array(points), np.array(times)
 
 
+def _patrol(rng):
+    """A watch over P (a hold or a recurrence) between other goals: see the module docstring."""
+    n_obs = int(rng.integers(1, 2, endpoint=True))
+    first = bool(rng.integers(0, 1, endpoint=True))
+    recurrence = bool(rng.integers(0, 1, endpoint=True))
+    start = _draw_start(rng)
+    obstacles = _place_obstacles(rng, n_obs, start)
+    regions: dict[str, Box] = {}
+    for name in (["E"] if first else []) + ["P", "G"]:
+        regions[name] = _place(lambda: _uniform_box(rng, TARGET_SIZE),
+                               lambda b: _target_ok(b, start, obstacles, regions.values()))
+    points, times = [np.asarray(start, float)], [0.0]
+
+    def go(name):
+        leg_points, leg_times, _ = _witness_path(points[-1], obstacles, [regions[name].center])
+        points.extend(leg_points[1:])
+        times.extend(_r(times[-1] + t) for t in leg_times[1:])
+
+    parts = []
+    if first:
+        go("E")
+        parts.append(f"F[0,{_fmt(math.ceil(times[-1] + rng.uniform(1.0, 3.0)))}] E")
+    go("P")
+    a = float(math.ceil(times[-1] + PATROL_MARGIN + rng.uniform(0.0, 3.0)))
+    b = a + float(rng.integers(3, 12, endpoint=True))
+    points.append(points[-1].copy())                          # stay: a segment of no length
+    times.append(_r(b + PATROL_MARGIN))
+    go("G")
+    T = _horizon(rng, times[-1])
+    if recurrence:
+        parts.append(f"G[{_fmt(a)},{_fmt(b)}] F[0,{_fmt(int(rng.integers(1, 3, endpoint=True)))}] P")
+    else:
+        parts.append(f"G[{_fmt(a)},{_fmt(b)}] P")
+    parts.append(f"F[0,{_fmt(T)}] G")
+    parts = [parts[i] for i in rng.permutation(len(parts))]
+    obs_names = [f"O{i}" for i in range(1, n_obs + 1)]
+    regions = dict(zip(obs_names, obstacles)) | regions
+    return start, regions, " & ".join(parts + _avoid(obs_names, T)), T, np.array(points), np.array(times)
+
+
 _BUILDERS = {"multitarget": _multitarget, "sequenced": _sequenced, "obstacle_field": _obstacle_field,
-             "doors": _doors, "stopover": _stopover}
+             "doors": _doors, "stopover": _stopover, "patrol": _patrol}
 
 
 # --------------------------------------------------------------------------- public API

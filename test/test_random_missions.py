@@ -134,10 +134,24 @@ def test_family_shapes(missions):
         assert len(stays) == len(groups) and np.all(stays >= 2 + rmod.STOPOVER_MARGIN - 1e-9)
         shapes.add((len(groups), len(stops) // len(groups)))
     assert len(shapes) > 2
+    kinds = set()
+    for rm in missions["patrol"]:
+        obstacles, others = _split(rm)
+        assert set(others) in ({"P", "G"}, {"E", "P", "G"}) and 1 <= len(obstacles) <= 2
+        tasks = stl.fragment_tasks(rm.mission.fragment)
+        (watch,) = [t for t in tasks if str(t.state) == "P"]
+        assert watch.kind in ("G", "GF") and 3 <= watch.b - watch.a <= 12
+        # the witness stays at P's centre from PATROL_MARGIN before the watch to after it
+        stays = np.flatnonzero(np.all(np.diff(rm.witness.points, axis=0) == 0, axis=1))
+        (k,) = stays
+        assert rm.witness.times[k] <= watch.a - rmod.PATROL_MARGIN + 1e-9
+        assert rm.witness.times[k + 1] == pytest.approx(watch.b + rmod.PATROL_MARGIN)
+        kinds.add((watch.kind, "E" in others, rm.document["spec"].startswith("G[0")))
+    assert {kind for kind, *_ in kinds} == {"G", "GF"} and {first for _, first, _ in kinds} == {True, False}
 
 
 def test_a_default_batch_has_no_extra_family():
-    assert "stopover" in ALL_FAMILIES and "stopover" not in FAMILIES
+    assert {"stopover", "patrol"} <= set(ALL_FAMILIES) and not {"stopover", "patrol"} & set(FAMILIES)
     assert {rm.family for rm in generate_batch(10, 0)} == set(FAMILIES)
     assert {rm.family for rm in generate_batch(3, 0, families=("stopover",))} == {"stopover"}
 
