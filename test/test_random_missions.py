@@ -146,8 +146,8 @@ def test_family_shapes(missions):
         (k,) = stays
         assert rm.witness.times[k] <= watch.a - rmod.PATROL_MARGIN + 1e-9
         assert rm.witness.times[k + 1] == pytest.approx(watch.b + rmod.PATROL_MARGIN)
-        kinds.add((watch.kind, "E" in others, rm.document["spec"].startswith("G[0")))
-    assert {kind for kind, *_ in kinds} == {"G", "GF"} and {first for _, first, _ in kinds} == {True, False}
+        kinds.add((watch.kind, "E" in others))
+    assert {kind for kind, _ in kinds} == {"G", "GF"} and {first for _, first in kinds} == {True, False}
 
 
 def test_a_default_batch_has_no_extra_family():
