@@ -850,7 +850,7 @@ class SplinePlanner:
             # that meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
             plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
             plan.repaired = False
-            plan._warm = {"x": x_start, "lam_x": np.zeros(self._lbx.size), "lam_g": np.zeros(self.n_g),
+            plan._warm = {"x": x_start, "lam_x": np.zeros(self._lbx.size), "lam_g": np.zeros(self._lbg.size),
                           "nlp": self._nlp_shape}
             if plan.ok and (best is None or plan.robustness > best.robustness):
                 best = plan

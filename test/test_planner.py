@@ -841,3 +841,8 @@ def test_a_satisfying_start_is_kept_when_every_polish_misses_the_formula(monkeyp
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.3 and plan.solver_status == FIRST_STAGE
     assert not planner._fallbacks
+    # and a replan starts warm from it (its multipliers had one per constraint expression, not
+    # per row: every warm replan of a first flight failed with a solver error)
+    monkeypatch.undo()
+    replan = planner.solve(warm=plan, verify=False)
+    assert replan.warm_started and not replan.status.startswith("solver_error"), replan.status
