@@ -849,9 +849,6 @@ class SplinePlanner:
             # (the exact verdict, not the smooth rho: that plans deadlines early, and a start
             # that meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
             plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
-            plan.repaired = False
-            plan._warm = {"x": x_start, "lam_x": np.zeros(self._lbx.size), "lam_g": np.zeros(self._lbg.size),
-                          "nlp": self._nlp_shape}
             if plan.ok and (best is None or plan.robustness > best.robustness):
                 best = plan
         return best
@@ -967,10 +964,8 @@ class SplinePlanner:
                 x, repaired = stretched, True
         plan = self._plan_from(x, p, stats.get("return_status", "unknown"),
                                int(stats.get("iter_count", -1)), solve_time, bool(stats.get("success")),
-                               verify)
+                               verify, np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         plan.repaired = repaired
-        plan._warm = {"x": x, "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                      "lam_g": np.asarray(sol["lam_g"]).ravel(), "nlp": self._nlp_shape}
         if self._peers and relinearise and plan.status.startswith("separation_violated"):
             # the peers were linearised about the start's sample times, and the plan moved
             # them: linearise about the plan's own and go on from it (a few outer steps)
@@ -988,7 +983,10 @@ class SplinePlanner:
                     break
         return plan
 
-    def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True) -> Plan:
+    def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True,
+                   lam_x=None, lam_g=None) -> Plan:
+        """The plan of the primal point x, with IPOPT's multipliers for a later warm start (none:
+        zeros, one per variable and per constraint row)."""
         nq = (self.N - 1) * self.d
         points, times, boundary, tangents = self._spline_arrays(x, p)
         aux = x[nq:nq + len(self._aux_tasks)]
@@ -1021,9 +1019,12 @@ class SplinePlanner:
             status = "ok"
         else:
             status = "ok" if rho > 0 else NOT_SATISFYING
-        return Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
+        plan = Plan(self.timing.spline, points, times, smooth, rho, relaxed, status, solver_status,
                     iterations, solve_time, self.epsilon, self.gamma, self.opt.k, aux,
                     timing=self.timing.name, peer_distance=peer_distance, tangents=tangents, **boundary)
+        plan._warm = {"x": x, "lam_x": np.zeros(self._lbx.size) if lam_x is None else lam_x,
+                      "lam_g": np.zeros(self._lbg.size) if lam_g is None else lam_g, "nlp": self._nlp_shape}
+        return plan
 
     def workspace_excess(self, plan: Plan) -> float:
         """How far the plan's spline leaves the workspace, sampled every WORKSPACE_CHECK_DT_S [m]
