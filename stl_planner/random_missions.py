@@ -339,6 +339,14 @@ def _witness_path(start, obstacles, keys_order: list[np.ndarray]):
     return points, times, arrivals
 
 
+def _append_leg(points: list, times: list, leg) -> None:
+    """Append a witness leg (points and times from its own start, as _witness_path gives them)
+    to the witness so far."""
+    leg_points, leg_times, _ = leg
+    points += list(leg_points[1:])
+    times += [_r(times[-1] + t) for t in leg_times[1:]]
+
+
 def _timed(points):
     times = [0.0]
     for p, q in zip(points, points[1:]):
@@ -502,15 +510,11 @@ def _stopover(rng):
     points, times, arrivals = [np.asarray(start, float)], [0.0], []
     for g in range(1, k + 1):
         legs = [_witness_path(points[-1], obstacles, [regions[f"S{g}_{j}"].center]) for j in range(1, m + 1)]
-        leg_points, leg_times, _ = min(legs, key=lambda leg: leg[1][-1])
-        points += list(leg_points[1:])
-        times += [_r(times[-1] + t) for t in leg_times[1:]]
+        _append_leg(points, times, min(legs, key=lambda leg: leg[1][-1]))
         arrivals.append(times[-1])
         points.append(points[-1].copy())                      # stay: a segment of no length
         times.append(_r(times[-1] + dwells[g - 1] + STOPOVER_MARGIN))
-    leg_points, leg_times, _ = _witness_path(points[-1], obstacles, [regions["G"].center])
-    points += list(leg_points[1:])
-    times += [_r(times[-1] + t) for t in leg_times[1:]]
+    _append_leg(points, times, _witness_path(points[-1], obstacles, [regions["G"].center]))
     T = _horizon(rng, times[-1])
     parts = []
     for g, (t_arr, w) in enumerate(zip(arrivals, dwells), 1):
@@ -537,9 +541,7 @@ def _patrol(rng):
     points, times = [np.asarray(start, float)], [0.0]
 
     def go(name):
-        leg_points, leg_times, _ = _witness_path(points[-1], obstacles, [regions[name].center])
-        points.extend(leg_points[1:])
-        times.extend(_r(times[-1] + t) for t in leg_times[1:])
+        _append_leg(points, times, _witness_path(points[-1], obstacles, [regions[name].center]))
 
     parts = []
     if first:

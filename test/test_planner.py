@@ -528,12 +528,12 @@ def test_random_stopover_missions_are_satisfied_within_the_limits():
         assert ok, (rm.seed, v, a)
 
 
-@pytest.mark.parametrize("seed", [None, 3941510019])
+@pytest.mark.parametrize("seed", [None, 1155119200])
 def test_random_patrol_missions_are_satisfied_within_the_limits(seed):
     """The patrol family (a hold or a recurrence between other goals, conjuncts in a random
     order): the first three of `stl-bench --random 3 --seed 0 --family patrol`, and
-    patrol:3941510019 (`G[13,21] F[0,3] P & F[0,47] G & G[0,47] !O1`), which failed until 23
-    December (-0.744: every recurrence was toured after every other goal)."""
+    patrol:1155119200 (`G[11,19] F[0,3] P & F[0,43] G & G[0,43] !O1`), which failed until 23
+    December (-0.428: every recurrence was toured after every other goal)."""
     from stl_planner.random_missions import generate, generate_batch
 
     batch = generate_batch(3, 0, families=("patrol",)) if seed is None else [generate("patrol", seed)]

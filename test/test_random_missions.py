@@ -62,6 +62,11 @@ def test_witness_satisfies_within_the_limits(missions, family):
         dp, T = np.abs(np.diff(w.points, axis=0)), np.diff(w.times)[:, None]
         assert np.all(dp <= 8 / 15 * m.limits.velocity * T)
         assert np.all(dp <= 3 * m.limits.acceleration * T ** 2 / (10 * math.sqrt(3)))
+        # and each segment that moves is as fast as they allow, to the TIME_STEP grid (patrol's
+        # legs added each leg's cumulative times to the witness's clock twice)
+        for p, q, duration in zip(w.points, w.points[1:], np.diff(w.times)):
+            if np.any(p != q):
+                assert rmod.segment_time(p, q) - 1e-9 <= duration <= rmod.segment_time(p, q) + rmod.TIME_STEP + 1e-9
         # every segment on the safe side of one face of every obstacle (the planner's condition)
         obstacles, _ = _split(rm)
         for p, q in zip(w.points, w.points[1:]):
