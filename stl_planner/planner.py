@@ -310,6 +310,7 @@ class SplinePlanner:
         for dur in durations:
             t.append(t[-1] + dur)
         hulls = timing.hulls(q, t, durations, lengths, v0)
+        self._contained_rows = (len(lbg), 0)     # (where the workspace rows start, how many)
         if opt.contained and timing.tight_hulls:
             # the inner points of every segment's Bezier polygon (which contains the segment) in
             # the workspace; not the first segment's first one: it follows the start velocity
@@ -318,6 +319,7 @@ class SplinePlanner:
                     g.append(point)
                     lbg += list(m.workspace.lo)
                     ubg += list(m.workspace.hi)
+            self._contained_rows = (self._contained_rows[0], len(lbg) - self._contained_rows[0])
 
         tasks = _TaskEncoding(enc, q, t, hulls, aux_of, opt)
 
@@ -660,6 +662,19 @@ class SplinePlanner:
         refiner's), so that its iterate can start this planner's next solve."""
         return plan._warm is not None and plan._warm["nlp"] == self._nlp_shape
 
+    def adopted(self, plan: Plan) -> Plan:
+        """`plan` as a warm start of this planner, the contained twin of the planner whose NLP
+        it solves: the same variables, the same rows but for this one's workspace rows, which
+        start with zero multipliers. Without multipliers IPOPT's warm solver wandered from the
+        plan (sequenced:2111157612: 300 iterations, 1.8 s, then a cold solve)."""
+        at, count = self._contained_rows
+        lam_g = np.insert(plan._warm["lam_g"], at, np.zeros(count))
+        if lam_g.size != self._lbg.size or plan._warm["x"].size != self._lbx.size:
+            raise ValueError("adopted: the plan is not of this planner's uncontained NLP")
+        adopted = replace(plan)
+        adopted._warm = dict(plan._warm, lam_g=lam_g, nlp=self._nlp_shape)
+        return adopted
+
     def planner_of(self, plan: Plan) -> "SplinePlanner | None":
         """The planner whose NLP `plan` solves: this one, or one of its fallbacks built so far (or
         one of theirs: a fallback's contained twin)."""
@@ -738,7 +753,7 @@ class SplinePlanner:
         t_build = time.perf_counter()
         twin = owner._fallback("contained", replace(owner.opt, contained=True))
         built = time.perf_counter() - t_build
-        inside = twin.solve(x0=plan._warm["x"], **request)
+        inside = twin.solve(warm=twin.adopted(plan), x0=plan._warm["x"], **request)
         inside.guess_time += plan.guess_time
         inside.solve_time += plan.solve_time + built
         if inside.ok:
@@ -813,7 +828,10 @@ class SplinePlanner:
         the most robust one; the solve time spent). Without verification only the first start:
         the caller judges the plan. Polishing on to keep the most robust of all cost 2-5x the time
         on the stlpy and thesis missions for no better plan there (measured once, not
-        reproducible here)."""
+        reproducible here). A verified start whose every polish misses the formula but which
+        itself satisfies it is the plan (`_satisfying_start`), and the later starts are not
+        polished: in the patrol and stopover families that start was the first, and polishing
+        the other three, which all failed too, was 3/4 of the time."""
         best, spent = None, 0.0
         for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
             p_cold, x_start = self._with_reference(p, x_start, first_duration)
@@ -832,26 +850,23 @@ class SplinePlanner:
                     break
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
-        if verify and not best.ok:
-            best = self._satisfying_start(starts[:self.opt.first_stage_polish], p, first_duration) or best
+            if verify and (start := self._satisfying_start(x_start, p, first_duration)) is not None:
+                best = start
+                break
         return best, spent
 
-    def _satisfying_start(self, starts, p, first_duration) -> "Plan | None":
-        """The most robust of the primal starts that is itself an ok plan, if polishing made
-        every one of them worse: IPOPT's barrier steps can leave a satisfying start for a
-        KKT point that misses the formula (F[0,5] G[0,14] A & F[0,25] B: from its first
-        stage's tour at exact rho 0.45 both oracles stopped at -0.73, Solve_Succeeded). Its
-        solver_status is FIRST_STAGE: no IPOPT solve made it."""
-        best = None
-        for x_start in starts:
-            p_start, x_start = self._with_reference(p, x_start, first_duration)
-            p_start = self._with_peers(p_start, x_start)
-            # (the exact verdict, not the smooth rho: that plans deadlines early, and a start
-            # that meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
-            plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
-            if plan.ok and (best is None or plan.robustness > best.robustness):
-                best = plan
-        return best
+    def _satisfying_start(self, x_start, p, first_duration) -> "Plan | None":
+        """The primal start as a plan if it is itself ok, after polishing it missed the formula:
+        IPOPT's barrier steps can leave a satisfying start for a KKT point that misses it
+        (F[0,5] G[0,14] A & F[0,25] B: from its first stage's tour at exact rho 0.45 both
+        oracles stopped at -0.73, Solve_Succeeded). Its solver_status is FIRST_STAGE: no IPOPT
+        solve made it."""
+        p_start, x_start = self._with_reference(p, x_start, first_duration)
+        p_start = self._with_peers(p_start, x_start)
+        # (the exact verdict, not the smooth rho: that plans deadlines early, and a start that
+        # meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
+        plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
+        return plan if plan.ok else None
 
     def _rest_legs_retry(self, best: Plan, p, args) -> Plan:
         """The last try of a verified cold solve whose every candidate and fallback failed, with

@@ -157,12 +157,13 @@ def test_free_timing_hulls_contain_their_segments():
 
 
 @pytest.mark.parametrize("name", ["stlpy_narrow_passage", "sequenced:954163146"])
-def test_a_plan_stays_near_the_workspace_between_its_control_points(name):
+def test_a_plan_stays_near_the_workspace_between_its_control_points(name, monkeypatch):
     """The control points are bounded by the workspace, the spline between them was not: the
     cold plans of stlpy_narrow_passage and the random sequenced:954163146 swung 0.265 and 0.553 m
     out of it (the door puzzle T=30 0.54 m, and mpc_node refused that reference, 0.5 m beyond
     its workspace). Such a plan is solved again by the planner's contained twin, whose Bezier
-    polygons are held in the workspace."""
+    polygons are held in the workspace, starting from the plan with its multipliers (without
+    them IPOPT wandered off: sequenced:2111157612, 300 iterations and a cold solve after)."""
     from stl_planner.planner import WORKSPACE_TOLERANCE_M
     from stl_planner.random_missions import generate
 
@@ -172,7 +173,17 @@ def test_a_plan_stays_near_the_workspace_between_its_control_points(name):
     else:
         m = mission(name)
     planner = SplinePlanner(m, options_for(m))
+    contained_starts = []
+    real_run = SplinePlanner._run
+
+    def run(self, solver, p, args, *rest, **kwargs):
+        if self.opt.contained:
+            contained_starts.append(args.get("lam_g0"))
+        return real_run(self, solver, p, args, *rest, **kwargs)
+
+    monkeypatch.setattr(SplinePlanner, "_run", run)
     plan = planner.solve()
+    assert contained_starts and contained_starts[0] is not None and np.any(contained_starts[0])
     assert plan.ok and planner.workspace_excess(plan) <= WORKSPACE_TOLERANCE_M
     spline = plan.make_spline()
     samples = spline(np.linspace(plan.times[0], plan.times[-1], 20001))
@@ -836,11 +847,22 @@ def test_a_satisfying_start_is_kept_when_every_polish_misses_the_formula(monkeyp
 
     m = box_mission("F[0,5] G[0,14] A & F[0,25] B", horizon=26)
     planner = SplinePlanner(m, options_for(m, refine=False))
-    monkeypatch.setattr(planner, "_run", lambda solver, p, args, verify=True, **kw:
-                        planner._failed(p[:planner.d], 0.0, "solver_error: made to fail"))
+    polished = []
+
+    def fail(solver, p, args, verify=True, **kw):
+        polished.append(args["x0"])
+        return planner._failed(p[:planner.d], 0.0, "solver_error: made to fail")
+
+    monkeypatch.setattr(planner, "_run", fail)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.3 and plan.solver_status == FIRST_STAGE
     assert not planner._fallbacks
+    # the first start satisfies: the later ones are not polished (they were, all failing, for
+    # 3/4 of the time of stopover:3964924996 and patrol:121999420)
+    starts = planner._guesses(planner._params(np.asarray(m.start, float), 0.0))
+    assert len(starts) > 1
+    assert len(polished) == len(planner._verified_colds)
+    assert all(np.array_equal(x, starts[0]) for x in polished)
     # and a replan starts warm from it (its multipliers had one per constraint expression, not
     # per row: every warm replan of a first flight failed with a solver error)
     monkeypatch.undo()
