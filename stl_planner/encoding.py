@@ -22,7 +22,11 @@ the chord for rest-to-rest):
 * F[a,b] G[0,tau] s  (4.14)-(4.15): an auxiliary start time t' in [a,b] and G[t', t'+tau] s.
 * G[a,b] F[0,tau] s  (4.16), relaxed less than in the thesis: with sample times
   t_j = a + j*tau/D (j = 0..K, t_K >= b), every window [t, t+tau] with t in [t_j, t_{j+1}]
-  contains W_j = [t_{j+1}, t_j + tau], so F s on every W_j is sufficient. The thesis's windows
+  contains W_j = [t_{j+1}, t_j + tau], so F s on every W_j is sufficient. F on W_j counts a
+  segment too, max_i min(hull_s(i), M(t_{i+1} - lo_j), M(hi_j - t_i)): a segment that meets
+  the window and lies in s is in s at some moment of it (sound as G's per-segment terms).
+  Point terms alone asked for a control point in every 3 tau/4, so a watch of 11 s over
+  G[8,19] F[0,1] P, flown by staying in P, needed 15 of them. The thesis's windows
   are tau/2 wide (D = 2, plus a shift variable tau''); with D = 4 they are 3 tau/4 wide, which
   accepts any sequence of visits at most 3 tau/4 apart instead of demanding one visit in each of
   a fixed grid of half-windows. On persistent surveillance, Catmull-Rom's fixed time scale makes
@@ -100,11 +104,16 @@ class Encoder:
         return s.evaluate(_OverHull(self, hull))
 
     # ---------------------------------------------------------------- temporal operators
-    def eventually(self, s, a, b, q, t) -> Smooth:
+    def eventually(self, s, a, b, q, t, inside=None) -> Smooth:
+        """inside: the robustness that each segment lies in s (`hull`), to also count a segment
+        whose time span meets [a, b] and whose hull is in s: a control point due in the window is
+        then not needed (a stay in s, between points further apart than the window is wide)."""
         n = len(q)
         terms = [self.smin([self.point(s, q[i]), self.time(t[i] - a), self.time(b - t[i])])
                  for i in range(n - 1)]
         terms.append(self.smin([self.point(s, q[-1]), self.time(b - t[-1])]))   # hover counts
+        for i, segment in enumerate(inside or ()):
+            terms.append(self.smin([segment, self.time(t[i + 1] - a), self.time(b - t[i])]))
         return self.smax(terms)
 
     def always_terms(self, s, a, b, q, t, hulls, every_segment: bool = False) -> list:

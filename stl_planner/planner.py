@@ -321,7 +321,7 @@ class SplinePlanner:
                     ubg += list(m.workspace.hi)
             self._contained_rows = (self._contained_rows[0], len(lbg) - self._contained_rows[0])
 
-        tasks = _TaskEncoding(enc, q, t, hulls, aux_of, opt)
+        tasks = _TaskEncoding(enc, q, t, hulls, aux_of, opt, m.horizon / (N - 1))
 
         # Top-level conjuncts can be switched off at run time (satisfied by the flown trajectory,
         # or past hope) without rebuilding: a parameter replaces their robustness by the constant
@@ -828,13 +828,13 @@ class SplinePlanner:
         the most robust one; the solve time spent). Without verification only the first start:
         the caller judges the plan. Polishing on to keep the most robust of all cost 2-5x the time
         on the stlpy and thesis missions for no better plan there (measured once, not
-        reproducible here). A verified start whose every polish misses the formula but which
-        itself satisfies it is the plan (`_satisfying_start`), and the later starts are not
-        polished: in the patrol and stopover families that start was the first, and polishing
-        the other three, which all failed too, was 3/4 of the time."""
+        reproducible here). A verified start that itself satisfies the formula better than its
+        polished plan (or when every polish missed it) is the plan (`_satisfying_start`), and the
+        later starts are not polished: in the patrol and stopover families that start was the
+        first, and polishing the other three, which all failed too, was 3/4 of the time."""
         best, spent = None, 0.0
-        for x_start in starts[:self.opt.first_stage_polish if verify else 1]:
-            p_cold, x_start = self._with_reference(p, x_start, first_duration)
+        for guess in starts[:self.opt.first_stage_polish if verify else 1]:
+            p_cold, x_start = self._with_reference(p, guess, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
             for solver in self._verified_colds if verify else self._colds:
                 if best is not None and self.should_stop():
@@ -848,23 +848,35 @@ class SplinePlanner:
                 # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
                 if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
                     break
+            if verify and (not best.ok or best.robustness < REFINE_BELOW * self.ceiling):
+                # (a plan below its ceiling may be one IPOPT made of a better start: patrol:
+                # 3478692713 polished 0.393 into 0.095)
+                start = self._satisfying_start(guess, p, first_duration, best.robustness if best.ok else 0.0)
+                if start is not None:
+                    best = start
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
-                break
-            if verify and (start := self._satisfying_start(x_start, p, first_duration)) is not None:
-                best = start
                 break
         return best, spent
 
-    def _satisfying_start(self, x_start, p, first_duration) -> "Plan | None":
-        """The primal start as a plan if it is itself ok, after polishing it missed the formula:
-        IPOPT's barrier steps can leave a satisfying start for a KKT point that misses it
-        (F[0,5] G[0,14] A & F[0,25] B: from its first stage's tour at exact rho 0.45 both
-        oracles stopped at -0.73, Solve_Succeeded). Its solver_status is FIRST_STAGE: no IPOPT
+    def _satisfying_start(self, x_start, p, first_duration, above: float) -> "Plan | None":
+        """The primal start as a plan if it is itself ok: IPOPT's barrier steps can leave a
+        satisfying start for a KKT point that misses the formula (F[0,5] G[0,14] A & F[0,25] B:
+        from its first stage's tour at exact rho 0.45 both oracles stopped at -0.73,
+        Solve_Succeeded) or satisfies it less. Only a start more robust than `above` (the plan it
+        would replace; 0 for none) is made a plan. Its solver_status is FIRST_STAGE: no IPOPT
         solve made it."""
         p_start, x_start = self._with_reference(p, x_start, first_duration)
         p_start = self._with_peers(p_start, x_start)
+        points, times, _, _ = self._spline_arrays(x_start, p_start)
+        if not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
+            return None
         # (the exact verdict, not the smooth rho: that plans deadlines early, and a start that
-        # meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03)
+        # meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03); first
+        # alone, as a start seldom beats its plan, and a plan's other checks double the time
+        rho = robustness(self.mission.formula, self._spline_of(x_start, p_start), self.mission.regions,
+                         0.0, self.opt.robustness_dt)
+        if not rho > above:
+            return None
         plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
         return plan if plan.ok else None
 
@@ -1115,8 +1127,9 @@ class _TaskEncoding:
     """The smooth robustness of each kind of fragment task on the plan's control points q at
     times t (spec.TemporalTask.encode calls the method of its kind)."""
 
-    def __init__(self, enc: Encoder, q, t, hulls, start_of: dict, opt: PlannerOptions):
+    def __init__(self, enc: Encoder, q, t, hulls, start_of: dict, opt: PlannerOptions, mean_segment_s: float):
         self.enc, self.q, self.t, self.hulls, self.start_of, self.opt = enc, q, t, hulls, start_of, opt
+        self.mean_segment_s = mean_segment_s      # the horizon over the segments
 
     def _early(self, a, b):
         return tightened_deadline(a, b, self.opt.deadline_margin_s)
@@ -1143,7 +1156,14 @@ class _TaskEncoding:
 
     def recur(self, task) -> Smooth:               # (4.16): F in every window of the relaxation
         windows = always_eventually_windows(task.a, task.b, task.tau, self.opt.gf_divisions)
-        return self.enc.smin([self.enc.eventually(task.state, lo, self._early(lo, hi), self.q, self.t)
+        # a window narrower than the mean segment also counts a segment that meets it and stays
+        # in the region (Encoder.eventually): with points alone, a watch needs a control point
+        # in every window (patrol's 0.75-1.5 s windows: the first stage's satisfying watch had
+        # smooth rho -42). Wider windows, as persistent surveillance's 15 s, fit a point each,
+        # and there the extra terms only changed the plan (0.2998 -> 0.2993, free timing)
+        narrow = windows[0][1] - windows[0][0] < self.mean_segment_s
+        inside = [self.enc.hull(task.state, hull) for hull in self.hulls] if narrow else None
+        return self.enc.smin([self.enc.eventually(task.state, lo, self._early(lo, hi), self.q, self.t, inside)
                               for lo, hi in windows])
 
 

@@ -868,3 +868,64 @@ def test_a_satisfying_start_is_kept_when_every_polish_misses_the_formula(monkeyp
     monkeypatch.undo()
     replan = planner.solve(warm=plan, verify=False)
     assert replan.warm_started and not replan.status.startswith("solver_error"), replan.status
+
+
+def test_a_watch_held_by_staying_in_its_region_is_smooth_positive():
+    """G[8,19] F[0,1] P, flown by staying in P from 6 s to 19.5 s with control points 9.4 s
+    apart (patrol:1155119200's family; patrol:121999420): the first stage's tour satisfied the
+    formula (exact 0.32), but each 0.75 s window of the recurrence asked for a control point of
+    its own, so its smooth robustness was -42.5 and IPOPT took it elsewhere (2.6 s, then the
+    start itself was the plan). A segment that meets a window and lies in P counts now."""
+    from stl_planner.random_missions import generate
+
+    m = generate("patrol", 121999420).mission
+    assert m.spec_text.startswith("G[8,19] F[0,1] P")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    x = planner._guesses(p)[0]
+    p, x = planner._with_reference(p, x, None)
+    assert robustness(m.formula, planner._spline_of(x, p), m.regions, 0.0, 0.01) > 0.3
+    assert float(planner._rho(x, p)) > 0.3
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.3 and plan.solver_status != "first_stage"
+
+
+@pytest.mark.parametrize("timing", ["free", "centripetal"])
+def test_recurrence_segment_terms_are_sound(timing):
+    """Smooth robustness >= epsilon still implies the spline satisfies G[a,b] F[0,tau] by the
+    exact monitor, with the segment terms of narrow windows (Encoder.eventually's `inside`):
+    splines whose points stay near A, at random, some of them in it throughout."""
+    from test_feasibility import mission as box_mission
+
+    m = box_mission("G[4,12] F[0,1] A", start=(1.5, 1.5), horizon=20)
+    planner = SplinePlanner(m, options_for(m, N=6, timing=timing))
+    assert 0.75 < m.horizon / (planner.N - 1)      # narrow windows: the segment terms are in
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    base = planner._guesses(p)[0]
+    nq = (planner.N - 1) * planner.d
+    rng = np.random.default_rng(7)
+    certified = 0
+    for _ in range(300):
+        x = base.copy()
+        spread = rng.choice([0.25, 0.6])        # within A ([1, 2]^2) or straying from it
+        x[:nq] = rng.uniform(1.5 - spread, 1.5 + spread, nq)
+        if planner._n_T:
+            durations = planner._duration_slice()
+            x[durations] = rng.uniform(planner._lbx[durations], np.minimum(planner._ubx[durations], 8.0))
+        p_x, x = planner._with_reference(p, x, None)
+        if float(planner._rho(x, p_x)) >= planner.epsilon:
+            certified += 1
+            assert robustness(m.formula, planner._spline_of(x, p_x), m.regions, 0.0, 0.005) >= 0
+    assert certified >= 20
+
+
+def test_a_polished_plan_less_robust_than_its_satisfying_start_gives_way_to_it():
+    """patrol:3478692713: the first stage's first start satisfies the formula at 0.393, and
+    IPOPT's probing oracle polished it into a plan at 0.095 (Solve_Succeeded). A verified
+    plan below its ceiling is compared with its start, and the better one kept."""
+    from stl_planner.random_missions import generate
+
+    m = generate("patrol", 3478692713).mission
+    planner = SplinePlanner(m, options_for(m))
+    plan = planner.solve()
+    assert plan.ok and plan.robustness > 0.35
