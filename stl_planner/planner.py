@@ -868,7 +868,7 @@ class SplinePlanner:
         p_start, x_start = self._with_reference(p, x_start, first_duration)
         p_start = self._with_peers(p_start, x_start)
         points, times, _, _ = self._spline_arrays(x_start, p_start)
-        if not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
+        if not _makes_a_spline(points, times):
             return None
         # (the exact verdict, not the smooth rho: that plans deadlines early, and a start that
         # meets them late is negative there: F[0,23] B & G[3,16] A, 0.17 exact, -1.03); first
@@ -1021,7 +1021,7 @@ class SplinePlanner:
         spline_args = spline_arguments(**boundary, tangents=tangents)
         if not verify:
             rho, relaxed = math.nan, None
-        elif np.all(np.isfinite(points)) and np.all(np.diff(times) > 0):
+        elif _makes_a_spline(points, times):
             spline = make_spline(self.timing.spline, points, times, **spline_args)
             regions = self.mission.regions
             # the formula's windows are in absolute mission time: judge it from t = 0 (the spline
@@ -1098,7 +1098,7 @@ class SplinePlanner:
     def _peer_distance(self, points, times, spline_args) -> float:
         """The dense spline's smallest distance to the peers' plans, from its start to the
         horizon (it hovers at its last point after its last time)."""
-        if not self._peers or not (np.all(np.isfinite(points)) and np.all(np.diff(times) > 0)):
+        if not self._peers or not _makes_a_spline(points, times):
             return math.inf if not self._peers else -math.inf
         spline = make_spline(self.timing.spline, points, times, **spline_args)
         return spline_distance(spline, times[0], self.mission.horizon, self._peers)
@@ -1107,6 +1107,11 @@ class SplinePlanner:
         return Plan(self.timing.spline, np.atleast_2d(start), np.array([t0]), -math.inf, -math.inf,
                     None, reason, reason, 0, 0.0, self.epsilon, self.gamma, self.opt.k,
                     timing=self.timing.name)
+
+
+def _makes_a_spline(points, times) -> bool:
+    """Whether control points and their times make a spline to judge: finite points, rising times."""
+    return bool(np.all(np.isfinite(points)) and np.all(np.diff(times) > 0))
 
 
 def cold_oracles(N: int) -> tuple[tuple[str, int], ...]:
