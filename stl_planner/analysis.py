@@ -66,7 +66,7 @@ class Messages(Sequence):
 
     def add(self, stamp: int, raw) -> None:
         self._stamps.append(stamp)
-        self._raw.append(raw)
+        self._raw.append(raw if isinstance(raw, bytes) else bytes(raw))
 
     def __len__(self) -> int:
         return len(self._stamps)
@@ -82,6 +82,13 @@ class Messages(Sequence):
 
     def raw(self, k: int) -> bytes:
         return self._raw[k]
+
+    def mentioning(self, text: str) -> list:
+        """(log time, message) of the messages whose serialised bytes hold `text` (UTF-8), the
+        others never deserialised: CDR stores a string's bytes as they are, so a message
+        without them cannot hold that string in any field."""
+        needle = text.encode()
+        return [self[k] for k, raw in enumerate(self._raw) if needle in raw]
 
     def stamps(self) -> np.ndarray:
         """Log times [ns]."""
@@ -286,10 +293,12 @@ def diagnostics(data: BagData, node: str, name: str = DEFAULT_ROBOT_NAME) -> lis
     bag: every metric and figure asks again)."""
     key = ("diagnostics", node, name)
     if key not in data.cache:
-        out = []
-        for _, msg in data.get("/diagnostics"):
+        out, status_name = [], f"{name}/{node}"
+        # (the MPC's status every tick is most of the topic: a node's own are a fraction)
+        arrays = data.get("/diagnostics")
+        for _, msg in arrays.mentioning(status_name) if arrays else ():
             for st in msg.status:
-                if st.name == f"{name}/{node}":
+                if st.name == status_name:
                     out.append((stamp_s(msg), {kv.key: kv.value for kv in st.values}))
         data.cache[key] = out
     return list(data.cache[key])

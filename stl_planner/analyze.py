@@ -48,8 +48,10 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
+def _save(fig, path: Path, **margins) -> Path:
+    """Write the figure with fixed margins (fractions of its size): tight_layout's measuring
+    pass over every tick label was a third of the drawing time."""
+    fig.subplots_adjust(**margins)
     fig.savefig(path, dpi=110)
     _plt().close(fig)
     return path
@@ -189,7 +191,8 @@ def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
         ax3.set_ylabel("y")
         ax3.set_zlabel("z")
         ax3.set_title("3D view")
-    return _save(fig, out / "path.png")
+    return _save(fig, out / "path.png", left=0.07 if three_d else 0.12, right=0.95 if three_d else 0.98, bottom=0.08, top=0.95,
+                 wspace=0.1)
 
 
 def _box3d(ax, box, colour):
@@ -214,7 +217,7 @@ def figure_tracking(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("mission time [s]")
     axes[0].set_title("reference vs flown position")
-    return _save(fig, out / "tracking.png")
+    return _save(fig, out / "tracking.png", left=0.11, right=0.98, bottom=0.08, top=0.95, hspace=0.08)
 
 
 def figure_solve_times(data, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
@@ -239,7 +242,7 @@ def figure_solve_times(data, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
         a2.plot(m[:, 0], m[:, 1], ".", ms=2, color="tab:orange")
     a2.set_ylabel("MPC solve [ms]")
     a2.set_xlabel("mission time [s]")
-    return _save(fig, out / "solve_times.png")
+    return _save(fig, out / "solve_times.png", left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
 
 
 def robustness_over_time(data, mission, name=DEFAULT_ROBOT_NAME, step: float = 0.5):
@@ -271,7 +274,7 @@ def figure_robustness(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path
     ax.set_ylabel("robustness [m]")
     ax.set_title(f"{mission.name}: robustness of the mission formula along the flight")
     ax.legend(fontsize=8)
-    return _save(fig, out / "robustness.png")
+    return _save(fig, out / "robustness.png", left=0.09, right=0.98, bottom=0.12, top=0.92)
 
 
 def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, warn=None) -> dict:

@@ -189,3 +189,38 @@ def test_replay_publishes_the_recorded_messages_in_order(short_flight):
         assert counts == {t: len(v) for t, v in expected.items()}
         wait_for(lambda: sum(map(len, got.values())) >= len(recorded), 20, "every replayed message")
     assert got == expected
+
+
+def _diagnostic_array(stamp_s: int, statuses):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
+
+    msg = DiagnosticArray()
+    msg.header.stamp.sec = stamp_s
+    for name, values in statuses:
+        msg.status.append(DiagnosticStatus(name=name, values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+    return serialize_message(msg)
+
+
+def test_a_nodes_diagnostics_leave_the_other_nodes_arrays_undeserialised():
+    """The MPC's array every tick is most of /diagnostics: the planner's statuses (which the
+    mission segments need before anything is drawn) are read without deserialising those, and
+    are the same as a pass over every array (a status name that only contains the node's, or an
+    array with several nodes' statuses, included)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from stl_planner.analysis import BagData, diagnostics
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    data = BagData(Path("synthetic"))
+    arrays = [[("cf1/mpc_node", {"solve_time_ms": str(k)})] for k in range(40)]
+    arrays[7].append(("cf1/planner_node", {"mission_seq": "1"}))
+    arrays[20] = [("cf1/planner_node", {"mission_seq": "2", "accepted": "True"})]
+    arrays[30] = [("xcf1/planner_node", {"mission_seq": "9"})]
+    for k, statuses in enumerate(arrays):
+        data.add("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", k, _diagnostic_array(k, statuses), typestore)
+
+    got = diagnostics(data, "planner_node", "cf1")
+    assert got == [(7.0, {"mission_seq": "1"}), (20.0, {"mission_seq": "2", "accepted": "True"})]
+    assert sorted(data.messages["/diagnostics"]._msgs) == [7, 20, 30]     # the others never read
+    assert [t for t, _ in diagnostics(data, "mpc_node", "cf1")] == [float(k) for k in range(40) if k not in (20, 30)]
