@@ -9,12 +9,17 @@ Two layers:
   `F[a,b] G[0,tau] s` and `G[a,b] F[0,tau] s`, where `s` is a *state formula* (atoms, negated
   atoms, `&`, `|`, no time).
 
-Grammar of the text form (temporal operators bind tighter than `&`, which binds tighter than `|`):
+Grammar of the text form (temporal operators bind tighter than `&`, which binds tighter than `|`,
+which binds tighter than `->`):
 
-    formula := conj ('|' conj)*
+    formula := disj ('->' formula)?
+    disj    := conj ('|' conj)*
     conj    := until ('&' until)*
     until   := unary ('U' '[' NUM ',' NUM ']' unary)?
-    unary   := '!' NAME | ('F' | 'G') '[' NUM ',' NUM ']' unary | '(' formula ')' | NAME
+    unary   := '!' unary | ('F' | 'G') '[' NUM ',' NUM ']' unary | '(' formula ')' | NAME
+
+`a -> b` is `!a | b`, and '!' of any formula without `U` is pushed down to its atoms (`!F[a,b]
+x = G[a,b] !x`, `!(x & y) = !x | !y`): the tree is always in positive normal form.
 
 `F`, `G` and `U` are operators only when followed by `[`, so regions may be called `F`, `G`
 or `U` (the two-target benchmark's goal is `G`). `a U[..] b U[..] c` must be parenthesised.
@@ -106,6 +111,12 @@ class Atom:
     def evaluate(self, semantics: Semantics):
         return semantics.atom(self)
 
+    def negation(self) -> "Atom":
+        """not self, in positive normal form (every node type has one: '!' of a formula is
+        pushed down to its atoms; robustness(!phi) = -robustness(phi), and min/max and F/G
+        are each other's duals, so the rewrite is exact)."""
+        return Atom(self.region, not self.negated, self.pos)
+
 
 @dataclass(frozen=True)
 class _Junction:
@@ -134,6 +145,9 @@ class And(_Junction):
     def evaluate(self, semantics: Semantics):
         return semantics.conjunction([child.evaluate(semantics) for child in self.children])
 
+    def negation(self) -> "Formula":
+        return joined(Or, [child.negation() for child in self.children], self.pos)
+
 
 @dataclass(frozen=True)
 class Or(_Junction):
@@ -141,6 +155,17 @@ class Or(_Junction):
 
     def evaluate(self, semantics: Semantics):
         return semantics.disjunction([child.evaluate(semantics) for child in self.children])
+
+    def negation(self) -> "Formula":
+        return joined(And, [child.negation() for child in self.children], self.pos)
+
+
+def joined(kind, parts: list, pos: int | None = None) -> "Formula":
+    """kind (And or Or) of parts, a part of the same kind spliced in: the parser's flat form."""
+    flat = []
+    for part in parts:
+        flat.extend(part.children if isinstance(part, kind) else (part,))
+    return flat[0] if len(flat) == 1 else kind(tuple(flat), pos)
 
 
 @dataclass(frozen=True)
@@ -171,6 +196,9 @@ class Eventually(_Temporal):
     def evaluate(self, semantics: Semantics):
         return semantics.eventually(self.a, self.b, self.child.evaluate(semantics))
 
+    def negation(self) -> "Always":
+        return Always(self.a, self.b, self.child.negation(), self.pos)
+
 
 @dataclass(frozen=True)
 class Always(_Temporal):
@@ -178,6 +206,9 @@ class Always(_Temporal):
 
     def evaluate(self, semantics: Semantics):
         return semantics.always(self.a, self.b, self.child.evaluate(semantics))
+
+    def negation(self) -> Eventually:
+        return Eventually(self.a, self.b, self.child.negation(), self.pos)
 
 
 @dataclass(frozen=True)
@@ -206,6 +237,11 @@ class Until:
     def evaluate(self, semantics: Semantics):
         return semantics.until(self.a, self.b, self.left.evaluate(semantics), self.right.evaluate(semantics))
 
+    def negation(self):
+        # (its dual is a release, which neither the language nor the planner has)
+        raise SpecError("'!' of a 'U' is not supported: its negation is a release, which the "
+                        "language does not have", self.pos)
+
 
 Formula = Union[Atom, And, Or, Eventually, Always, Until]
 
@@ -230,13 +266,13 @@ def temporal_depth(phi: Formula) -> int:
 
 # --------------------------------------------------------------------------- parser
 
-MAX_NESTING = 100   # parentheses and F/G operators inside one another
+MAX_NESTING = 100   # parentheses, '!' and F/G operators inside one another
 MAX_ATOMS = 1000    # atom occurrences in one formula
 NAME_PATTERN = r"[A-Za-z_][A-Za-z0-9_]*"   # a region name the tokenizer reads as one name
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>" + NAME_PATTERN + r")"
-    r"|(?P<op>[!&|()\[\],]))")
+    r"|(?P<op>->|[!&|()\[\],]))")
 
 
 def _tokenize(text: str) -> list[tuple[str, str, int]]:
@@ -261,7 +297,7 @@ class _Parser:
         self.text = text
         self.tokens = _tokenize(text)
         self.i = 0
-        self.depth = 0      # parentheses and F/G operators open around the current token
+        self.depth = 0      # parentheses, '!' and F/G operators open around the current token
         self.n_atoms = 0
 
     def peek(self, k: int = 0):
@@ -285,13 +321,29 @@ class _Parser:
     def parse(self) -> Formula:
         if self.peek()[0] == "end":
             raise self.error("empty formula")
-        phi = self.disjunction()
+        phi = self.implication()
         kind, val, pos = self.peek()
         if kind != "end":
             if val == ")":
                 raise self.error("unbalanced parenthesis: ')' without a matching '('")
-            raise self.error(f"unexpected {val!r}; expected '&', '|' or end of formula")
+            raise self.error(f"unexpected {val!r}; expected '&', '|', '->' or end of formula")
         return phi
+
+    def implication(self) -> Formula:
+        """premise -> conclusion, that is !premise | conclusion (right-associative)."""
+        pos = self.peek()[2]
+        premise = self.disjunction()
+        if self.peek()[1] != "->":
+            return premise
+        self.take()
+        conclusion = self.implication()
+        return joined(Or, [self.negation_of(premise, pos), conclusion], pos)
+
+    def negation_of(self, phi: Formula, pos: int) -> Formula:
+        try:
+            return phi.negation()
+        except SpecError as err:       # (a 'U' inside it: the error at the '!' or '->')
+            raise SpecError(err.message, pos, self.text) from None
 
     def disjunction(self) -> Formula:
         pos = self.peek()[2]
@@ -328,26 +380,25 @@ class _Parser:
         return Atom(name, negated, pos)
 
     def enter(self, pos: int):
-        """One level deeper (a '(' or an F/G operator), refused beyond MAX_NESTING: the parser
+        """One level deeper (a '(', '!' or an F/G operator), refused beyond MAX_NESTING: the parser
         and every function on the tree recurse once per level (Python's recursion limit)."""
         if self.depth >= MAX_NESTING:
-            raise SpecError(f"spec nesting deeper than {MAX_NESTING} (parentheses and F/G operators)",
+            raise SpecError(f"spec nesting deeper than {MAX_NESTING} (parentheses, '!' and F/G operators)",
                             pos, self.text)
         self.depth += 1
 
     def unary(self) -> Formula:
         kind, val, pos = self.peek()
         if val == "!" and kind == "op":
+            self.enter(pos)
             self.take()
-            nkind, nval, npos = self.peek()
-            if nkind != "name" or self._is_temporal():
-                raise self.error("'!' must be followed by a region name (positive normal form)")
-            self.take()
-            return self.atom(nval, True, npos)
+            phi = self.negation_of(self.unary(), pos)
+            self.depth -= 1
+            return phi
         if val == "(" and kind == "op":
             self.enter(pos)
             self.take()
-            phi = self.disjunction()
+            phi = self.implication()
             if self.peek()[1] != ")":
                 raise SpecError("unbalanced parenthesis: '(' is never closed", pos, self.text)
             self.take()

@@ -153,7 +153,7 @@ def test_planner_node_options_take_every_hint():
     (_bad("  O:  {", "  1st: {min: [0.1, 0.1], max: [0.2, 0.2]}\n  O:  {"),
      "regions.1st", "region names must match"),
     (_bad('"F[0,20] D1', '"' + "(" * 5000 + "F[0,20] D1" + ")" * 5000), "spec",
-     "nesting deeper than 100 (parentheses and F/G operators) (at character 100)"),
+     "nesting deeper than 100 (parentheses, '!' and F/G operators) (at character 100)"),
     (_bad('"F[0,20] D1', '"' + " & ".join(["F[0,20] D2"] * 5000) + " & F[0,20] D1"), "spec",
      "more than 1000 atoms"),
     (_bad('"F[0,20] D1', '"' + " & ".join(["F[0,20] D2"] * 100) + " & F[0,20] D1"), "spec",

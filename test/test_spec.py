@@ -31,7 +31,8 @@ def test_numbers_and_time_bound():
     ("F[5,2] A", 1, "reversed interval"),
     ("(F[0,1] A & B", 0, "never closed"),
     ("F[0,1] A) & B", 8, "without a matching"),
-    ("F[0,1] !(A & B)", 8, "positive normal form"),
+    ("F[0,1] A & !(A U[0,1] B)", 11, "negation is a release"),
+    ("F[0,1] A -> ", 12, "ends where"),
     ("F[0,1] A &", 10, "ends where"),
     ("F[0 1] A", 4, "expected ','"),
     ("A $ B", 2, "unexpected character"),
@@ -44,6 +45,46 @@ def test_parse_errors_name_the_position(text, pos, words):
     assert err.value.position == pos
     assert words in str(err.value)
     assert "^" in str(err.value)
+
+
+@pytest.mark.parametrize("text, nnf", [
+    ("!F[0,20] O & F[0,20] A", "G[0,20] !O & F[0,20] A"),
+    ("F[0,1] !(A & B)", "F[0,1] (!A | !B)"),
+    ("G[0,10] !(O1 | O2)", "G[0,10] (!O1 & !O2)"),
+    ("!G[0,4] F[0,2] A", "F[0,4] G[0,2] !A"),
+    ("!(F[0,2] A | G[1,3] !B)", "G[0,2] !A & F[1,3] B"),
+    ("!!A", "A"),
+    ("A -> B", "!A | B"),
+    ("A & B -> F[0,3] C | D", "!A | !B | F[0,3] C | D"),
+    ("A -> B -> C", "!A | !B | C"),
+    ("G[0,5] (A -> !B)", "G[0,5] (!A | !B)"),
+    ("!A U[0,5] B", "!A U[0,5] B"),
+])
+def test_a_negation_or_an_implication_is_rewritten_in_positive_normal_form(text, nnf):
+    """'!' of a formula was refused ("'!' must be followed by a region name (positive normal
+    form)"): users write !F[0,T] O and G !(O1 | O2). It is pushed down to the atoms with the
+    dualities (exact for robustness), and a -> b is !a | b."""
+    assert str(stl.parse(text)) == str(stl.parse(nnf))
+
+
+def test_the_rewritten_negation_is_minus_the_robustness():
+    from stl_planner.robustness import SampledTrajectory, robustness
+
+    regions = {"A": Box([0.0, 0.0], [1.0, 1.0]), "B": Box([2.0, 0.0], [3.0, 1.0])}
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        path = SampledTrajectory(np.linspace(0, 12, 13), rng.uniform(-0.5, 3.5, size=(13, 2)))
+        for text in ["F[0,5] A & G[1,4] (A | B)", "G[0,3] F[0,2] B", "F[0,6] G[0,2] (A & !B)"]:
+            rho = robustness(stl.parse(text), path, regions)
+            assert robustness(stl.parse(f"!({text})"), path, regions) == -rho
+        assert robustness(stl.parse("F[0,5] A -> G[0,5] B"), path, regions) == max(
+            -robustness(stl.parse("F[0,5] A"), path, regions), robustness(stl.parse("G[0,5] B"), path, regions))
+
+
+def test_a_chain_of_negations_is_bounded_like_any_nesting():
+    with pytest.raises(stl.SpecError) as err:
+        stl.parse("!" * 5000 + "A")
+    assert "nesting deeper than 100" in str(err.value) and err.value.position == 100
 
 
 def test_normalize_fragment():
