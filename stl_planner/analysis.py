@@ -490,6 +490,7 @@ def flight_metrics(data: BagData, mission: Mission | None = None, name: str = DE
         "rms_tracking_error_m": float(np.sqrt(np.mean(np.square(errors)))) if errors else None,
         "wall_time_s": info.get("wall_time_s"), "real_time_factor": info.get("real_time_factor"),
         "time_mode": info.get("time_mode"), "planner_executor": info.get("planner_executor"),
+        "executor": info.get("executor"),
         "disturbances": info.get("disturbances"),
         "bag_truncated_after_s": data.truncated["after_s"] if data.truncated else None,
         "missions": missions,

@@ -375,7 +375,7 @@ def main(args, ap, sim_params: dict, planner_params: dict) -> int:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR
     extra = ["--spline", args.spline, "--N", str(args.N), "--altitude", repr(args.altitude),
-             "--planner-executor", args.planner_executor]
+             "--planner-executor", args.planner_executor, "--executor", args.executor]
     rows = fly_batch(runs, jobs, args.bag, extra)
     print_table(rows)
     if args.report:

@@ -3,6 +3,7 @@
     python -m stl_planner.bench_loop                          # many_target_2d, 3 runs
     python -m stl_planner.bench_loop many_target_3d two_target_25 --repeat 5 --json bench.json
     python -m stl_planner.bench_loop --fleet config/fleets/three_many_target.yaml
+    python -m stl_planner.bench_loop --executor events        # stl-mission --executor events
 
 For each mission (and each `--fleet FILE`), `--repeat` times: `stl-mission MISSION --lockstep
 --bag ... --report ...` (`stl-mission --fleet FILE ...`) in a process of its own (simulators,
@@ -134,8 +135,9 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet)."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores, load average "
-          f"{load:.2f} at the start", file=out)
+    executor = list(extra)[list(extra).index("--executor") + 1] if "--executor" in extra else "single"
+    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor} executor), "
+          f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
     c_med, c_p95 = _med_p95(core, slow_is_low=True)
     print(f"  simulator core alone (1 kHz physics + 500 Hz PID, no ROS): real-time factor median "
@@ -185,6 +187,8 @@ def main(argv=None) -> int:
                     help="passed on to stl-mission (repeatable)")
     ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
                     help="passed on to stl-mission (repeatable)")
+    ap.add_argument("--executor", choices=("single", "events"), default="single",
+                    help="stl-mission --executor: the flights' executor (default single)")
     ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
     ap.add_argument("--spacing", type=float, nargs="+", action="extend", metavar="S",
                     help="instead: send each mission's first plan with points every S seconds and print "
@@ -197,7 +201,7 @@ def main(argv=None) -> int:
     if args.spacing and any(not (h > 0) for h in args.spacing):
         ap.error("--spacing: expected positive seconds")
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
-    extra += [a for p in args.sim_param for a in ("--sim-param", p)]
+    extra += [a for p in args.sim_param for a in ("--sim-param", p)] + ["--executor", args.executor]
     try:
         if args.spacing:
             results = [row for m in args.missions or ["many_target_2d"]

@@ -347,8 +347,7 @@ class FleetClock(NodeWithoutPublisherEvents):
 
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
                wall_timeout, planner_params, stop, sim_params=None, planner_executor: str = "shared",
-               domain_id: int = 0) -> dict:
-    from rclpy.executors import SingleThreadedExecutor
+               domain_id: int = 0, executor_kind: str = "single") -> dict:
     from rclpy.parameter import Parameter
 
     from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
@@ -358,13 +357,14 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
 
     from .analysis import RUN_INFO_TOPIC
     from .mission_runner import (PlannerProcess, PlannerWatch, _drain, _wait_for_discovery, _wait_for_processes,
-                                 fly_until_covered, mpc_overrides, planner_parameters, sim_overrides,
-                                 start_when_recorded, stop_processes, world_start, write_run_info)
+                                 flight_executor, fly_until_covered, mpc_overrides, planner_parameters,
+                                 release_nodes, sim_overrides, start_when_recorded, stop_processes, world_start,
+                                 write_run_info)
     from .planner_node import PlannerNode
 
     namespaces = fleet.namespaces
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder, sims, planners, children = [], None, {}, {}, {}
+    nodes, recorder, sims, planners, children, executor = [], None, {}, {}, {}, None
     try:
         recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx)
         clock = FleetClock(context=ctx, parameter_overrides=[
@@ -391,7 +391,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
                 planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
                     Parameter(k, value=val) for k, val in values.items()])
             nodes.append(planners[ns])
-        executor = SingleThreadedExecutor(context=ctx)
+        executor = flight_executor(executor_kind, ctx)
         for node in nodes:
             executor.add_node(node)
         _wait_for_discovery(executor, nodes, stop=stop)
@@ -412,7 +412,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
         flown = now - (first_start if first_start is not None else now)
         for ns in namespaces:
             info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
-                    "time_mode": mode, "planner_executor": planner_executor,
+                    "time_mode": mode, "planner_executor": planner_executor, "executor": executor_kind,
                     "disturbances": sims[ns].sim.config.disturbances.active()}
             write_run_info(recorder, RUN_INFO_TOPIC.format(name=ns), info)
         write_run_info(recorder, FLEET_INFO_TOPIC, {"name": fleet.name, "namespaces": namespaces,
@@ -422,6 +422,7 @@ def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N,
         stop_processes(list(children.values()))     # (those stopped already: at once)
         if recorder is not None:
             recorder.close()
+        release_nodes(executor)
         for node in nodes:
             node.destroy_node()
         shutdown(context=ctx)
@@ -434,12 +435,16 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
               spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
               domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
               planner_params: dict | None = None, sim_params: dict | None = None,
-              planner_executor: str = "auto") -> dict:
+              planner_executor: str = "auto", executor: str = "single") -> dict:
     """Fly a fleet (load_fleet, copies) and return the fleet report (also written to `report`).
     As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true).
     planner_executor: "shared" (every node on one executor), "process" (each planner_node a
-    process of its own) or "auto": shared in lockstep, process in real time."""
-    from .mission_runner import run_session
+    process of its own) or "auto": shared in lockstep, process in real time. executor: the
+    flight's executor, as run_mission's."""
+    from .mission_runner import FLIGHT_EXECUTORS, run_session
+
+    if executor not in FLIGHT_EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {executor!r}")
 
     if planner_executor not in FLEET_PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
@@ -449,7 +454,7 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
 
     def fly(ctx, bag_dir, stop, domain):
         return _fly_fleet(ctx, fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-                          wall_timeout, planner_params, stop, sim_params, planner_executor, domain)
+                          wall_timeout, planner_params, stop, sim_params, planner_executor, domain, executor)
 
     return run_session(fly, bag, report, domain_id, quiet, summary=print_fleet_summary)
 

@@ -97,7 +97,7 @@ def combine(vehicles: list, name: str, separation_m: float, min_sep) -> dict:
                 "mpc_solve_time_median_s", "mpc_solve_time_p95_s", "mpc_solve_time_max_s",
                 "mpc_tick_interval_p99_s", "mpc_tick_interval_max_s", "rms_tracking_error_m"):
         report[key] = _worst((v.get(key) for v in vehicles), max)
-    for key in ("wall_time_s", "real_time_factor", "time_mode", "planner_executor", "disturbances",
+    for key in ("wall_time_s", "real_time_factor", "time_mode", "planner_executor", "executor", "disturbances",
                 "bag_truncated_after_s"):
         report[key] = first.get(key)
     report["missions"] = [{"namespace": v["namespace"], **m} for v in vehicles for m in v["missions"]]

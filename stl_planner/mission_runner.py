@@ -106,6 +106,25 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptF
     raise RuntimeError(f"DDS discovery incomplete after {timeout:g} s: {', '.join(sorted(set(missing)))}")
 
 
+# The flight's executor (stl-mission --executor): "single", rclpy's SingleThreadedExecutor, which
+# builds its wait set over every entity of every node at each wait (most of a lockstep flight's
+# time is that, README "The whole loop"); "events", rclpy.experimental.EventsExecutor, which is
+# handed each event as it happens: the same lockstep flights 1.5x faster here, but experimental
+# in Jazzy, with open crash reports (ros2/rclpy#1644), so only on request.
+FLIGHT_EXECUTORS = ("single", "events")
+
+
+def flight_executor(kind: str, context):
+    """The executor that spins a flight's nodes (FLIGHT_EXECUTORS)."""
+    if kind not in FLIGHT_EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {kind!r}")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 class PlannerThread:
     """A node spun by an executor of its own in a thread of its own (see the module docstring)."""
 
@@ -300,6 +319,15 @@ def fly_until_covered(executor, recorder, planners: dict, stop: InterruptFlag, w
     return time.monotonic() - wall_start, first_start
 
 
+def release_nodes(executor) -> None:
+    """The executor lets go of its nodes before they are destroyed (an EventsExecutor that still
+    holds a node's subscriptions when they are destroyed is what ros2/rclpy#1644 reports crash)."""
+    if executor is None:
+        return
+    for node in executor.get_nodes():
+        executor.remove_node(node)
+
+
 def _drain(executor, recorder, others, idle_spins: int = 5, timeout: float = 1.0):
     """Record what is still on its way (the flight itself stops: only the recorder spins)."""
     for node in others:
@@ -340,26 +368,30 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
                 report=None, spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
                 domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
                 planner_params: dict | None = None, planner_executor: str = "auto",
-                sim_params: dict | None = None) -> dict:
+                sim_params: dict | None = None, executor: str = "single") -> dict:
     """Fly `mission_file` and return the report (also written to `report` if given).
 
     planner_params: planner_node parameters to override (e.g. {"safety_margin": 0.1}).
     sim_params: sim_node parameters to override (e.g. {"wind": [0.5, 0, 0], "seed": 3}).
     planner_executor: "process", "thread", "shared" or "auto" (shared in lockstep, else process;
     see the module docstring).
+    executor: the flight's executor, "single" or "events" (FLIGHT_EXECUTORS).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
     `interrupted` true."""
     if planner_executor not in PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS)}, got {planner_executor!r}")
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"
+    if executor not in FLIGHT_EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {executor!r}")
     path = resolve_mission(mission_file)
     mission = load_mission(path)
     start = world_start(mission.start, altitude_2d)
 
     def fly(ctx, bag_dir, stop, domain):
         return _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
-                    altitude_2d, wall_timeout, planner_params, stop, planner_executor, domain, sim_params)
+                    altitude_2d, wall_timeout, planner_params, stop, planner_executor, domain, sim_params,
+                    executor)
 
     return run_session(fly, bag, report, domain_id, quiet)
 
@@ -407,9 +439,9 @@ def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet:
 
 def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
          wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0,
-         sim_params=None) -> dict:
+         sim_params=None, executor_kind="single") -> dict:
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder, planner_thread, child = [], None, None, None
+    nodes, recorder, planner_thread, child, executor = [], None, None, None, None
     try:
         recorder = Recorder(bag_dir, context=ctx)
         sim = SimNode(context=ctx, parameter_overrides=sim_overrides(lockstep, realtime_factor, start, sim_params))
@@ -424,7 +456,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             planner = PlannerNode(context=ctx, parameter_overrides=[
                 Parameter(k, value=v) for k, v in planner_values.items()])
         nodes.append(planner)
-        executor = SingleThreadedExecutor(context=ctx)
+        executor = flight_executor(executor_kind, ctx)
         for node in nodes:
             if node is not planner or planner_executor != "thread":   # a PlannerWatch spins here
                 executor.add_node(node)
@@ -451,7 +483,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
         _drain(executor, recorder, [n for n in nodes if n is not recorder and n in executor.get_nodes()])
         flown = sim.sim.time - (first_start if first_start is not None else sim.sim.time)
         info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
-                "time_mode": mode, "planner_executor": planner_executor,
+                "time_mode": mode, "planner_executor": planner_executor, "executor": executor_kind,
                 "disturbances": sim.sim.config.disturbances.active()}
         write_run_info(recorder, RUN_INFO_TOPIC.format(name=DEFAULT_ROBOT_NAME), info)
     finally:
@@ -461,6 +493,7 @@ def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, 
             child.stop()
         if recorder is not None:
             recorder.close()
+        release_nodes(executor)
         for node in nodes:
             node.destroy_node()
         shutdown(context=ctx)
@@ -520,7 +553,7 @@ def print_summary(r: dict, out=None):
     wall = r["wall_time_s"]
     print(f"  {r['flight_time_s']:.1f} s flown in {'-' if wall is None else format(wall, '.1f')} s wall "
           f"({'-' if rtf is None else format(rtf, '.1f')}x, {r['time_mode']}, planner executor "
-          f"{r.get('planner_executor') or '-'})"
+          f"{r.get('planner_executor') or '-'}{', events executor' if r.get('executor') == 'events' else ''})"
           + (f"; bag {r['bag']}" if r.get("bag") else ""), file=out)
     for m in r.get("missions", [])[:-1]:
         print(f"  earlier mission {verdict_line(m)} (replaced after {m['flight_time_s']:.1f} s)", file=out)
@@ -549,6 +582,10 @@ def main(argv=None) -> int:
                          "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
                          "executor for all nodes (auto, the default: shared in lockstep, process in real time; --fleet: "
                          "not thread)")
+    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default="single",
+                    help="the executor that spins the flight's nodes: single (rclpy's "
+                         "SingleThreadedExecutor, the default) or events (rclpy.experimental."
+                         "EventsExecutor: faster lockstep flights, experimental in Jazzy)")
     ap.add_argument("--fleet", metavar="N|FILE",
                     help="several vehicles in one world (stl_planner/fleet.py): N copies of MISSION with "
                          "their starts spread, or a fleet file (namespace, mission, start per vehicle)")
@@ -579,7 +616,8 @@ def main(argv=None) -> int:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
                              N=args.N, altitude_2d=args.altitude, planner_params=overrides,
-                             planner_executor=args.planner_executor, sim_params=sim_overrides)
+                             planner_executor=args.planner_executor, sim_params=sim_overrides,
+                             executor=args.executor)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR
@@ -602,7 +640,7 @@ def _main_fleet(ap, args, planner_params: dict, sim_params: dict) -> int:
         result = run_fleet(fleet, args.bag, lockstep=args.realtime is None, realtime_factor=args.realtime or 1.0,
                            report=args.report, spline=args.spline, N=args.N, altitude_2d=args.altitude,
                            planner_params=planner_params, sim_params=sim_params,
-                           planner_executor=args.planner_executor)
+                           planner_executor=args.planner_executor, executor=args.executor)
     except (MissionError, ParameterError, BagError, TimeoutError, RuntimeError) as err:
         print(f"stl-mission: {err}", file=sys.stderr)
         return EXIT_ERROR

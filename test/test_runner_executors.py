@@ -206,3 +206,39 @@ def test_planner_processes_are_stopped_together(monkeypatch, tmp_path):
     assert events[:3] == [("wait", "a", 2.0), ("wait", "ends", 0.0), ("wait", "b", 0.0)]   # one grace
     assert events[3:] == [("signal", "a"), ("signal", "b"), ("wait", "a", 5.0), ("wait", "b", 5.0)]
     assert not any(child.workdir.exists() for child in children)
+
+
+@pytest.mark.timeout(240)
+def test_the_events_executor_flies_the_same_lockstep_flight(tmp_path):
+    """stl-mission --executor events (rclpy.experimental.EventsExecutor): in lockstep every
+    callback still runs in the same order of simulated time, so the flight is the one the
+    default executor flies: the same replans, robustness and recorded messages."""
+    from stl_planner.mission_runner import run_mission
+
+    reports, bags = {}, {}
+    for kind in ("single", "events"):
+        bags[kind] = tmp_path / kind
+        reports[kind] = run_mission(SHORT, bag=bags[kind], lockstep=True, domain_id=domain_id(), wall_timeout=150,
+                                    quiet=True, executor=kind)
+    single, events = reports["single"], reports["events"]
+    assert single["executor"] == "single" and events["executor"] == "events"
+    assert events["satisfied"] and events["verdict"] == single["verdict"]
+    for key in ("replans", "robustness", "min_obstacle_clearance", "rms_tracking_error_m"):
+        assert events[key] == single[key], key
+    # (but /diagnostics: sim_node's own statuses come on a wall-clock timer, and the faster run
+    # makes fewer of them)
+    counts = {kind: {t: n for t, n in _recorded(bag).items() if t != "/diagnostics"} for kind, bag in bags.items()}
+    assert counts["events"] == counts["single"]
+
+
+def test_unknown_flight_executors_are_refused(capsys):
+    from stl_planner.fleet import run_fleet
+    from stl_planner.mission_runner import main, run_mission
+
+    with pytest.raises(ValueError, match="executor must be one of"):
+        run_mission(SHORT, executor="fibre")
+    with pytest.raises(ValueError, match="executor must be one of"):
+        run_fleet(None, executor="fibre")
+    with pytest.raises(SystemExit) as exit_:
+        main([str(SHORT), "--executor", "fibre"])
+    assert exit_.value.code == 2 and "invalid choice" in capsys.readouterr().err
