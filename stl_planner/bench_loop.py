@@ -131,11 +131,13 @@ def _med_p95(values, slow_is_low: bool = False):
     return float(np.median(v)), float(np.percentile(v, 5 if slow_is_low else 95))
 
 
-def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=()) -> dict:
-    """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet)."""
+def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=(),
+          executor: str = "single") -> dict:
+    """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet);
+    executor: stl-mission --executor."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    executor = list(extra)[list(extra).index("--executor") + 1] if "--executor" in extra else "single"
+    extra = [*extra, "--executor", executor]
     print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor} executor), "
           f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
@@ -175,6 +177,8 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
 
 
 def main(argv=None) -> int:
+    from .mission_runner import FLIGHT_EXECUTORS
+
     ap = argparse.ArgumentParser(prog="python -m stl_planner.bench_loop", description=__doc__.split("\n\n")[0])
     ap.add_argument("missions", nargs="*",
                     help="mission files or shipped names (default: many_target_2d, unless --fleet is given)")
@@ -187,7 +191,7 @@ def main(argv=None) -> int:
                     help="passed on to stl-mission (repeatable)")
     ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
                     help="passed on to stl-mission (repeatable)")
-    ap.add_argument("--executor", choices=("single", "events"), default="single",
+    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default="single",
                     help="stl-mission --executor: the flights' executor (default single)")
     ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
     ap.add_argument("--spacing", type=float, nargs="+", action="extend", metavar="S",
@@ -201,14 +205,15 @@ def main(argv=None) -> int:
     if args.spacing and any(not (h > 0) for h in args.spacing):
         ap.error("--spacing: expected positive seconds")
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
-    extra += [a for p in args.sim_param for a in ("--sim-param", p)] + ["--executor", args.executor]
+    extra += [a for p in args.sim_param for a in ("--sim-param", p)]
     try:
         if args.spacing:
             results = [row for m in args.missions or ["many_target_2d"]
                        for row in reference_errors(m, args.spacing, args.spline)]
         else:
             missions = args.missions or ([] if args.fleet else ["many_target_2d"])
-            results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet)
+            results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet,
+                            executor=args.executor)
     except RuntimeError as err:
         print(f"bench_loop: {err}", file=sys.stderr)
         return 2

@@ -441,11 +441,9 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
     planner_executor: "shared" (every node on one executor), "process" (each planner_node a
     process of its own) or "auto": shared in lockstep, process in real time. executor: the
     flight's executor, as run_mission's."""
-    from .mission_runner import FLIGHT_EXECUTORS, run_session
+    from .mission_runner import checked_executor, run_session
 
-    if executor not in FLIGHT_EXECUTORS:
-        raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {executor!r}")
-
+    checked_executor(executor)
     if planner_executor not in FLEET_PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
                          f"got {planner_executor!r}")

@@ -114,11 +114,16 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptF
 FLIGHT_EXECUTORS = ("single", "events")
 
 
-def flight_executor(kind: str, context):
-    """The executor that spins a flight's nodes (FLIGHT_EXECUTORS)."""
+def checked_executor(kind: str) -> str:
+    """kind if it is one of FLIGHT_EXECUTORS, else ValueError naming them."""
     if kind not in FLIGHT_EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {kind!r}")
-    if kind == "events":
+    return kind
+
+
+def flight_executor(kind: str, context):
+    """The executor that spins a flight's nodes (FLIGHT_EXECUTORS)."""
+    if checked_executor(kind) == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor(context=context)
@@ -382,8 +387,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
         raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS)}, got {planner_executor!r}")
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"
-    if executor not in FLIGHT_EXECUTORS:
-        raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {executor!r}")
+    checked_executor(executor)
     path = resolve_mission(mission_file)
     mission = load_mission(path)
     start = world_start(mission.start, altitude_2d)
