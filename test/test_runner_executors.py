@@ -225,10 +225,22 @@ def test_the_events_executor_flies_the_same_lockstep_flight(tmp_path):
     assert events["satisfied"] and events["verdict"] == single["verdict"]
     for key in ("replans", "robustness", "min_obstacle_clearance", "rms_tracking_error_m"):
         assert events[key] == single[key], key
-    # (but /diagnostics: sim_node's own statuses come on a wall-clock timer, and the faster run
-    # makes fewer of them)
-    counts = {kind: {t: n for t, n in _recorded(bag).items() if t != "/diagnostics"} for kind, bag in bags.items()}
-    assert counts["events"] == counts["single"]
+    # the same plans, byte for byte, and the same messages on every topic, but for the one that
+    # may be on its way when the flight ends (recorded or not: 1220 and 1221 commands in one
+    # run; the two executors order the callbacks of one instant differently) and /diagnostics
+    # (sim_node's own statuses come on a wall-clock timer: the faster run makes fewer)
+    from stl_planner.analysis import read_bag
+
+    plans = {kind: read_bag(bag, {"/cf1/reference_trajectory"}).get("/cf1/reference_trajectory")
+             for kind, bag in bags.items()}
+    common = min(len(plans["events"]), len(plans["single"]))
+    assert common > 10
+    assert all(plans["events"].raw(k) == plans["single"].raw(k) for k in range(common))
+    counts = {kind: _recorded(bag) for kind, bag in bags.items()}
+    assert set(counts["events"]) == set(counts["single"])
+    for topic, n in counts["single"].items():
+        if topic != "/diagnostics":
+            assert abs(counts["events"][topic] - n) <= 1, topic
 
 
 def test_unknown_flight_executors_are_refused(capsys):
