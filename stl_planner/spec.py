@@ -330,14 +330,16 @@ class _Parser:
         return phi
 
     def implication(self) -> Formula:
-        """premise -> conclusion, that is !premise | conclusion (right-associative)."""
-        pos = self.peek()[2]
-        premise = self.disjunction()
-        if self.peek()[1] != "->":
-            return premise
-        self.take()
-        conclusion = self.implication()
-        return joined(Or, [self.negation_of(premise, pos), conclusion], pos)
+        """premise -> conclusion, that is !premise | conclusion (right-associative), read in a
+        loop: a chain of arrows is no deeper than its parts."""
+        parts = [(self.peek()[2], self.disjunction())]
+        while self.peek()[1] == "->":
+            self.take()
+            parts.append((self.peek()[2], self.disjunction()))
+        phi = parts[-1][1]
+        for pos, premise in reversed(parts[:-1]):
+            phi = joined(Or, [self.negation_of(premise, pos), phi], pos)
+        return phi
 
     def negation_of(self, phi: Formula, pos: int) -> Formula:
         try:

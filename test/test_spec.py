@@ -81,6 +81,13 @@ def test_the_rewritten_negation_is_minus_the_robustness():
             -robustness(stl.parse("F[0,5] A"), path, regions), robustness(stl.parse("G[0,5] B"), path, regions))
 
 
+def test_a_long_chain_of_implications_parses():
+    """999 arrows between 1000 atoms (the atom limit) recursed past Python's limit."""
+    phi = stl.parse("A -> " * 999 + "B")
+    assert isinstance(phi, stl.Or) and len(phi.children) == 1000
+    assert str(phi.children[0]) == "!A" and str(phi.children[-1]) == "B"
+
+
 def test_a_chain_of_negations_is_bounded_like_any_nesting():
     with pytest.raises(stl.SpecError) as err:
         stl.parse("!" * 5000 + "A")
