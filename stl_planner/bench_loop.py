@@ -132,13 +132,13 @@ def _med_p95(values, slow_is_low: bool = False):
 
 
 def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=(),
-          executor: str = "single") -> dict:
+          executor: str | None = None) -> dict:
     """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet);
-    executor: stl-mission --executor."""
+    executor: stl-mission --executor (None: its default)."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    extra = [*extra, "--executor", executor]
-    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor} executor), "
+    extra = [*extra, *(("--executor", executor) if executor else ())]
+    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor or 'the default'} executor), "
           f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
     c_med, c_p95 = _med_p95(core, slow_is_low=True)
@@ -191,8 +191,8 @@ def main(argv=None) -> int:
                     help="passed on to stl-mission (repeatable)")
     ap.add_argument("--sim-param", action="append", default=[], metavar="NAME=VALUE",
                     help="passed on to stl-mission (repeatable)")
-    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default="single",
-                    help="stl-mission --executor: the flights' executor (default single)")
+    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS,
+                    help="stl-mission --executor: the flights' executor (default: stl-mission's)")
     ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
     ap.add_argument("--spacing", type=float, nargs="+", action="extend", metavar="S",
                     help="instead: send each mission's first plan with points every S seconds and print "

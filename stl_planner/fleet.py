@@ -347,7 +347,7 @@ class FleetClock(NodeWithoutPublisherEvents):
 
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
                wall_timeout, planner_params, stop, sim_params=None, planner_executor: str = "shared",
-               domain_id: int = 0, executor_kind: str = "single") -> dict:
+               domain_id: int = 0, *, executor_kind: str) -> dict:
     from rclpy.parameter import Parameter
 
     from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
@@ -435,15 +435,15 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
               spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
               domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
               planner_params: dict | None = None, sim_params: dict | None = None,
-              planner_executor: str = "auto", executor: str = "single") -> dict:
+              planner_executor: str = "auto", executor: str | None = None) -> dict:
     """Fly a fleet (load_fleet, copies) and return the fleet report (also written to `report`).
     As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true).
     planner_executor: "shared" (every node on one executor), "process" (each planner_node a
     process of its own) or "auto": shared in lockstep, process in real time. executor: the
-    flight's executor, as run_mission's."""
-    from .mission_runner import checked_executor, run_session
+    flight's executor, as run_mission's (None: its default)."""
+    from .mission_runner import DEFAULT_EXECUTOR, checked_executor, run_session
 
-    checked_executor(executor)
+    executor = checked_executor(DEFAULT_EXECUTOR if executor is None else executor)
     if planner_executor not in FLEET_PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
                          f"got {planner_executor!r}")
@@ -452,7 +452,8 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
 
     def fly(ctx, bag_dir, stop, domain):
         return _fly_fleet(ctx, fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
-                          wall_timeout, planner_params, stop, sim_params, planner_executor, domain, executor)
+                          wall_timeout, planner_params, stop, sim_params, planner_executor, domain,
+                          executor_kind=executor)
 
     return run_session(fly, bag, report, domain_id, quiet, summary=print_fleet_summary)
 

@@ -112,6 +112,7 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptF
 # handed each event as it happens: the same lockstep flights 1.5x faster here, but experimental
 # in Jazzy, with open crash reports (ros2/rclpy#1644), so only on request.
 FLIGHT_EXECUTORS = ("single", "events")
+DEFAULT_EXECUTOR = "single"
 
 
 def checked_executor(kind: str) -> str:
@@ -373,7 +374,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
                 report=None, spline: str = "catmull_rom", N: int = 0, altitude_2d: float = 0.5,
                 domain_id: int | None = None, wall_timeout: float | None = None, quiet: bool = False,
                 planner_params: dict | None = None, planner_executor: str = "auto",
-                sim_params: dict | None = None, executor: str = "single") -> dict:
+                sim_params: dict | None = None, executor: str = DEFAULT_EXECUTOR) -> dict:
     """Fly `mission_file` and return the report (also written to `report` if given).
 
     planner_params: planner_node parameters to override (e.g. {"safety_margin": 0.1}).
@@ -395,7 +396,7 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     def fly(ctx, bag_dir, stop, domain):
         return _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N,
                     altitude_2d, wall_timeout, planner_params, stop, planner_executor, domain, sim_params,
-                    executor)
+                    executor_kind=executor)
 
     return run_session(fly, bag, report, domain_id, quiet)
 
@@ -443,7 +444,7 @@ def run_session(fly, bag=None, report=None, domain_id: int | None = None, quiet:
 
 def _fly(ctx, path, mission, start, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
          wall_timeout, planner_params, stop, planner_executor="shared", domain_id=0,
-         sim_params=None, executor_kind="single") -> dict:
+         sim_params=None, *, executor_kind: str) -> dict:
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
     nodes, recorder, planner_thread, child, executor = [], None, None, None, None
     try:
@@ -586,7 +587,7 @@ def main(argv=None) -> int:
                          "MPC tick or a simulator step; thread: in a thread of this process; shared: one "
                          "executor for all nodes (auto, the default: shared in lockstep, process in real time; --fleet: "
                          "not thread)")
-    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default="single",
+    ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default=DEFAULT_EXECUTOR,
                     help="the executor that spins the flight's nodes: single (rclpy's "
                          "SingleThreadedExecutor, the default) or events (rclpy.experimental."
                          "EventsExecutor: faster lockstep flights, experimental in Jazzy)")
