@@ -11,9 +11,10 @@
 Every row's "ok" is the exact monitor's verdict on the planned spline (robustness > 0), never
 the solver's status, which is reported beside it.
 
-Solve times are cold starts from the planner's own initial guess (guess construction + IPOPT,
-not the exact-robustness check), median and p95 over --repeats solves; building the NLP is
-reported separately. Two extra studies follow the table: warm re-solves after moving the start
+Solve times are cold starts from the planner's own initial guess, the wall time of each
+`solve` call (first stage, IPOPT, the exact monitor's checks, any fallback NLP built on demand),
+median and p95 over --repeats solves; building the planner's own NLP and its refiner's (once
+per mission) is reported separately. Two extra studies follow the table: warm re-solves after moving the start
 5 cm, and solve time against the horizon T with N fixed.
 """
 from __future__ import annotations
@@ -23,6 +24,7 @@ import json
 import math
 import statistics
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,6 +84,18 @@ def _stats(times: list[float]) -> tuple[float, float]:
     return float(np.median(times)), float(np.percentile(times, 95))
 
 
+def timed_solve(planner: SplinePlanner, **request) -> tuple:
+    """(planner.solve(**request), its wall time): what a caller waits for, first stage, IPOPT,
+    the exact monitor's checks and any fallback NLP built on demand, less what the solve added to
+    planner.build_time (the refiner's build, once per mission, reported with the NLP's); not the
+    plan's own guess_time + solve_time, which leave the checks out (4-10 % of the call on the
+    stlpy and thesis scenarios)."""
+    built_before = planner.build_time
+    start = time.perf_counter()
+    plan = planner.solve(**request)
+    return plan, time.perf_counter() - start - (planner.build_time - built_before)
+
+
 def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, repeats: int,
               timing: str | None = None, refine: bool = True) -> dict:
     """Build once, solve `repeats` times cold; the record of the last solve. N None: automatic.
@@ -90,9 +104,9 @@ def bench_row(mission, scenario: str, spline: str, mode: str, N: int | None, rep
                                                  refine=refine))
     times, plan = [], None
     for _ in range(repeats):
-        plan = planner.solve()
+        plan, wall = timed_solve(planner)
         _interruption_point()
-        times.append(plan.guess_time + plan.solve_time)
+        times.append(wall)
     med, p95 = _stats(times)
     # N: the returned plan's control points (a fallback may have more than `planner`); a refused
     # mission's plan is its start alone, and reports the N it would have been planned with
@@ -150,9 +164,9 @@ def warm_study(scenarios, spline: str, repeats: int, out=None):
                 step = np.zeros(mission.dim)
                 step[:2] = 0.05 * d2
                 start = np.clip(mission.start + step, mission.workspace.lo, mission.workspace.hi)
-                plan = planner.solve(start=start, warm=base)
+                plan, wall = timed_solve(planner, start=start, warm=base)
                 _interruption_point()
-                times.append(plan.solve_time)
+                times.append(wall)
                 its.append(plan.iterations)
                 rhos.append(plan.robustness)
                 cold += int(not plan.warm_started)   # the warm solve failed; a cold one followed
@@ -183,7 +197,7 @@ def _verdict(row: dict) -> bool:
 def random_study(count: int, seed: int, families, spline: str, mode: str, timing: str, N,
                  out=None, refine: bool = True) -> list[dict]:
     """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
-    median and p95 solve time (guess included), and every failure's status."""
+    median and p95 solve time (the wall time of the solve call), and every failure's status."""
     out = out or sys.stdout
     missions = generate_batch(count, seed, tuple(families or FAMILIES))
     # the heading first: a long batch says what it is solving before it is done
@@ -385,8 +399,8 @@ def _main(argv) -> int:
             args.json.write_text(json.dumps(rows, indent=1))
             print(f"\nwrote {len(rows)} rows to {args.json}")
         return 0
-    print(f"stl-bench: solve times are cold starts from the planner's own guess, {args.repeats} "
-          f"solves per row; thesis figures from Tables 5.1/5.2 (i7-10750H laptop)\n")
+    print(f"stl-bench: solve times are the wall time of cold solves from the planner's own guess, "
+          f"{args.repeats} per row; thesis figures from Tables 5.1/5.2 (i7-10750H laptop)\n")
     print_table(rows)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))

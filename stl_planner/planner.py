@@ -828,12 +828,30 @@ class SplinePlanner:
         the most robust one; the solve time spent). Without verification only the first start:
         the caller judges the plan. Polishing on to keep the most robust of all cost 2-5x the time
         on the stlpy and thesis missions for no better plan there (measured once, not
-        reproducible here). A verified start that itself satisfies the formula better than its
-        polished plan (or when every polish missed it) is the plan (`_satisfying_start`), and the
-        later starts are not polished: in the patrol and stopover families that start was the
-        first, and polishing the other three, which all failed too, was 3/4 of the time."""
+        reproducible here). A verified start that itself satisfies the formula is the plan
+        (`_satisfying_start`), and the later starts are not polished. Where plans are refined
+        (`refines`: free timing), the start is checked before its polish: a satisfying start
+        at its ceiling is the plan, one below it is refined (`_refined`), and only if that
+        gives no better plan is it polished as before, the start kept if the polish does worse.
+        From a satisfying start a cold IPOPT solve, whose barrier begins large, mostly leaves it,
+        and often ends at a plan that misses the formula (stlpy_either_or_25: 60 + 83 iterations
+        to -0.97 and -0.16, then its start refined to 0.500), where the refinement, a warm
+        solve, stays by it. Elsewhere the start is checked after a polish that missed the
+        formula or the ceiling: in the patrol and stopover families that start was the first,
+        and polishing the other three, which all failed too, was 3/4 of the time."""
         best, spent = None, 0.0
         for guess in starts[:self.opt.first_stage_polish if verify else 1]:
+            checked, floor = verify and self.refines, None
+            if checked:
+                t_check = time.perf_counter()
+                start = self._satisfying_start(guess, p, first_duration, 0.0)
+                spent += time.perf_counter() - t_check
+                if start is not None:
+                    refined = self._refined(start, p, of_start=True)
+                    spent += refined.solve_time      # (the refinement's, tried or kept)
+                    if refined is not start or start.robustness >= REFINE_BELOW * self.ceiling:
+                        return refined, spent
+                    floor = start     # not improved: polished as before, and kept if better
             p_cold, x_start = self._with_reference(p, guess, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
             for solver in self._verified_colds if verify else self._colds:
@@ -848,12 +866,16 @@ class SplinePlanner:
                 # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
                 if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
                     break
-            if verify and (not best.ok or best.robustness < REFINE_BELOW * self.ceiling):
+            if verify and not checked and (not best.ok or best.robustness < REFINE_BELOW * self.ceiling):
                 # (a plan below its ceiling may be one IPOPT made of a better start: patrol:
                 # 3478692713 polished 0.393 into 0.095)
+                t_check = time.perf_counter()
                 start = self._satisfying_start(guess, p, first_duration, best.robustness if best.ok else 0.0)
+                spent += time.perf_counter() - t_check
                 if start is not None:
                     best = start
+            if floor is not None and (not best.ok or floor.robustness > best.robustness):
+                best = floor
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
         return best, spent
@@ -926,16 +948,19 @@ class SplinePlanner:
             self._fallbacks[key].should_stop = self.should_stop
         return self._fallbacks[key]
 
-    def _refined(self, plan: Plan, p) -> Plan:
+    def _refined(self, plan: Plan, p, of_start: bool = False) -> Plan:
         """A satisfying free-timing plan below REFINE_BELOW of the formula's ceiling, solved
         again with its interior tangents free too: HermiteTiming at the same N, whose family
         holds every Catmull-Rom spline, so IPOPT starts at this very plan with its multipliers
         (the two NLPs have the same constraint rows). The more robust ok plan of the two. On the
         stlpy scenarios with free timing a cubic segment cannot accelerate, cruise and brake: a
         reach-avoid plan arrived at its goal's edge at the deadline (rho 0.006; 0.322 refined,
-        in 29 more iterations). The refiner's build counts as build time (once per mission)."""
-        if not (self.fall_back and self.opt.refine and self.timing.name == "free"
-                and plan.robustness < REFINE_BELOW * self.ceiling):
+        in 29 more iterations). The refiner's build counts as build time (once per mission).
+        A first-stage start (solver_status FIRST_STAGE) is refined only when `_polish` takes it
+        (of_start); its refinement was tried then, and is not tried again."""
+        if not (self.refines and plan.robustness < REFINE_BELOW * self.ceiling) or plan.refined:
+            return plan
+        if plan.solver_status == FIRST_STAGE and not of_start:
             return plan
         t_build = time.perf_counter()
         refiner = self._fallback(*self._free_tangents())
@@ -956,6 +981,12 @@ class SplinePlanner:
             return refined
         plan.solve_time += refined.solve_time
         return plan
+
+    @property
+    def refines(self) -> bool:
+        """Whether a verified cold solve's satisfying plan is refined with free tangents
+        (`_refined`): free timing, refine on, not a fallback planner itself."""
+        return self.fall_back and self.opt.refine and self.timing.name == "free"
 
     def _free_tangents(self) -> tuple[str, PlannerOptions]:
         """The free-tangent planner's key and options (the refiner and a fallback: one planner)."""

@@ -181,3 +181,32 @@ def test_repeated_list_options_add_up_and_random_takes_one_spline_and_mode(tmp_p
             bench.main(["--random", "2", option, *values])
         assert exit_.value.code == 2
         assert f"--random takes one {option}, got {' '.join(values)}" in capsys.readouterr().err
+
+
+def test_a_rows_solve_time_is_the_whole_call(monkeypatch, missions_path):
+    """The row's time is the wall time of planner.solve(), the exact monitor's checks included;
+    it was the plan's guess_time + solve_time, which leave them out. Here the plan's check
+    (`_kept_inside`, after the solve) is made to take 0.2 s more."""
+    import time
+
+    from stl_planner.mission import load_mission
+
+    m = load_mission(missions_path / "many_target_25.yaml")
+    real_check, real_solve = bench.SplinePlanner._kept_inside, bench.SplinePlanner.solve
+    reported = []
+
+    def slow_check(self, plan, request):
+        time.sleep(0.2)
+        return real_check(self, plan, request)
+
+    def solve(self, *args, **kwargs):
+        plan = real_solve(self, *args, **kwargs)
+        if self.fall_back:
+            reported.append(plan.guess_time + plan.solve_time)
+        return plan
+
+    monkeypatch.setattr(bench.SplinePlanner, "_kept_inside", slow_check)
+    monkeypatch.setattr(bench.SplinePlanner, "solve", solve)
+    row = bench.bench_row(m, "many_target_25", "catmull_rom", "robust", None, 1)
+    assert row["status"] == "ok" and len(reported) == 1
+    assert row["solve_time_median_s"] >= reported[0] + 0.2

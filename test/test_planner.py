@@ -81,8 +81,10 @@ def test_safety_hulls_clear_the_obstacle():
 
 def test_warm_start_after_moving_the_start():
     m = mission("many_target_50")
-    planner = SplinePlanner(m, PlannerOptions(N=9))
+    # (not refined: with refinement the first plan is the first stage's own start, unpolished)
+    planner = SplinePlanner(m, PlannerOptions(N=9, refine=False))
     first = planner.solve()
+    assert first.iterations > 0
     again = planner.solve(start=m.start + [0.05, 0.0], warm=first)
     assert again.warm_started and again.ok and again.robustness > 0
     assert np.allclose(again.control_points[0], m.start + [0.05, 0.0])
@@ -243,7 +245,8 @@ def test_an_interrupted_solve_is_never_ok_even_with_a_feasible_iterate():
 
 def test_no_cold_fallback_once_the_warm_solve_used_half_the_wall_time(monkeypatch):
     m = mission("many_target_50")
-    planner = SplinePlanner(m, PlannerOptions(N=9, max_wall_time_s=0.1))
+    # (not refined: a satisfying first-stage start would be refined, not polished by a cold solve)
+    planner = SplinePlanner(m, PlannerOptions(N=9, max_wall_time_s=0.1, refine=False))
     first = planner.solve()
     calls = []
     real = planner._run
@@ -296,7 +299,7 @@ def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monk
     from stl_planner.random_missions import generate
 
     m = generate("obstacle_field", 1155119200).mission
-    planner = SplinePlanner(m, options_for(m))
+    planner = SplinePlanner(m, options_for(m, refine=False))      # (its start is polished then)
     runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0
@@ -328,7 +331,7 @@ def test_a_cold_solve_with_many_control_points_tries_probing_first(monkeypatch):
     assert [o for o, _ in cold_oracles(PROBING_FIRST_FROM_N - 1)] == ["quality-function", "probing"]
     assert [o for o, _ in cold_oracles(PROBING_FIRST_FROM_N)] == ["probing", "quality-function"]
     m = generate("sequenced", 1338172841).mission
-    planner = SplinePlanner(m, options_for(m))
+    planner = SplinePlanner(m, options_for(m, refine=False))      # (its start is polished then)
     assert planner.N >= PROBING_FIRST_FROM_N
     runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
@@ -886,8 +889,30 @@ def test_a_watch_held_by_staying_in_its_region_is_smooth_positive():
     p, x = planner._with_reference(p, x, None)
     assert robustness(m.formula, planner._spline_of(x, p), m.regions, 0.0, 0.01) > 0.3
     assert float(planner._rho(x, p)) > 0.3
+    # polished (with free timing a satisfying start is refined instead: the next test), IPOPT
+    # keeps it satisfying
+    polished = SplinePlanner(m, options_for(m, refine=False)).solve()
+    assert polished.ok and polished.robustness > 0.3 and polished.solver_status != "first_stage"
+
+
+def test_a_satisfying_start_is_refined_and_not_polished(monkeypatch):
+    """stlpy_either_or_25: the first stage's first tour satisfies the formula (exact rho > 0).
+    Polished cold, both oracles left it (60 + 83 iterations to -0.97 and -0.16) before the start
+    itself was refined to 0.500; now it is refined at once, and no cold solver runs."""
+    m = mission("stlpy_either_or_25")
+    planner = SplinePlanner(m, options_for(m))
+    ran = []
+    real = planner._run
+
+    def run(solver, p, args, verify=True, **kwargs):
+        ran.append(solver.name())
+        return real(solver, p, args, verify, **kwargs)
+
+    monkeypatch.setattr(planner, "_run", run)
     plan = planner.solve()
-    assert plan.ok and plan.robustness > 0.3 and plan.solver_status != "first_stage"
+    assert plan.ok and plan.robustness > 0.45, plan.status
+    assert plan.refined
+    assert not any(name.startswith("stl_cold") for name in ran), ran
 
 
 @pytest.mark.parametrize("timing", ["free", "centripetal"])
