@@ -14,8 +14,8 @@ the solver's status, which is reported beside it.
 Solve times are cold starts from the planner's own initial guess, the wall time of each
 `solve` call (first stage, IPOPT, the exact monitor's checks, any fallback NLP built on demand),
 median and p95 over --repeats solves; building the planner's own NLP and its refiner's (once
-per mission) is reported separately. Two extra studies follow the table: warm re-solves after moving the start
-5 cm, and solve time against the horizon T with N fixed.
+per mission) is reported separately. Two extra studies follow the table: warm re-solves after
+moving the start 5 cm, and solve time against the horizon T with N fixed.
 """
 from __future__ import annotations
 

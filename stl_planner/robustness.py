@@ -117,21 +117,27 @@ def signal(phi: stl.Formula, positions: np.ndarray, dt: float, regions: dict,
 
 def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:
     """out[j] = max over k in [j+lo, j+hi] of min(right[k], min(left[j..k])), both signals held
-    at their last value past the end; O(n * hi), one vector operation per offset."""
+    at their last value past the end. In O(n) whatever the window (Donze, Ferrere and Maler,
+    "Efficient robust monitoring for STL", 2013): phi U[a,b] psi = G[0,a] phi & F[a,b] psi &
+    (phi U psi) at t+a, the last an unbounded until, one backward pass. (A pair of k's, one in
+    the window for psi, one anywhere after t+a for the until, is never better than the earlier
+    of the two alone.) One vector operation per offset, O(n * hi), took 0.2 s for a U[0,54] at
+    dt = 0.01, each time a plan of the doors family was checked."""
     n = len(left)
     if hi < lo:
         return np.full(n, -np.inf)
-    pad = hi + 1
-    left_p = np.concatenate([left, np.full(pad, left[-1])])
-    right_p = np.concatenate([right, np.full(pad, right[-1])])
-    running = left.copy()               # min of left[j .. j+k]
-    out = np.full(n, -np.inf)
-    for k in range(hi + 1):
-        if k:
-            running = np.minimum(running, left_p[k:k + n])
-        if k >= lo:
-            out = np.maximum(out, np.minimum(running, right_p[k:k + n]))
-    return out
+    left_first = _window(left, 0, lo, np.minimum)          # G[0,a] left
+    right_in_window = _window(right, lo, hi, np.maximum)   # F[a,b] right
+    # unbounded until, U[s] = min(left[s], max(right[s], U[s+1])), from the held end backwards
+    m = n + lo
+    held_left = np.concatenate([left, np.full(lo, left[-1])]).tolist()
+    held_right = np.concatenate([right, np.full(lo, right[-1])]).tolist()
+    unbounded = [0.0] * m
+    after = min(held_left[-1], held_right[-1])     # a held signal: its until is constant
+    for s in range(m - 1, -1, -1):
+        after = min(held_left[s], max(held_right[s], after))
+        unbounded[s] = after
+    return np.minimum(np.minimum(left_first, right_in_window), np.array(unbounded[lo:lo + n]))
 
 
 def grid(t0: float, bound: float, dt: float = DEFAULT_DT) -> np.ndarray:

@@ -51,6 +51,27 @@ def test_until_monitor_matches_its_definition_on_random_signals():
         assert np.allclose(_until(left, right, lo, hi), ref)
 
 
+def test_until_monitor_matches_its_definition_with_long_windows_and_unknown_samples():
+    """The O(n) monitor (one backward pass, not one vector operation per offset): windows longer
+    than the signal, empty ones, and the +-inf that robustness_bounds fills unknown samples with."""
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        left, right = rng.normal(size=n), rng.normal(size=n)
+        for signal in (left, right):
+            unknown = rng.random(n) < 0.15
+            signal[unknown] = rng.choice([np.inf, -np.inf], size=int(unknown.sum()))
+        lo = int(rng.integers(0, 12))
+        hi = lo + int(rng.integers(-1, 40))
+        if hi < lo:
+            assert np.all(_until(left, right, lo, hi) == -np.inf)
+            continue
+        held_l = np.concatenate([left, np.full(hi + 1, left[-1])])
+        held_r = np.concatenate([right, np.full(hi + 1, right[-1])])
+        ref = [max(min(held_r[k], held_l[j:k + 1].min()) for k in range(j + lo, j + hi + 1)) for j in range(n)]
+        assert np.array_equal(_until(left, right, lo, hi), ref)
+
+
 def test_until_at_interval_edges():
     m = mission("!D U[2,3] K")
     # inside K from t = 3 exactly: satisfied; from t = 3.02 (after the window): violated
