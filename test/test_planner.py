@@ -901,17 +901,11 @@ def test_a_satisfying_start_is_refined_and_not_polished(monkeypatch):
     itself was refined to 0.500; now it is refined at once, and no cold solver runs."""
     m = mission("stlpy_either_or_25")
     planner = SplinePlanner(m, options_for(m))
-    ran = []
-    real = planner._run
-
-    def run(solver, p, args, verify=True, **kwargs):
-        ran.append(solver.name())
-        return real(solver, p, args, verify, **kwargs)
-
-    monkeypatch.setattr(planner, "_run", run)
+    runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0.45, plan.status
     assert plan.refined
+    ran = [solver.name() for solver, _ in runs]
     assert not any(name.startswith("stl_cold") for name in ran), ran
 
 
