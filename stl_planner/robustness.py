@@ -39,27 +39,31 @@ def _grid_index(x: float, dt: float, inward_up: bool) -> int:
     return math.ceil(r) if inward_up else math.floor(r)
 
 
+def _held(x: np.ndarray, count: int) -> np.ndarray:
+    """x (along its last axis) followed by `count` more samples holding its last value."""
+    return np.concatenate([x, np.repeat(x[..., -1:], count, axis=-1)], axis=-1)
+
+
 def _sliding(x: np.ndarray, width: int, op) -> np.ndarray:
-    """out[j] = op over x[j .. j+width-1] for every full window (len(x) - width + 1 of them), in
-    O(n) whatever the width: van Herk / Gil-Werman, a forward and a backward running op in
-    each block of `width` samples; window j is the backward scan of its first block from j
-    joined with the forward scan of the next block up to j+width-1."""
-    n = len(x)
+    """out[..., j] = op over x[..., j .. j+width-1] for every full window (n - width + 1 of them,
+    along the last axis), in O(n) whatever the width: van Herk / Gil-Werman, a forward and a
+    backward running op in each block of `width` samples; window j is the backward scan of its
+    first block from j joined with the forward scan of the next block up to j+width-1."""
+    n = x.shape[-1]
     blocks = -(-n // width)
     # padding past the end only fills the last block: no full window reaches it
-    xp = np.concatenate([x, np.full(blocks * width - n, x[-1])]).reshape(blocks, width)
-    forward = op.accumulate(xp, axis=1).ravel()
-    backward = op.accumulate(xp[:, ::-1], axis=1)[:, ::-1].ravel()
-    return op(backward[:n - width + 1], forward[width - 1:n])
+    xp = _held(x, blocks * width - n).reshape(x.shape[:-1] + (blocks, width))
+    forward = op.accumulate(xp, axis=-1).reshape(x.shape[:-1] + (blocks * width,))
+    backward = op.accumulate(xp[..., ::-1], axis=-1)[..., ::-1].reshape(x.shape[:-1] + (blocks * width,))
+    return op(backward[..., :n - width + 1], forward[..., width - 1:n])
 
 
 def _window(x: np.ndarray, lo: int, hi: int, op) -> np.ndarray:
-    """out[j] = op (np.maximum or np.minimum) over x[j+lo .. j+hi]; past the end the signal
-    holds its last value."""
-    n = len(x)
+    """out[..., j] = op (np.maximum or np.minimum) over x[..., j+lo .. j+hi] (the last axis);
+    past the end the signal holds its last value."""
+    n = x.shape[-1]
     hi = max(hi, lo)
-    padded = np.concatenate([x, np.full(hi + 1, x[-1])])
-    return _sliding(padded, hi - lo + 1, op)[lo:lo + n]
+    return _sliding(_held(x, hi + 1), hi - lo + 1, op)[..., lo:lo + n]
 
 
 class SampledSignals(stl.Semantics):
@@ -67,8 +71,10 @@ class SampledSignals(stl.Semantics):
 
     unknown_from: grid index from which the trajectory is not known yet; every atom is then taken
     as `unknown_value` there: with -inf a positive result means "satisfied whatever happens
-    next", with +inf a negative one means "violated whatever happens next". atoms: the atoms'
-    signals on these positions, shared by evaluations that differ only in what is unknown.
+    next", with +inf a negative one means "violated whatever happens next". Arrays of K indices
+    and K values evaluate K such cases at once: every signal is then (K, samples), one row per
+    case. atoms: the atoms' signals on these positions, shared by evaluations that differ only
+    in what is unknown.
     """
 
     def __init__(self, positions: np.ndarray, dt: float, regions: dict,
@@ -84,10 +90,15 @@ class SampledSignals(stl.Semantics):
             box = self.regions[atom.region]
             rho = box_robustness(self.positions, box.lo, box.hi)
             self.atoms[key] = -rho if atom.negated else rho
-        rho = self.atoms[key].copy()
-        if self.unknown_from is not None:
+        rho = self.atoms[key]
+        if self.unknown_from is None:
+            return rho.copy()
+        if np.ndim(self.unknown_from) == 0:
+            rho = rho.copy()
             rho[self.unknown_from:] = self.unknown_value
-        return rho
+            return rho
+        known = np.arange(len(rho)) < np.asarray(self.unknown_from)[:, None]
+        return np.where(known, rho, np.asarray(self.unknown_value, float)[:, None])
 
     def conjunction(self, values: list) -> np.ndarray:
         return np.min(values, axis=0)
@@ -98,7 +109,7 @@ class SampledSignals(stl.Semantics):
     def eventually(self, a, b, value) -> np.ndarray:     # inward: [ceil(a), floor(b)]
         lo, hi = _grid_index(a, self.dt, True), _grid_index(b, self.dt, False)
         if hi < lo:      # a window narrower than the grid step holds no sample: never optimistic
-            return np.full(len(value), -np.inf)
+            return np.full(np.shape(value), -np.inf)
         return _window(value, lo, hi, np.maximum)
 
     def always(self, a, b, value) -> np.ndarray:          # outward
@@ -122,7 +133,10 @@ def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:
     (phi U psi) at t+a, the last an unbounded until, one backward pass. (A pair of k's, one in
     the window for psi, one anywhere after t+a for the until, is never better than the earlier
     of the two alone.) One vector operation per offset, O(n * hi), took 0.2 s for a U[0,54] at
-    dt = 0.01, each time a plan of the doors family was checked."""
+    dt = 0.01, each time a plan of the doors family was checked. Signals of several cases, one
+    per row (SampledSignals with arrays of unknowns), are taken a row at a time."""
+    if np.ndim(left) == 2:
+        return np.array([_until(l, r, lo, hi) for l, r in zip(left, right)]).reshape(np.shape(left))
     n = len(left)
     if hi < lo:
         return np.full(n, -np.inf)
@@ -162,16 +176,14 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
 
 def robustness_bounds_along(phi: stl.Formula, sample, regions: dict, t_nows, t0: float = 0.0,
                             dt: float = DEFAULT_DT) -> np.ndarray:
-    """robustness_bounds at each of t_nows, (len(t_nows), 2): the trajectory sampled and its
-    atoms' signals computed once for all of them."""
+    """robustness_bounds at each of t_nows, (len(t_nows), 2): the trajectory sampled once, and
+    the formula evaluated once on signals of one row per (t_now, fill) (stl-analyze's figure
+    asked 202 evaluations of the whole formula, one per row, 0.35 s of its 50 s flights)."""
     times = grid(t0, stl.time_bound(phi), dt)
-    positions, atoms = sample(times), {}
-    out = np.empty((len(t_nows), 2))
-    for k, t_now in enumerate(t_nows):
-        unknown = int(np.searchsorted(times, t_now + 1e-9))
-        for j, fill in enumerate((-np.inf, np.inf)):
-            out[k, j] = phi.evaluate(SampledSignals(positions, dt, regions, unknown, fill, atoms))[0]
-    return out
+    unknown = np.searchsorted(times, np.asarray(t_nows, float) + 1e-9)
+    rows = SampledSignals(sample(times), dt, regions, np.repeat(unknown, 2),
+                          np.tile([-np.inf, np.inf], len(unknown)))
+    return phi.evaluate(rows)[:, 0].reshape(len(unknown), 2)
 
 
 class _Ceiling(stl.Semantics):

@@ -83,6 +83,8 @@ def test_window_is_the_extreme_over_every_window(values, lo, hi):
     for op, reduce in ((np.maximum, max), (np.minimum, min)):
         expected = [reduce(held(k) for k in range(j + lo, j + max(hi, lo) + 1)) for j in range(len(x))]
         assert list(_window(x, lo, hi, op)) == expected
+        rows = np.stack([x, -x])            # several signals at once: one per row, the same each
+        assert np.array_equal(_window(rows, lo, hi, op), np.stack([_window(x, lo, hi, op), _window(-x, lo, hi, op)]))
 
 
 CEILING_FORMULAS = ["A", "!O", "A & !O", "A | !O", "F[0,5] A & G[0,5] !O", "!O U[0,4] A",
