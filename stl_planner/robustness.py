@@ -26,10 +26,15 @@ def box_robustness(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.nda
     """Signed depth inside an axis-aligned box: min over faces of the face distance (metres).
 
     Positive inside, negative outside; it is the min of the affine predicates x_j - lo_j and
-    hi_j - x_j (each with unit normal), exactly as the encodings use it.
+    hi_j - x_j (each with unit normal), exactly as the encodings use it. One axis at a time: a
+    min over the short last axis of an (n, 2 d) array took 8x longer for the same numbers, and
+    this is most of the exact monitor's time (many_target T=50: 11 atoms at 5,000 samples).
     """
     points = np.atleast_2d(points)
-    return np.minimum(points - lo, hi - points).min(axis=1)
+    depth = np.minimum(points[:, 0] - lo[0], hi[0] - points[:, 0])
+    for j in range(1, points.shape[1]):
+        np.minimum(depth, np.minimum(points[:, j] - lo[j], hi[j] - points[:, j]), out=depth)
+    return depth
 
 
 def _grid_index(x: float, dt: float, inward_up: bool) -> int:

@@ -25,6 +25,18 @@ def test_box_robustness_is_depth():
     assert np.allclose(box_robustness(pts, REGIONS["A"].lo, REGIONS["A"].hi), [0.5, 0.0, -1.0, 0.05])
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 30), st.integers(0, 2 ** 32 - 1))
+def test_box_robustness_is_the_least_face_distance(dim, count, seed):
+    """The per-axis loop against the definition: the min over every face of the face distance,
+    the same numbers to the last bit."""
+    rng = np.random.default_rng(seed)
+    pts, lo = rng.normal(size=(count, dim)), rng.normal(size=dim)
+    hi = lo + rng.uniform(0.0, 2.0, size=dim)
+    faces = [pts[:, j] - lo[j] for j in range(dim)] + [hi[j] - pts[:, j] for j in range(dim)]
+    assert np.array_equal(box_robustness(pts, lo, hi), np.min(faces, axis=0))
+
+
 def test_atom_negation_and_junctions_at_time_zero():
     still = lambda t: np.tile([1.5, 0.2], (len(t), 1))
     assert rho("A", still) == pytest.approx(0.2)
