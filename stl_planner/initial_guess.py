@@ -153,12 +153,11 @@ class GuessBuilder:
 
     # --- timing
     def seg_time(self, p, q) -> float:
-        L = float(np.sqrt(np.sum((q - p) ** 2) + self.delta ** 2))
         if not self.rest_legs:
             if self.free_timing:
                 return float(np.max(np.abs(q - p))) / (self.FREE_CRUISE * self.m.limits.velocity) + 0.2
             if self.spline == "catmull_rom":
-                return self.gamma * L ** CENTRIPETAL_BETA
+                return self.gamma * float(np.sqrt(np.sum((q - p) ** 2) + self.delta ** 2)) ** CENTRIPETAL_BETA
         lim = self.m.limits
         # (2.34)/(2.35): shortest rest-to-rest duration within the velocity and acceleration bounds
         dmax = float(np.max(np.abs(q - p)))
