@@ -182,8 +182,8 @@ def robustness_bounds(phi: stl.Formula, sample, regions: dict, t_now: float, t0:
 def robustness_bounds_along(phi: stl.Formula, sample, regions: dict, t_nows, t0: float = 0.0,
                             dt: float = DEFAULT_DT) -> np.ndarray:
     """robustness_bounds at each of t_nows, (len(t_nows), 2): the trajectory sampled once, and
-    the formula evaluated once on signals of one row per (t_now, fill) (stl-analyze's figure
-    asked 202 evaluations of the whole formula, one per row, 0.35 s of its 50 s flights)."""
+    the formula evaluated once on signals of one row per (t_now, fill): stl-analyze's figure of
+    a 50 s flight asked 202 evaluations of the whole formula, one per row (408 -> 180 ms)."""
     times = grid(t0, stl.time_bound(phi), dt)
     unknown = np.searchsorted(times, np.asarray(t_nows, float) + 1e-9)
     rows = SampledSignals(sample(times), dt, regions, np.repeat(unknown, 2),
