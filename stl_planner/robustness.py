@@ -98,12 +98,9 @@ class SampledSignals(stl.Semantics):
         rho = self.atoms[key]
         if self.unknown_from is None:
             return rho.copy()
-        if np.ndim(self.unknown_from) == 0:
-            rho = rho.copy()
-            rho[self.unknown_from:] = self.unknown_value
-            return rho
-        known = np.arange(len(rho)) < np.asarray(self.unknown_from)[:, None]
-        return np.where(known, rho, np.asarray(self.unknown_value, float)[:, None])
+        # one index and value: (samples,); K of each: (K, samples), a row per case
+        known = np.arange(len(rho)) < np.asarray(self.unknown_from)[..., None]
+        return np.where(known, rho, np.asarray(self.unknown_value, float)[..., None])
 
     def conjunction(self, values: list) -> np.ndarray:
         return np.min(values, axis=0)
@@ -149,8 +146,7 @@ def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:
     right_in_window = _window(right, lo, hi, np.maximum)   # F[a,b] right
     # unbounded until, U[s] = min(left[s], max(right[s], U[s+1])), from the held end backwards
     m = n + lo
-    held_left = np.concatenate([left, np.full(lo, left[-1])]).tolist()
-    held_right = np.concatenate([right, np.full(lo, right[-1])]).tolist()
+    held_left, held_right = _held(left, lo).tolist(), _held(right, lo).tolist()
     unbounded = [0.0] * m
     after = min(held_left[-1], held_right[-1])     # a held signal: its until is constant
     for s in range(m - 1, -1, -1):
