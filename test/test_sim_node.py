@@ -39,6 +39,10 @@ def t(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def clock_s(msg: Clock) -> float:
+    return msg.clock.sec + msg.clock.nanosec * 1e-9
+
+
 @pytest.mark.timeout(60)
 def test_lockstep_advances_one_period_per_command():
     with Spinner() as ros:
@@ -55,7 +59,10 @@ def test_lockstep_advances_one_period_per_command():
         for k in range(1, 51):
             wait_for(lambda: t(probe.odoms[-1]) >= 0.02 * k - 1e-9, 10, f"odometry of period {k}")
             probe.send(pitch=2.0, thrust=hover_pwm())
-        wait_for(lambda: t(probe.odoms[-1]) >= 1.02 - 1e-9, 10, "the last period")
+        # each topic's last message of the last period: DDS orders one topic's messages, not
+        # the three topics' among them (the clock's 1.02 came after the odometry's, under load)
+        wait_for(lambda: min(t(probe.odoms[-1]), t(probe.poses[-1]), clock_s(probe.clocks[-1])) >= 1.02 - 1e-9,
+                 10, "the last period on /cf1/odom, /cf1/pose and /clock")
         stamps = [t(m) for m in probe.odoms]
         steps = [round(b - a, 6) for a, b in zip(stamps, stamps[1:]) if b > a]
         assert set(steps) == {0.02} and len(steps) == 51
@@ -63,7 +70,7 @@ def test_lockstep_advances_one_period_per_command():
         assert pose.x > 0.5 + 0.05                 # +pitch flies toward +x
         # the unlock period (motors off for 20 ms) starts a slow sink that open-loop hover PWM keeps
         assert pose.y == pytest.approx(-0.5, abs=0.02) and 0.6 < pose.z < 1.0
-        assert [round(c.clock.sec + c.clock.nanosec * 1e-9, 6) for c in probe.clocks][-1] == pytest.approx(1.02)
+        assert round(clock_s(probe.clocks[-1]), 6) == pytest.approx(1.02)     # and not past it
         # twist is in the body frame: nearly all of it forward
         assert probe.odoms[-1].twist.twist.linear.x > 0.05
 
