@@ -49,6 +49,16 @@ import casadi as ca
 from . import spec as stl
 
 
+def logsumexp(v):
+    """log(sum(exp(v))) of an SX column, shifted by floor(max(v)) before exponentiating (k*M*T
+    would overflow otherwise). The shift cancels in the value and its derivative is zero, so
+    differentiation sees it as the constant it is: casadi's own logsumexp shifts by max(v), whose
+    derivative terms (one per fmax, adding up to zero) tripled the NLP's Hessian (patrol:1468047861:
+    939k -> 364k instructions) and nearly doubled its gradient. The gradient is softmax(v) exactly."""
+    shift = ca.floor(ca.mmax(v))      # max(v) - 1 < shift <= max(v): every exp(v - shift) < e
+    return shift + ca.log(ca.sum1(ca.exp(v - shift)))
+
+
 @dataclass(frozen=True)
 class Smooth:
     expr: object
@@ -59,21 +69,21 @@ class Smooth:
 class Encoder:
     def __init__(self, regions: dict, k: float, M: float):
         self.regions, self.k, self.M = regions, float(k), float(M)
+        self._shared = {}     # (id(formula), id(where), semantics) -> (formula, where, Smooth)
 
     # ---------------------------------------------------------------- smooth max / min
     def smax(self, terms: list) -> Smooth:
         if len(terms) == 1:
             return terms[0]
         v = ca.vertcat(*[t.expr for t in terms])
-        # logsumexp shifts by the max before exponentiating: k*M*T would overflow otherwise
-        return Smooth(ca.logsumexp(self.k * v) / self.k, min(t.lo for t in terms),
+        return Smooth(logsumexp(self.k * v) / self.k, min(t.lo for t in terms),
                       max(t.hi for t in terms) + math.log(len(terms)) / self.k)
 
     def smin(self, terms: list) -> Smooth:
         if len(terms) == 1:
             return terms[0]
         v = ca.vertcat(*[t.expr for t in terms])
-        return Smooth(-ca.logsumexp(-self.k * v) / self.k,
+        return Smooth(-logsumexp(-self.k * v) / self.k,
                       min(t.lo for t in terms) - math.log(len(terms)) / self.k,
                       max(t.hi for t in terms))
 
@@ -91,7 +101,7 @@ class Encoder:
 
     def point(self, s: stl.Formula, q) -> Smooth:
         """Smooth robustness of state formula s at position q."""
-        return s.evaluate(_AtPoint(self, q))
+        return self._once(s, q, _AtPoint)
 
     def hull(self, s: stl.Formula, hull) -> Smooth:
         """Robustness that a whole segment, inside `hull` (timing.SegmentHull: the convex hull of
@@ -101,7 +111,16 @@ class Encoder:
         point inside one common half-space (3.26). '&' is exact, '|' conservative (one disjunct
         for the whole segment).
         """
-        return s.evaluate(_OverHull(self, hull))
+        return self._once(s, hull, _OverHull)
+
+    def _once(self, s: stl.Formula, where, semantics) -> Smooth:
+        """s evaluated by `semantics` at `where` (a point or a hull), built once per pair: each
+        F-window of a recurrence asks again for every point, and one shared SX expression is
+        differentiated once, where copies grew the NLP's Hessian with every window."""
+        key = (id(s), id(where), semantics)
+        if key not in self._shared:      # (s and where are kept with it: their ids stay theirs)
+            self._shared[key] = (s, where, s.evaluate(semantics(self, where)))
+        return self._shared[key][2]
 
     # ---------------------------------------------------------------- temporal operators
     def eventually(self, s, a, b, q, t, inside=None) -> Smooth:

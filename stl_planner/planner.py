@@ -31,7 +31,7 @@ import numpy as np
 
 from . import spec as stl
 from .certificate import certify
-from .encoding import Encoder, Smooth, always_eventually_windows
+from .encoding import Encoder, Smooth, always_eventually_windows, logsumexp
 from .feasibility import refusal
 from .initial_guess import GuessBuilder
 from .mission import Mission
@@ -479,7 +479,7 @@ class SplinePlanner:
             for first in range(0, len(margins), per_row):
                 group = ca.vertcat(*margins[first:first + per_row])
                 self._separation_rows.append(len(lbg))
-                g.append(-ca.logsumexp(-opt.k * group) / opt.k + crowd)
+                g.append(-logsumexp(-opt.k * group) / opt.k + crowd)
                 lbg.append(0.0)
                 ubg.append(ca.inf)
         return crowd, [when for when, _, _ in samples]
@@ -675,6 +675,18 @@ class SplinePlanner:
         adopted._warm = dict(plan._warm, lam_g=lam_g, nlp=self._nlp_shape)
         return adopted
 
+    def pulled_in(self, plan: Plan) -> np.ndarray:
+        """plan's primal point with its free tangents (if any) moved just enough for the
+        segments' Bezier polygons to lie in the workspace: where the contained twin starts.
+        From the plan itself, 0.54 m out (the door puzzle T=30), IPOPT's path to a contained
+        plan turned on the last bits of its Hessian (0.223 in 49 iterations, or 0.008 in 221)."""
+        x = plan._warm["x"].copy()
+        if self._n_M:
+            box = self.mission.workspace
+            x[self._tangent_slice()] = self.timing.contained_tangents(
+                plan.control_points, np.diff(plan.times), x[self._tangent_slice()], box.lo, box.hi)
+        return np.clip(x, self._lbx, self._ubx)
+
     def planner_of(self, plan: Plan) -> "SplinePlanner | None":
         """The planner whose NLP `plan` solves: this one, or one of its fallbacks built so far (or
         one of theirs: a fallback's contained twin)."""
@@ -753,7 +765,9 @@ class SplinePlanner:
         t_build = time.perf_counter()
         twin = owner._fallback("contained", replace(owner.opt, contained=True))
         built = time.perf_counter() - t_build
-        inside = twin.solve(warm=twin.adopted(plan), x0=plan._warm["x"], **request)
+        start = twin.adopted(plan)
+        start._warm["x"] = twin.pulled_in(plan)
+        inside = twin.solve(warm=start, x0=start._warm["x"], **request)
         inside.guess_time += plan.guess_time
         inside.solve_time += plan.solve_time + built
         if inside.ok:
@@ -864,7 +878,7 @@ class SplinePlanner:
                 # (unverified, an ok plan is only a feasible one: one that used up its cap goes
                 # on, and is kept if the next one does worse; so does a repaired one: many_target
                 # T=25 at N = 9 was 0.250 repaired from the first oracle, 0.299 from the next)
-                if plan.ok and not plan.repaired and (verify or plan.solver_status != "Maximum_Iterations_Exceeded"):
+                if plan.ok and not plan.repaired and not self._capped_below_ceiling(plan, verify):
                     break
             if verify and not checked and (not best.ok or best.robustness < REFINE_BELOW * self.ceiling):
                 # (a plan below its ceiling may be one IPOPT made of a better start: patrol:
@@ -879,6 +893,17 @@ class SplinePlanner:
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
         return best, spent
+
+    def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
+        """Whether an ok plan that used up its oracle's iteration cap goes on to the next oracle
+        (the more robust of the two kept): unverified, always; verified, where no refinement
+        follows (`refines`) and the plan is below REFINE_BELOW of the ceiling. Centripetal
+        two_target T=50's first oracle ends at 0.300 in 24 iterations or at 0.232 capped at 60,
+        as the last bits of its Hessian fall (the derivative-free overflow shift of encoding's
+        logsumexp moved them)."""
+        if plan.solver_status != "Maximum_Iterations_Exceeded":
+            return False
+        return not verify or (not self.refines and plan.robustness < REFINE_BELOW * self.ceiling)
 
     def _satisfying_start(self, x_start, p, first_duration, above: float) -> "Plan | None":
         """The primal start as a plan if it is itself ok: IPOPT's barrier steps can leave a

@@ -87,6 +87,12 @@ class Timing:
         """Starting values of `tangent_variables` for a guess, column by column."""
         return np.zeros(0)
 
+    def contained_tangents(self, points, durations, tangents, lo, hi) -> np.ndarray:
+        """`tangents` (the values of `tangent_variables`) moved as little as they need for every
+        inner Bezier point of the segments to lie in the box [lo, hi]; unchanged where the
+        tangents are not free."""
+        return tangents
+
     def scale_guess(self, points, durations, v0) -> np.ndarray:
         return durations
 
@@ -218,6 +224,18 @@ class HermiteTiming(FreeTiming):
         times = np.concatenate([[0.0], np.cumsum(durations)])
         m = catmull_rom_tangents(list(points), list(times), v0, np.zeros_like(v0))
         return np.array(m[1:-1], float).ravel()      # column by column: knot after knot
+
+    def contained_tangents(self, points, durations, tangents, lo, hi) -> np.ndarray:
+        # knot j's tangent m_j places p_j - m_j T_{j-1}/3 (segment j-1) and p_j + m_j T_j/3
+        # (segment j) in the Hermite segments' Bezier polygons: one interval per axis holds
+        # both inside the box, and it holds 0 when p_j is inside
+        p = np.asarray(points, float)[1:-1]
+        before, after = np.asarray(durations, float)[:-1, None], np.asarray(durations, float)[1:, None]
+        m = np.asarray(tangents, float).reshape(len(p), -1)
+        low = np.maximum(3 * (lo - p) / after, 3 * (p - hi) / before)
+        high = np.minimum(3 * (hi - p) / after, 3 * (p - lo) / before)
+        fits = low <= high          # (not where p_j itself is outside the box)
+        return np.where(fits, np.clip(m, low, high), m).ravel()
 
 
 def halved_quadratic(c0, c1, c2) -> list:

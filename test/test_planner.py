@@ -33,12 +33,20 @@ def check_plan(m, plan, spline_cls):
     assert np.all(plan.control_points <= m.workspace.hi + 1e-9)
 
 
+# centripetal timing's exact robustness at the thesis's N (README, Benchmarks; issue 9 keeps them)
+CENTRIPETAL_RHO = {"two_target_25": 0.230, "two_target_50": 0.300, "many_target_50": 0.299,
+                   "timed_delivery": 0.299, "persistent_surveillance": 0.300}
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_catmull_rom_robust_centripetal_as_in_the_thesis(name):
+    """Also at its robustness of before: two_target T=50's first oracle used up its 60
+    iterations at 0.232 once the Hessian's last bits moved, and that plan was kept."""
     m = mission(name)
     plan = SplinePlanner(m, PlannerOptions(N=THESIS[(name, "catmull_rom")].N, timing="centripetal")).solve()
     check_plan(m, plan, CatmullRomSpline)
     assert plan.smooth_robustness > 0
+    assert plan.robustness >= CENTRIPETAL_RHO[name] - 0.001
 
 
 @pytest.mark.parametrize("name", SCENARIOS)

@@ -57,8 +57,52 @@ def test_gradient_of_shifted_logsumexp_is_softmax():
     assert np.allclose(np.asarray(g(xv)).ravel(), w)
 
 
+def test_the_overflow_shift_costs_the_hessian_nothing():
+    # the shift only guards exp against overflow: differentiating it (casadi's logsumexp shifts by
+    # max(v) and differentiates every fmax) tripled the Hessian of a smooth max of 12 terms
+    x = ca.SX.sym("x", 12)
+    enc = Encoder({}, k=5, M=10)
+
+    def hessian_size(expr):
+        return ca.Function("h", [x], [ca.hessian(expr, x)[0]]).n_instructions()
+
+    unshifted = ca.log(ca.sum1(ca.exp(5 * x))) / 5
+    for value_of in (enc.smax, enc.smin):
+        shifted = value_of([Smooth(x[i]) for i in range(12)]).expr
+        assert hessian_size(shifted) <= hessian_size(unshifted) + 3 * 12
+    xv = np.linspace(-1.0, 1.0, 12)
+    h = np.asarray(ca.Function("h", [x], [ca.hessian(enc.smax([Smooth(x[i]) for i in range(12)]).expr, x)[0]])(xv))
+    w = np.exp(5 * xv) / np.exp(5 * xv).sum()
+    assert np.allclose(h, 5 * (np.diag(w) - np.outer(w, w)))
+
+
 def test_always_eventually_windows_cover_every_start():
     for a, b, tau, div in [(20, 40, 20, 4), (0, 10, 3, 2), (5, 6, 10, 4), (0, 7, 2, 3)]:
         wins = always_eventually_windows(a, b, tau, div)
         for t in np.linspace(a, b, 301):   # every [t, t+tau] must contain a whole window
             assert any(t - 1e-9 <= lo and hi <= t + tau + 1e-9 for lo, hi in wins), (a, b, tau, t)
+
+
+def test_each_point_is_encoded_once_however_many_windows_ask(monkeypatch):
+    """A recurrence G[a,b] F[0,tau] s asks for s at every point once per F-window; the encoder
+    builds it once per (formula, point) and the windows share that SX expression (48 windows of
+    patrol:1468047861 repeated every point's depth: its Hessian 364k -> 278k instructions)."""
+    from stl_planner import encoding
+    from stl_planner.mission import Box
+    from stl_planner.spec import parse
+
+    built = []
+    atom = encoding._AtPoint.atom
+    monkeypatch.setattr(encoding._AtPoint, "atom", lambda self, a: built.append(a) or atom(self, a))
+    enc = Encoder({"A": Box(np.zeros(2), np.ones(2))}, k=50, M=10)
+    s = parse("A")
+    q = [ca.SX.sym(f"q{i}", 2) for i in range(6)]
+    t = [ca.SX(2.0 * i) for i in range(6)]
+    windows = always_eventually_windows(0.0, 8.0, 2.0, 4)
+    rho = enc.smin([enc.eventually(s, lo, hi, q, t) for lo, hi in windows])
+    assert len(windows) > 4 and len(built) == len(q)
+    x = np.linspace(0.1, 0.9, 12)
+    alone = [float(ca.Function("f", [ca.vertcat(*q)], [Encoder(enc.regions, 50, 10).point(s, qi).expr])(x))
+             for qi in q]
+    assert alone == [float(ca.Function("f", [ca.vertcat(*q)], [enc.point(s, qi).expr])(x)) for qi in q]
+    assert np.isfinite(float(ca.Function("f", [ca.vertcat(*q)], [rho.expr])(x)))

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from stl_planner.splines import (CatmullRomSpline, HermiteSpline, RestToRestSpline, centripetal_times,
                                  hull_halfwidths, make_spline)
@@ -127,3 +128,30 @@ def test_hermite_spline_has_its_tangents_and_catmull_rom_is_the_special_case():
     C = CatmullRomSpline(P, t, start_velocity=M[0], end_velocity=np.zeros(2))
     same = make_spline("hermite", P, t, tangents=C.tangents)
     assert np.allclose(same(x), C(x)) and np.allclose(same.evaluate(x)[2], C.evaluate(x)[2])
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), d=st.sampled_from([2, 3]), n=st.integers(3, 8))
+def test_contained_tangents_pull_every_hermite_segment_into_the_box(seed, d, n):
+    """HermiteTiming.contained_tangents (the contained twin's start, planner.pulled_in): with
+    the control points in the box, the moved tangents put every segment inside it (its Bezier
+    polygon contains it), and a tangent that already fits is not moved."""
+    from stl_planner.timing import HermiteTiming
+    from stl_planner.mission import Limits
+
+    rng = np.random.default_rng(seed)
+    lo, hi = np.zeros(d), rng.uniform(1.0, 5.0, d)
+    P = rng.uniform(lo, hi, size=(n, d))
+    durations = rng.uniform(0.2, 3.0, n - 1)
+    start_v = rng.normal(size=d) * 0.1
+    M = rng.normal(size=(n - 2, d)) * 3.0          # often far out of the box between the points
+    timing = HermiteTiming(Limits(velocity=1.0, acceleration=1.0), delta=0.01)
+    moved = timing.contained_tangents(P, durations, M.ravel(), lo, hi).reshape(n - 2, d)
+    times = np.concatenate([[0.0], np.cumsum(durations)])
+    spline = HermiteSpline(P, times, np.vstack([start_v, moved, np.zeros(d)]))
+    inner = spline.segment_hulls()[:, 1:3].reshape(-1, d)[1:]    # not the start velocity's point
+    assert np.all(inner >= lo - 1e-9) and np.all(inner <= hi + 1e-9)
+    samples = spline(np.linspace(times[1], times[-1], 400))
+    assert np.all(samples >= lo - 1e-9) and np.all(samples <= hi + 1e-9)
+    kept = timing.contained_tangents(P, durations, moved.ravel(), lo, hi).reshape(n - 2, d)
+    assert np.array_equal(kept, moved)
