@@ -79,8 +79,7 @@ class OnlineReplanner:
         self.conjuncts = self.planner.conjuncts
         self._conjunct_formulas = [c.to_formula() for c in self.conjuncts]
         self.settled: dict[int, str] = {}
-        self.times: list[float] = []
-        self.positions: list[np.ndarray] = []
+        self._flown = _FlownPath(self.mission.dim)
         self.current: Plan | None = None
         self._verified = False        # the first plan's verified cold solve has been run
         self.current_robustness = -math.inf
@@ -108,16 +107,12 @@ class OnlineReplanner:
         return self.root.build_time
 
     def observe(self, t: float, position) -> None:
-        """A flown position (the mission's dimensions) at mission time t."""
-        if self.times and t <= self.times[-1]:
-            return
-        self.times.append(float(t))
-        self.positions.append(np.asarray(position, float)[:self.mission.dim])
+        """A flown position (the mission's dimensions) at mission time t; one not after the
+        last observed is ignored."""
+        self._flown.append(float(t), np.asarray(position, float)[:self.mission.dim])
 
     def flown(self) -> SampledTrajectory | None:
-        if not self.times:
-            return None
-        return SampledTrajectory(self.times, np.array(self.positions))
+        return self._flown.trajectory()
 
     def update_settled(self, now: float) -> None:
         flown = self.flown()
@@ -284,3 +279,26 @@ class OnlineReplanner:
         return ReplanResult(False, f"worse than the current plan ({rho:.3f} < "
                                    f"{self.current_robustness:.3f})", plan, solve_time, rho,
                             self.remaining(), verdicts)
+
+
+class _FlownPath:
+    """The positions observed so far, in arrays that grow by doubling: every replan reads the
+    whole flight (twice), and a list of 5,000 small arrays rebuilt into one each time was 2 %
+    of a lockstep many_target_2d flight (py-spy), growing with the flight's length."""
+
+    def __init__(self, dim: int):
+        self._times, self._positions, self._count = np.empty(256), np.empty((256, dim)), 0
+
+    def append(self, t: float, position: np.ndarray) -> None:
+        if self._count and t <= self._times[self._count - 1]:
+            return
+        if self._count == len(self._times):
+            self._times = np.concatenate([self._times, np.empty_like(self._times)])
+            self._positions = np.concatenate([self._positions, np.empty_like(self._positions)])
+        self._times[self._count], self._positions[self._count] = t, position
+        self._count += 1
+
+    def trajectory(self) -> SampledTrajectory | None:
+        if not self._count:
+            return None
+        return SampledTrajectory(self._times[:self._count], self._positions[:self._count])

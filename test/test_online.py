@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stl_planner.mission import load_mission, mission_from_dict
+from stl_planner.mission import load_mission, mission_from_dict, missions_dir
 from stl_planner.online import OnlineReplanner
 from stl_planner.planner import options_for
 from stl_planner.robustness import SampledTrajectory, robustness_bounds
@@ -313,3 +313,22 @@ def test_a_first_plan_that_misses_the_formula_without_a_margin_is_flown():
     assert first.accepted and first.reason == "first plan" and first.plan.status == "not_satisfying"
     online.replan(0.2, m.start)
     assert calls[0] is True and calls.count(True) == 1
+
+
+def test_the_flown_path_keeps_every_later_observation_past_its_first_arrays():
+    """OnlineReplanner.observe keeps positions in arrays that grow as the flight does (more
+    than their first 256 rows here); a time not after the last one is ignored, and a
+    trajectory taken earlier does not change when more is observed."""
+    m = load_mission(missions_dir() / "many_target_50.yaml")
+    online = OnlineReplanner(m, options_for(m))
+    assert online.flown() is None
+    times = np.arange(600) * 0.01
+    for t in times:
+        online.observe(float(t), [t, -t, 7.0][:m.dim])
+        online.observe(float(t) - 0.005, [99.0, 99.0, 99.0][:m.dim])      # out of order: ignored
+    early = online.flown()
+    online.observe(6.5, np.full(m.dim, 3.0))
+    assert np.array_equal(early.times, times) and np.array_equal(early.positions[:, 0], times)
+    late = online.flown()
+    assert late.times[-1] == 6.5 and np.allclose(late(np.array([6.5])), 3.0)
+    assert np.allclose(late(times[::50])[:, :2], np.stack([times[::50], -times[::50]], axis=1))
