@@ -53,8 +53,9 @@ def logsumexp(v):
     """log(sum(exp(v))) of an SX column, shifted by floor(max(v)) before exponentiating (k*M*T
     would overflow otherwise). The shift cancels in the value and its derivative is zero, so
     differentiation sees it as the constant it is: casadi's own logsumexp shifts by max(v), whose
-    derivative terms (one per fmax, adding up to zero) tripled the NLP's Hessian (patrol:1468047861:
-    939k -> 364k instructions) and nearly doubled its gradient. The gradient is softmax(v) exactly."""
+    derivative terms (one per fmax, adding up to zero) made the NLP's Hessian 2.6x larger
+    (patrol:1468047861: 939k -> 364k instructions) and its gradient 1.7x. The gradient is
+    softmax(v) exactly."""
     shift = ca.floor(ca.mmax(v))      # max(v) - 1 < shift <= max(v): every exp(v - shift) < e
     return shift + ca.log(ca.sum1(ca.exp(v - shift)))
 
