@@ -664,15 +664,16 @@ class SplinePlanner:
 
     def adopted(self, plan: Plan) -> Plan:
         """`plan` as a warm start of this planner, the contained twin of the planner whose NLP
-        it solves: the same variables, the same rows but for this one's workspace rows, which
-        start with zero multipliers. Without multipliers IPOPT's warm solver wandered from the
-        plan (sequenced:2111157612: 300 iterations, 1.8 s, then a cold solve)."""
+        it solves: the same variables (its free tangents `pulled_in`), the same rows but for this
+        one's workspace rows, which start with zero multipliers. Without multipliers IPOPT's warm
+        solver wandered from the plan (sequenced:2111157612: 300 iterations, 1.8 s, then a cold
+        solve)."""
         at, count = self._contained_rows
         lam_g = np.insert(plan._warm["lam_g"], at, np.zeros(count))
         if lam_g.size != self._lbg.size or plan._warm["x"].size != self._lbx.size:
             raise ValueError("adopted: the plan is not of this planner's uncontained NLP")
         adopted = replace(plan)
-        adopted._warm = dict(plan._warm, lam_g=lam_g, nlp=self._nlp_shape)
+        adopted._warm = dict(plan._warm, x=self.pulled_in(plan), lam_g=lam_g, nlp=self._nlp_shape)
         return adopted
 
     def pulled_in(self, plan: Plan) -> np.ndarray:
@@ -766,7 +767,6 @@ class SplinePlanner:
         twin = owner._fallback("contained", replace(owner.opt, contained=True))
         built = time.perf_counter() - t_build
         start = twin.adopted(plan)
-        start._warm["x"] = twin.pulled_in(plan)
         inside = twin.solve(warm=start, x0=start._warm["x"], **request)
         inside.guess_time += plan.guess_time
         inside.solve_time += plan.solve_time + built

@@ -78,16 +78,14 @@ class SampledSignals(stl.Semantics):
     as `unknown_value` there: with -inf a positive result means "satisfied whatever happens
     next", with +inf a negative one means "violated whatever happens next". Arrays of K indices
     and K values evaluate K such cases at once: every signal is then (K, samples), one row per
-    case. atoms: the atoms' signals on these positions, shared by evaluations that differ only
-    in what is unknown.
+    case.
     """
 
     def __init__(self, positions: np.ndarray, dt: float, regions: dict,
-                 unknown_from: int | None = None, unknown_value: float = -np.inf,
-                 atoms: dict | None = None):
+                 unknown_from: int | None = None, unknown_value: float = -np.inf):
         self.positions, self.dt, self.regions = positions, dt, regions
         self.unknown_from, self.unknown_value = unknown_from, unknown_value
-        self.atoms = {} if atoms is None else atoms
+        self.atoms = {}     # an atom's signal, computed once however often the formula has it
 
     def atom(self, atom: stl.Atom) -> np.ndarray:
         key = (atom.region, atom.negated)
