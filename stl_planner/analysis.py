@@ -29,6 +29,8 @@ What a report claims:
 """
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -58,11 +60,16 @@ class Messages(Sequence):
     """One topic's recorded messages: a sequence of (log time ns, message), each message
     deserialised when it is first looked at (and kept); `raw(k)` and `stamps()` read nothing."""
 
-    def __init__(self, msgtype: str, typestore):
-        self.msgtype, self._typestore = msgtype, typestore
+    def __init__(self, msgtype: str, types: "Types"):
+        self.msgtype, self._types = msgtype, types
         self._stamps: list[int] = []
         self._raw: list[bytes] = []
         self._msgs: dict[int, object] = {}
+
+    def __getstate__(self) -> dict:
+        # pickled (stl-analyze reads a bag in another process) without what was deserialised:
+        # the messages' classes are made by the typestore, and exist in this process only
+        return {**self.__dict__, "_msgs": {}}
 
     def add(self, stamp: int, raw) -> None:
         self._stamps.append(stamp)
@@ -77,7 +84,7 @@ class Messages(Sequence):
         k = range(len(self))[k]
         msg = self._msgs.get(k)
         if msg is None:
-            msg = self._msgs[k] = self._typestore.deserialize_cdr(self._raw[k], self.msgtype)
+            msg = self._msgs[k] = self._types.store.deserialize_cdr(self._raw[k], self.msgtype)
         return self._stamps[k], msg
 
     def raw(self, k: int) -> bytes:
@@ -101,6 +108,24 @@ class Messages(Sequence):
         self._msgs = {}
 
 
+class Types:
+    """A rosbags typestore that pickles as its message definitions: its generated
+    (de)serialisers do not, and are made again where it is unpickled (once, as every topic of a
+    bag shares one)."""
+
+    def __init__(self, store):
+        self.store = store
+
+    def __getstate__(self) -> dict:
+        return self.store.fielddefs
+
+    def __setstate__(self, fielddefs: dict) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self.store = get_typestore(Stores.EMPTY)
+        self.store.register(fielddefs)
+
+
 @dataclass
 class BagData:
     path: Path
@@ -110,13 +135,18 @@ class BagData:
     # "size_bytes", "readable_bytes": up to the end of its last complete chunk, "reason"}
     truncated: dict | None = None
     cache: dict = field(default_factory=dict, repr=False, compare=False)   # derived tables
+    _types: dict = field(default_factory=dict, repr=False, compare=False)  # id(typestore) -> Types
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_types": {}}     # its ids name objects of this process
 
     def get(self, topic: str) -> Sequence:
         return self.messages.get(topic, ())
 
     def add(self, topic: str, msgtype: str, stamp: int, raw, typestore) -> None:
         if topic not in self.messages:
-            self.messages[topic] = Messages(msgtype, typestore)
+            types = self._types.setdefault(id(typestore), Types(typestore))   # it holds the store
+            self.messages[topic] = Messages(msgtype, types)
         self.messages[topic].add(stamp, raw)
 
     def require(self, topic: str) -> list:
@@ -128,19 +158,14 @@ class BagData:
 
 def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> BagData:
     """Messages of `topics` (all if None); of the topics in `first_only` only the first one."""
-    from rosbags.typesys import Stores, get_typestore
-
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such bag")
-    typestore = get_typestore(Stores.ROS2_JAZZY)
     data = BagData(path)
     try:
         if path.is_dir() or (path.suffix == ".mcap" and (path.parent / "metadata.yaml").exists()):
-            from rosbags.highlevel import AnyReader
-
             root = path if path.is_dir() else path.parent
-            with AnyReader([root], default_typestore=typestore) as reader:
+            with _any_reader(root) as reader:
                 conns = [c for c in reader.connections if topics is None or c.topic in topics]
                 for conn in conns:
                     data.types[conn.topic] = conn.msgtype
@@ -159,17 +184,44 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                     data.types[channel.topic] = schema.name
                     if channel.topic in first_only and channel.topic in data.messages:
                         continue
-                    data.add(channel.topic, schema.name, message.log_time, message.data, typestore)
+                    data.add(channel.topic, schema.name, message.log_time, message.data, jazzy_typestore())
     except bag_read_errors() as err:   # a truncated or foreign file: one line, no traceback
         mcap = _mcap_file(path)
         if mcap is None:
             raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err})") from None
-        recovered = read_mcap_stream(mcap, topics, first_only, BagData(path), typestore)
+        recovered = read_mcap_stream(mcap, topics, first_only, BagData(path), jazzy_typestore())
         if not recovered.messages:
             raise BagError(f"{path}: cannot read the bag ({type(err).__name__}: {err}; "
                            f"no complete chunk either)") from None
         return recovered
     return data
+
+
+@functools.cache
+def jazzy_typestore():
+    """rosbags' ROS 2 Jazzy message types (building it is 0.2 s: only where a bag brings no
+    definitions of its own, or is read without rosbag2's metadata)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+@contextlib.contextmanager
+def _any_reader(root: Path):
+    """An open AnyReader of a rosbag2 directory, deserialising with the definitions the bag
+    carries (every MCAP rosbag2 writes has them) or, where it has none, with the Jazzy types."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    reader = AnyReader([root])
+    try:
+        reader.open()
+    except AnyReaderError:       # e.g. no type definitions in the bag: once more with ours
+        reader = AnyReader([root], default_typestore=jazzy_typestore())
+        reader.open()
+    try:
+        yield reader
+    finally:
+        reader.close()
 
 
 def _mcap_file(path: Path) -> Path | None:

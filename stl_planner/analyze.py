@@ -32,8 +32,8 @@ import numpy as np
 from ros_common.naming import DEFAULT_ROBOT_NAME
 
 from .analysis import (BagData, BagError, diagnostics, flight_metrics, flown_trajectory,
-                       mission_from_bag, mission_segments, mission_start, read_bag, segment_replans,
-                       stamp_s, truncation_warning)
+                       mission_from_bag, mission_segments, mission_start, pose_table, read_bag,
+                       segment_replans, stamp_s, truncation_warning)
 from .mission import MissionError, load_mission
 from .robustness import SampledTrajectory, robustness_bounds_along
 from ros_common.stamps import to_seconds
@@ -50,11 +50,18 @@ def _plt():
 
 def _save(fig, path: Path, **margins) -> Path:
     """Write the figure with fixed margins (fractions of its size): tight_layout's measuring
-    pass over every tick label was a third of the drawing time."""
+    pass over every tick label was a third of the drawing time. zlib level 3 instead of PIL's
+    6: a fifth of a figure's time went into compressing it, for files about a fifth larger."""
     fig.subplots_adjust(**margins)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, pil_kwargs={"compress_level": 3})
     _plt().close(fig)
     return path
+
+
+def _title(ax, text: str) -> None:
+    """A title at the top edge of the axes: placed by hand, as nothing is drawn above these
+    axes, matplotlib skips measuring every artist's extent to lift it clear of them."""
+    ax.set_title(text, y=1.0)
 
 
 def _region_colour(role, group, groups):
@@ -178,7 +185,7 @@ def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{mission.name}: top-down")
+    _title(ax, f"{mission.name}: top-down")
     ax.legend(loc="upper left", fontsize=7)
     if three_d:
         ax3 = fig.add_subplot(1, 2, 2, projection="3d")
@@ -216,7 +223,7 @@ def figure_tracking(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
         axes[k].set_ylabel(f"{label} [m]")
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("mission time [s]")
-    axes[0].set_title("reference vs flown position")
+    _title(axes[0], "reference vs flown position")
     return _save(fig, out / "tracking.png", left=0.11, right=0.98, bottom=0.08, top=0.95, hspace=0.08)
 
 
@@ -236,7 +243,7 @@ def figure_solve_times(data, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
             a1.plot(dropped[:, 0], dropped[:, 1], "rx", ms=5, label="dropped")
         a1.legend(fontsize=8)
     a1.set_ylabel("planner solve [ms]")
-    a1.set_title("solve times")
+    _title(a1, "solve times")
     if mpc:
         m = np.array(mpc)
         a2.plot(m[:, 0], m[:, 1], ".", ms=2, color="tab:orange")
@@ -272,7 +279,7 @@ def figure_robustness(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path
     ax.set_ylim(max(finite.min() - 0.1, -1.5), finite.max() + 0.1)
     ax.set_xlabel("mission time [s]")
     ax.set_ylabel("robustness [m]")
-    ax.set_title(f"{mission.name}: robustness of the mission formula along the flight")
+    _title(ax, f"{mission.name}: robustness of the mission formula along the flight")
     ax.legend(fontsize=8)
     return _save(fig, out / "robustness.png", left=0.09, right=0.98, bottom=0.12, top=0.92)
 
@@ -283,7 +290,15 @@ def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, wa
     from .analysis import metric_topics
 
     topics, _ = metric_topics(name)       # every reference (not only the first), and the markers
-    data = read_bag(bag, topics | {f"/{name}/stl_plan/markers"})
+
+    def read_and_decode():
+        data = read_bag(bag, topics | {f"/{name}/stl_plan/markers"})
+        if data.get(f"/{name}/pose"):       # what both processes below read
+            pose_table(data, name)
+        diagnostics(data, "planner_node", name)
+        return data
+
+    data = read_beside(read_and_decode, meanwhile=_plt)
     mission = load_mission(mission_file) if mission_file else mission_from_bag(data, name)
     recorded = data.get(f"/{name}/stl_plan/mission_active")
     if mission_file and recorded:
@@ -320,26 +335,50 @@ def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, wa
     return metrics
 
 
+def _fork_is_safe() -> bool:
+    """fork is there, and copies no lock another thread holds: no other Python threads, and no
+    ROS loaded (rclpy's threads, and DDS's once it is initialised, e.g. stl-analyze called from
+    a test or a node). numpy's BLAS threads are safe: OpenBLAS mends its pool across a fork."""
+    import multiprocessing
+    import threading
+
+    return ("fork" in multiprocessing.get_all_start_methods() and "rclpy" not in sys.modules
+            and threading.active_count() == 1)
+
+
+def read_beside(read, meanwhile):
+    """read() in a forked process while meanwhile() runs here, and read's result (a BagData:
+    the messages' bytes and the tables read derived from them, pickled) back: stl-analyze
+    imports matplotlib (0.6-0.8 s) while the bag is read and its poses and diagnostics
+    deserialised, instead of after. read's BagError or MissionError is raised here; any other
+    failure prints its traceback (in the child) and raises RuntimeError here. Where a fork is
+    unsafe (`_fork_is_safe`), read() only: what meanwhile() prepares is done when needed."""
+    if not _fork_is_safe():
+        return read()
+    return _in_child(read, meanwhile, "reading the bag", result_wanted=True)[1]
+
+
 def beside(task, body):
     """body() here while task() runs in a forked process: the figures are most of stl-analyze's
     time, and a second core draws half of them beside the metrics. task's BagError or
     MissionError is raised here as the same error once body is done (body's own errors first);
     any other failure of task prints its traceback (in the child) and raises RuntimeError here.
-    Where fork is missing, or unsafe, task() runs after body(): with other Python threads, or
-    with ROS loaded (rclpy's threads, and DDS's once it is initialised, e.g. stl-analyze called
-    from a test or a node), whose locks a fork could copy held. numpy's BLAS threads are safe:
-    OpenBLAS mends its pool across a fork."""
-    import multiprocessing
-    import threading
-
-    if ("fork" not in multiprocessing.get_all_start_methods() or "rclpy" in sys.modules
-            or threading.active_count() > 1):
+    Where a fork is unsafe (`_fork_is_safe`), task() runs after body()."""
+    if not _fork_is_safe():
         result = body()
         task()
         return result
+    return _in_child(task, body, "drawing the figures", result_wanted=False)[0]
+
+
+def _in_child(task, body, what: str, result_wanted: bool):
+    """(body(), task()'s result if result_wanted else None), task() in a forked child (`what`
+    it does names it if it fails)."""
+    import multiprocessing
+
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_report_to, args=(send, task), daemon=True)
+    child = ctx.Process(target=_report_to, args=(send, task, result_wanted), daemon=True)
     child.start()
     send.close()
     try:
@@ -354,18 +393,19 @@ def beside(task, body):
             child.terminate()
             child.join()
         receive.close()
-    if report is not None:
-        kind, message = report
-        if kind == "crash":
-            raise RuntimeError(f"stl-analyze: drawing the figures failed (exit code {child.exitcode})")
-        raise (BagError if kind == "bag" else MissionError)(message)
-    return result
+    kind, value = report
+    if kind == "crash":
+        raise RuntimeError(f"stl-analyze: {what} failed (exit code {child.exitcode})")
+    if kind in ("bag", "mission"):
+        raise (BagError if kind == "bag" else MissionError)(value)
+    return result, value
 
 
-def _report_to(send, task):
-    """In the forked child: task(), then None or (kind, message) of a bad bag or mission."""
+def _report_to(send, task, result_wanted: bool):
+    """In the forked child: task(), then ("done", its result or None) or (kind, message) of a
+    bad bag or mission."""
     try:
-        task()
+        value = task()
     except BagError as err:
         send.send(("bag", str(err)))
     except MissionError as err:
@@ -373,7 +413,7 @@ def _report_to(send, task):
     except KeyboardInterrupt:
         sys.exit(130)    # Ctrl-C reached the parent too: it reports it
     else:
-        send.send(None)
+        send.send(("done", value if result_wanted else None))
 
 
 def verdict_line(r: dict, upper: bool = False) -> str:
@@ -451,5 +491,17 @@ def main(argv=None) -> int:
     return 0
 
 
+def command() -> int:
+    """The stl-analyze command: main() with the garbage collector kept off what lives to the
+    exit. What the imports made is never garbage, and the exit frees the rest without Python's
+    last collections over it (0.2-0.3 s of a 3 s analysis on this machine)."""
+    import gc
+
+    gc.freeze()
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(command())

@@ -92,6 +92,92 @@ def test_what_goes_wrong_in_the_forked_figures_comes_back(tmp_path):
     assert "TypeError: a bug" in done.stderr          # the child's traceback, once
 
 
+READ_BESIDE = """
+import os, sys
+from pathlib import Path
+from stl_planner import analyze
+from stl_planner.analysis import BagError, flight_metrics, metric_topics, mission_from_bag, read_bag
+bag, out = sys.argv[1], Path(sys.argv[2])
+def read(where=bag):
+    (out / "pid").write_text(str(os.getpid()))
+    data = read_bag(where, metric_topics()[0])
+    data.get("/cf1/pose")[0]       # deserialised: the typestore has made its functions
+    return data
+here = read()
+there = analyze.read_beside(read, meanwhile=lambda: None)
+assert int((out / "pid").read_text()) != os.getpid(), "not forked"
+def position(data, k):     # each typestore makes its own message classes: compare fields
+    p = data.get("/cf1/pose")[k][1].pose.position
+    return p.x, p.y, p.z
+assert position(there, 3) == position(here, 3)
+assert flight_metrics(there, mission_from_bag(there)) == flight_metrics(here, mission_from_bag(here))
+def bug():
+    raise TypeError("a bug")
+for task, expected, text in ((lambda: read(out / "missing"), BagError, "no such bag"),
+                             (bug, RuntimeError, "reading the bag failed")):
+    try:
+        analyze.read_beside(task, meanwhile=lambda: None)
+    except expected as err:
+        assert text in str(err), err
+    else:
+        raise AssertionError(f"no {expected.__name__}")
+print("ok")
+"""
+
+
+@pytest.mark.timeout(60)
+def test_a_bag_read_in_a_forked_process_comes_back_whole(short_flight, tmp_path):
+    """read_beside(): stl-analyze reads the bag in a forked process while it imports matplotlib;
+    the data comes back pickled (the typestore as its definitions: its generated functions do
+    not pickle) and gives the same messages and metrics; a bad bag's error is raised here."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", READ_BESIDE, str(short_flight[0]), str(tmp_path)],
+                          capture_output=True, text=True, timeout=50)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+    assert "TypeError: a bug" in done.stderr
+
+
+def test_bag_data_pickles_after_its_messages_were_deserialised(short_flight):
+    import pickle
+
+    data = read_bag(short_flight[0], metric_topics()[0])
+    def position(data):
+        p = data.get("/cf1/pose")[0][1].pose.position
+        return p.x, p.y, p.z
+
+    first = position(data)
+    again = pickle.loads(pickle.dumps(data))
+    assert position(again) == first
+    assert flight_metrics(again, mission_from_bag(again)) == flight_metrics(data, mission_from_bag(data))
+
+
+def test_a_bag_is_read_with_its_own_type_definitions_else_with_jazzys(short_flight, tmp_path):
+    """Building rosbags' Jazzy typestore is 0.2 s: a bag that carries its definitions (every
+    MCAP bag rosbag2 writes) is read without it; one without (an older sqlite3 bag) with it."""
+    import sqlite3
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from stl_planner.analysis import jazzy_typestore
+
+    jazzy_typestore.cache_clear()
+    data = read_bag(short_flight[0], metric_topics()[0])
+    assert data.get("/cf1/pose")[0][1].header.frame_id
+    assert jazzy_typestore.cache_info().currsize == 0
+
+    ts = jazzy_typestore()
+    with Writer(tmp_path / "old", version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conn = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        w.write(conn, 1, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    (db,) = (tmp_path / "old").glob("*.db3")
+    with sqlite3.connect(db) as connection:
+        connection.execute("delete from message_definitions")
+    connection.close()
+    assert read_bag(tmp_path / "old").get("/chatter")[0][1].data == "hi"
+
+
 def test_replay_calls_only_a_reader_error_a_bad_bag(short_flight, tmp_path, monkeypatch):
     """stl-replay's reader turned every exception into "cannot read the bag", a bug in the
     loop too; now only what the bag readers raise for a file that is not a complete bag."""
