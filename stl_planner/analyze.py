@@ -202,13 +202,19 @@ def figure_path(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
                  wspace=0.1)
 
 
+_BOX_EDGES = np.array([(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6), (5, 7), (6, 7)])
+
+
 def _box3d(ax, box, colour):
+    """A box's 12 edges as one line broken by NaN rows: a line per edge was 12 artists per box,
+    each autoscaling the 3D axes (a third of a 3D path figure's time)."""
     from itertools import product
 
-    lo, hi = box.lo, box.hi
-    corners = np.array(list(product(*zip(lo, hi))))
-    for i, j in [(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6), (5, 7), (6, 7)]:
-        ax.plot(*zip(corners[i], corners[j]), color=colour, lw=0.8)
+    corners = np.array(list(product(*zip(box.lo, box.hi))))
+    edges = np.full((len(_BOX_EDGES), 3, 3), np.nan)
+    edges[:, 0], edges[:, 1] = corners[_BOX_EDGES[:, 0]], corners[_BOX_EDGES[:, 1]]
+    xyz = edges.reshape(-1, 3)
+    ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colour, lw=0.8)
 
 
 def figure_tracking(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:

@@ -21,6 +21,11 @@ asserts on them.
 
 instead sends each mission's first plan with points every S seconds and prints how far what the
 MPC reads of it (cubic Hermite between the points) is from the plan, and a linear reading.
+
+    python -m stl_planner.bench_loop --analyze runs/mt2d --repeat 7 [--against /tmp/old]
+
+instead times stl-analyze of the given bags (median, p95 and every run), with `--against` a
+checkout of another commit alternating run for run (`git worktree add /tmp/old COMMIT`).
 """
 from __future__ import annotations
 
@@ -68,18 +73,52 @@ def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = N
         tail = run.stderr.strip().splitlines()[-1:] or [f"exit status {run.returncode}"]
         raise RuntimeError(f"stl-mission {' '.join(what)} gave no report: {tail[0]}")
     r = json.loads(report.read_text())
-    start = time.perf_counter()
-    analysis = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(figures)],
-                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                              check=False)
-    analyze_wall = time.perf_counter() - start
-    if analysis.returncode != 0:
-        tail = analysis.stderr.strip().splitlines()[-1:] or [f"exit status {analysis.returncode}"]
-        raise RuntimeError(f"stl-analyze {bag} failed: {tail[0]}")
+    analyze_wall = analyze_once(bag, figures)
     return {"verdict": r["verdict"], "flight_time_s": r["flight_time_s"], "wall_time_s": r["wall_time_s"],
             "real_time_factor": r["real_time_factor"], "process_wall_s": process_wall,
             "analyze_wall_s": analyze_wall, "bag_bytes": _size(bag), "replans": r["replans"],
             "mpc_solve_time_median_s": r["mpc_solve_time_median_s"], "min_separation_m": r.get("min_separation_m")}
+
+
+def analyze_once(bag: Path, figures: Path, tree: Path | None = None) -> float:
+    """The wall time of one `stl-analyze BAG` in a process of its own (with `tree`: that
+    checkout's stl_planner, on this interpreter)."""
+    env = _env()
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    start = time.perf_counter()
+    analysis = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(figures)],
+                              env=env, cwd=tree or None, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, check=False)
+    wall = time.perf_counter() - start
+    if analysis.returncode != 0:
+        tail = analysis.stderr.strip().splitlines()[-1:] or [f"exit status {analysis.returncode}"]
+        raise RuntimeError(f"stl-analyze {bag} failed: {tail[0]}")
+    return wall
+
+
+def analyze_bench(bags, repeat: int, against: Path | None = None, out=None) -> dict:
+    """stl-analyze of each bag `repeat` times, a process each; with `against` (another checkout
+    of this repository, e.g. a git worktree of an older commit) that tree's too, run for run
+    alternating with this one's, so that both see the same machine."""
+    out = out or sys.stdout
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    trees = {"this tree": None} | ({f"{against}": Path(against)} if against else {})
+    print(f"bench_loop: stl-analyze {repeat} time(s) per bag{' and tree' if against else ''} on "
+          f"{os.cpu_count()} cores, load average {load:.2f} at the start", file=out)
+    results = {"load_average": load, "cores": os.cpu_count(), "bags": {}}
+    for bag in (Path(b).resolve() for b in bags):     # the other tree's runs start in that tree
+        walls = {label: [] for label in trees}
+        with tempfile.TemporaryDirectory(prefix="bench_analyze_") as figures:
+            for _ in range(repeat):
+                for label, tree in trees.items():
+                    walls[label].append(analyze_once(bag, Path(figures), tree))
+        for label, values in walls.items():
+            med, p95 = _med_p95(values)
+            print(f"{bag} ({_size(bag) / 1e6:.1f} MB), {label}: stl-analyze median {med:.2f} s, p95 {p95:.2f} s "
+                  f"(runs {' '.join(f'{v:.2f}' for v in values)})", file=out, flush=True)
+        results["bags"][str(bag)] = walls
+    return results
 
 
 def reference_errors(mission: str, spacings, spline: str = "catmull_rom", out=None) -> list[dict]:
@@ -199,6 +238,11 @@ def main(argv=None) -> int:
                          "how far what the MPC reads of it is from the plan (and a linear reading)")
     ap.add_argument("--spline", choices=("catmull_rom", "rest_to_rest"), default="catmull_rom",
                     help="with --spacing: the planner's spline")
+    ap.add_argument("--analyze", nargs="+", metavar="BAG",
+                    help="instead: time stl-analyze of these bags (--repeat runs each)")
+    ap.add_argument("--against", metavar="TREE",
+                    help="with --analyze: alternate each run with stl-analyze from this checkout "
+                         "(e.g. a git worktree of another commit)")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
@@ -206,8 +250,16 @@ def main(argv=None) -> int:
         ap.error("--spacing: expected positive seconds")
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
     extra += [a for p in args.sim_param for a in ("--sim-param", p)]
+    if args.against and not args.analyze:
+        ap.error("--against goes with --analyze")
+    if args.against and not (Path(args.against) / "stl_planner" / "analyze.py").is_file():
+        ap.error(f"--against {args.against}: no stl_planner/analyze.py there")
+    if args.analyze and (missing := [b for b in args.analyze if not Path(b).exists()]):
+        ap.error(f"--analyze: no such bag: {', '.join(missing)}")
     try:
-        if args.spacing:
+        if args.analyze:
+            results = analyze_bench(args.analyze, args.repeat, args.against)
+        elif args.spacing:
             results = [row for m in args.missions or ["many_target_2d"]
                        for row in reference_errors(m, args.spacing, args.spline)]
         else:

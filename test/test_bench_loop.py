@@ -71,3 +71,42 @@ def test_a_repeated_list_option_adds_to_the_list(monkeypatch):
     monkeypatch.setattr(replay, "replay", replayed)
     assert replay.main(["bag", "--topics", "/a", "--topics", "/b", "/c"]) == 0
     assert asked["topics"] == ["/a", "/b", "/c"]
+
+
+def test_analyze_alternates_this_tree_and_the_other_run_for_run(monkeypatch, tmp_path, capsys):
+    """--analyze BAG --against TREE: stl-analyze of the bag from each tree in turn (the other's
+    with its stl_planner first on the path, started in it, the bag's path absolute)."""
+    commands = []
+    fake_runs(monkeypatch, commands)
+    other = tmp_path / "old"
+    (other / "stl_planner").mkdir(parents=True)
+    (other / "stl_planner" / "analyze.py").write_text("")
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    monkeypatch.chdir(tmp_path)
+    seen = []
+    real = bench_loop.subprocess.run
+
+    def run(cmd, **kwargs):
+        seen.append((cmd, kwargs.get("cwd"), kwargs["env"].get("PYTHONPATH", "")))
+        return real(cmd, **kwargs)
+
+    monkeypatch.setattr(bench_loop.subprocess, "run", run)
+    assert bench_loop.main(["--analyze", "bag", "--against", str(other), "--repeat", "2"]) == 0
+    assert [cwd for _, cwd, _ in seen] == [None, other, None, other]
+    assert all(cmd[cmd.index("stl_planner.analyze") + 1] == str(bag.resolve()) for cmd, _, _ in seen)
+    assert [path.split(":")[0] == str(other) for _, _, path in seen] == [False, True, False, True]
+    out = capsys.readouterr().out
+    assert f"{bag.resolve()} (0.0 MB), this tree: stl-analyze median" in out and f"{other}: stl-analyze" in out
+
+
+def test_against_needs_analyze_and_a_checkout(tmp_path, capsys):
+    import pytest
+
+    for argv in (["--against", str(tmp_path)], ["--analyze", str(tmp_path), "--against", str(tmp_path)],
+                 ["--analyze", str(tmp_path / "missing")]):
+        with pytest.raises(SystemExit) as stop:
+            bench_loop.main(argv)
+        assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--against goes with --analyze" in err and "no stl_planner/analyze.py" in err and "no such bag" in err
