@@ -7,16 +7,18 @@ from setuptools import setup
 PACKAGE = "stl_planner"
 
 # console scripts: ament_python (setup.cfg) puts them in lib/stl_planner, where `ros2 run` looks;
-# the nodes, stl-mission and stl-bench hold SIGINT before they import anything (stl_planner/executables.py)
+# the nodes, stl-mission and stl-bench hold SIGINT before they import anything, and stl-analyze,
+# stl-replay and stl-certify import there so that a Ctrl-C during their imports ends them cleanly
+# (stl_planner/executables.py)
 CONSOLE_SCRIPTS = [
     "sim_node = stl_planner.executables:sim_node",
     "mpc_node = stl_planner.executables:mpc_node",
     "planner_node = stl_planner.executables:planner_node",
     "stl-mission = stl_planner.executables:stl_mission",
-    "stl-analyze = stl_planner.analyze:command",
-    "stl-replay = stl_planner.replay:main",
+    "stl-analyze = stl_planner.executables:stl_analyze",
+    "stl-replay = stl_planner.executables:stl_replay",
     "stl-bench = stl_planner.executables:stl_bench",
-    "stl-certify = stl_planner.certificate:main",
+    "stl-certify = stl_planner.executables:stl_certify",
 ]
 # mpc_node's `mission` parameter reads a mission's workspace and limits through this entry point
 # (ros_common.boundary.mission_limits), so mpc_tracker does not import stl_planner

@@ -17,8 +17,10 @@ It prints the verdict: satisfied or violated when the flown data settles it, els
 (a flight that ended before the formula's time bound). After a mission switch, the mission
 flown last is judged from its own start (metrics.json lists every mission in `missions`).
 A run that ended before the first plan gets metrics.json and no figures. Where it can fork
-(a command: no ROS loaded) a second process draws the path and tracking figures beside the
-metrics (`beside`).
+(a command: no ROS loaded) a process reads the bag while this one imports matplotlib
+(`read_beside`), and then another draws the path and tracking figures beside the metrics
+(`beside`). Exit status 0; 2 for a bag or mission it cannot analyse; 130 on Ctrl-C
+(stl_planner.executables.stl_analyze).
 """
 from __future__ import annotations
 
@@ -355,8 +357,8 @@ def _fork_is_safe() -> bool:
 def read_beside(read, meanwhile):
     """read() in a forked process while meanwhile() runs here, and read's result (a BagData:
     the messages' bytes and the tables read derived from them, pickled) back: stl-analyze
-    imports matplotlib (0.6-0.8 s) while the bag is read and its poses and diagnostics
-    deserialised, instead of after. read's BagError or MissionError is raised here; any other
+    imports matplotlib (0.6-0.8 s) while the bag is read and its poses and the planner's
+    statuses deserialised, instead of after. read's BagError or MissionError is raised here; any other
     failure prints its traceback (in the child) and raises RuntimeError here. Where a fork is
     unsafe (`_fork_is_safe`), read() only: what meanwhile() prepares is done when needed."""
     if not _fork_is_safe():
@@ -400,6 +402,8 @@ def _in_child(task, body, what: str, result_wanted: bool):
             child.join()
         receive.close()
     kind, value = report
+    if kind == "interrupted":    # a Ctrl-C reached the child (and most likely this process too)
+        raise KeyboardInterrupt
     if kind == "crash":
         raise RuntimeError(f"stl-analyze: {what} failed (exit code {child.exitcode})")
     if kind in ("bag", "mission"):
@@ -408,8 +412,8 @@ def _in_child(task, body, what: str, result_wanted: bool):
 
 
 def _report_to(send, task, result_wanted: bool):
-    """In the forked child: task(), then ("done", its result or None) or (kind, message) of a
-    bad bag or mission."""
+    """In the forked child: task(), then ("done", its result or None), (kind, message) of a
+    bad bag or mission, or ("interrupted", None) after a Ctrl-C."""
     try:
         value = task()
     except BagError as err:
@@ -417,7 +421,7 @@ def _report_to(send, task, result_wanted: bool):
     except MissionError as err:
         send.send(("mission", str(err)))
     except KeyboardInterrupt:
-        sys.exit(130)    # Ctrl-C reached the parent too: it reports it
+        send.send(("interrupted", None))     # the parent reports it, once
     else:
         send.send(("done", value if result_wanted else None))
 
@@ -510,4 +514,6 @@ def command() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(command())
+    from stl_planner.executables import stl_analyze
+
+    sys.exit(stl_analyze())

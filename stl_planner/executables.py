@@ -4,10 +4,12 @@ mpc_node | planner_node`), stl-mission and stl-bench, also as `python -m stl_pla
 start a thread, so that no solver's SIGINT handler can take a Ctrl-C meant for the program
 (ros_common.interrupts). `python -m stl_planner.planner_node` (and the others, and `python -m
 stl_planner.mission_runner`) still run, but a Ctrl-C landing at the end of a solve can then be
-lost."""
+lost. stl-analyze, stl-replay and stl-certify keep Python's SIGINT handling (stl-certify's
+HiGHS solve runs in a thread of its own); they import here too, so that a Ctrl-C during their
+imports ends them as one later does: one line and exit status 130."""
 import sys
 
-from ros_common.interrupts import hold_sigint
+from ros_common.interrupts import EXIT_INTERRUPTED, hold_sigint
 
 
 def sim_node():
@@ -40,8 +42,42 @@ def stl_bench():
     return main()
 
 
+def _ended_by_ctrl_c(program: str, run, lost: str) -> int:
+    """run() (it imports the program and calls its main); a Ctrl-C it lets through, during its
+    imports or later, ends it with one line saying what is lost and exit status 130."""
+    try:
+        return run()
+    except KeyboardInterrupt:
+        print(f"{program}: interrupted (Ctrl-C); {lost}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def stl_analyze():
+    """stl-analyze: a Ctrl-C at any moment (its imports, the bag's reading, a figure) ends it
+    with one line and exit status 130."""
+    def run():
+        from stl_planner.analyze import command
+        return command()
+    return _ended_by_ctrl_c("stl-analyze", run, "metrics.json and the figures not yet written are missing")
+
+
+def stl_replay():
+    def run():
+        from stl_planner.replay import main
+        return main()
+    return _ended_by_ctrl_c("stl-replay", run, "the rest of the bag is not published")
+
+
+def stl_certify():
+    def run():
+        from stl_planner.certificate import main
+        return main()
+    return _ended_by_ctrl_c("stl-certify", run, "nothing is proved")
+
+
 PROGRAMS = {"sim_node": sim_node, "mpc_node": mpc_node, "planner_node": planner_node,
-            "stl-mission": stl_mission, "stl-bench": stl_bench}
+            "stl-mission": stl_mission, "stl-bench": stl_bench, "stl-analyze": stl_analyze,
+            "stl-replay": stl_replay, "stl-certify": stl_certify}
 
 if __name__ == "__main__":
     if len(sys.argv) < 2 or sys.argv[1] not in PROGRAMS:

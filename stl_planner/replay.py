@@ -21,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .analysis import BagError, bag_read_errors
 from .recorder import is_latched, message_class
+from ros_common.interrupts import EXIT_INTERRUPTED
 from ros_common.node import shutdown
 
 
@@ -106,7 +107,8 @@ def main(argv=None) -> int:
         print(f"stl-replay: {err}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
+        print("stl-replay: interrupted (Ctrl-C); the rest of the bag is not published", file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
         shutdown()
     print("replayed " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))

@@ -178,6 +178,72 @@ def test_a_bag_is_read_with_its_own_type_definitions_else_with_jazzys(short_flig
     assert read_bag(tmp_path / "old").get("/chatter")[0][1].data == "hi"
 
 
+INTERRUPTED = """
+import importlib.abc, sys
+where, bag, out = sys.argv[1:4]
+def interrupt(*args, **kwargs):
+    raise KeyboardInterrupt      # a Ctrl-C landing here, at a known point
+if where == "import":
+    class Finder(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path, target=None):
+            if name == "stl_planner.analysis":
+                interrupt()
+    sys.meta_path.insert(0, Finder())
+else:
+    from stl_planner import analyze
+    setattr(analyze, where, interrupt)
+from stl_planner.executables import stl_analyze
+sys.argv = ["stl-analyze", bag, "--out", out]
+sys.exit(stl_analyze())
+"""
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("where", ["import",                  # during the imports
+                                   "read_bag",                # in the reading process
+                                   "figure_path",             # in the drawing process
+                                   "figure_solve_times"])     # here, while the other draws
+def test_a_ctrl_c_anywhere_ends_stl_analyze_with_one_line_and_130(short_flight, tmp_path, where):
+    """A Ctrl-C ended stl-analyze with a traceback (and, landing in a forked process, a
+    RuntimeError): now one line and exit status 130, wherever it lands."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", INTERRUPTED, where, str(short_flight[0]), str(tmp_path)],
+                          capture_output=True, text=True, timeout=100)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines() == [
+        "stl-analyze: interrupted (Ctrl-C); metrics.json and the figures not yet written are missing"]
+    assert not (tmp_path / "metrics.json").exists()
+
+
+IMPORT_INTERRUPTED = """
+import importlib.abc, sys
+program, module = sys.argv[1:3]
+class Finder(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == module:
+            raise KeyboardInterrupt      # a Ctrl-C during the program's imports
+sys.meta_path.insert(0, Finder())
+from stl_planner import executables
+sys.argv = [program, "x"]
+sys.exit(executables.PROGRAMS[program]())
+"""
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("program, module, lost", [("stl-replay", "rclpy", "the rest of the bag is not published"),
+                                                   ("stl-certify", "scipy", "nothing is proved")])
+def test_a_ctrl_c_during_the_imports_ends_replay_and_certify_with_one_line(program, module, lost):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", IMPORT_INTERRUPTED, program, module], capture_output=True,
+                          text=True, timeout=50)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines() == [f"{program}: interrupted (Ctrl-C); {lost}"]
+
+
 def test_replay_calls_only_a_reader_error_a_bad_bag(short_flight, tmp_path, monkeypatch):
     """stl-replay's reader turned every exception into "cannot read the bag", a bug in the
     loop too; now only what the bag readers raise for a file that is not a complete bag."""
