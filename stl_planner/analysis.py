@@ -60,8 +60,11 @@ class Messages(Sequence):
     """One topic's recorded messages: a sequence of (log time ns, message), each message
     deserialised when it is first looked at (and kept); `raw(k)` and `stamps()` read nothing."""
 
-    def __init__(self, msgtype: str, types: "Types"):
-        self.msgtype, self._types = msgtype, types
+    def __init__(self, msgtype: str, types: "Types", where: str = ""):
+        from rosbags.serde import SerdeError
+
+        self.msgtype, self._types, self.where = msgtype, types, where     # where: bag and topic
+        self._undecodable = SerdeError        # what rosbags raises for bytes that hold no msgtype
         self._stamps: list[int] = []
         self._raw: list[bytes] = []
         self._msgs: dict[int, object] = {}
@@ -84,7 +87,11 @@ class Messages(Sequence):
         k = range(len(self))[k]
         msg = self._msgs.get(k)
         if msg is None:
-            msg = self._msgs[k] = self._types.store.deserialize_cdr(self._raw[k], self.msgtype)
+            try:
+                msg = self._msgs[k] = self._types.store.deserialize_cdr(self._raw[k], self.msgtype)
+            except self._undecodable as err:     # a corrupted bag (rosbags reads no CRCs)
+                raise BagError(f"{self.where}: message {k + 1} of {len(self)} cannot be deserialised "
+                               f"as {self.msgtype} ({err})") from None
         return self._stamps[k], msg
 
     def raw(self, k: int) -> bytes:
@@ -146,7 +153,7 @@ class BagData:
     def add(self, topic: str, msgtype: str, stamp: int, raw, typestore) -> None:
         if topic not in self.messages:
             types = self._types.setdefault(id(typestore), Types(typestore))   # it holds the store
-            self.messages[topic] = Messages(msgtype, types)
+            self.messages[topic] = Messages(msgtype, types, f"{self.path}: {topic}")
         self.messages[topic].add(stamp, raw)
 
     def require(self, topic: str) -> list:
@@ -176,11 +183,8 @@ def read_bag(path, topics: set | None = None, first_only: set = frozenset()) -> 
                         data.add(conn.topic, conn.msgtype, stamp, bytes(raw), reader.typestore)
                         break
         else:
-            from mcap.reader import make_reader
-
             with open(path, "rb") as handle:
-                for schema, channel, message in make_reader(handle).iter_messages(
-                        topics=sorted(topics) if topics else None):
+                for schema, channel, message in _mcap_messages(handle, topics):
                     data.types[channel.topic] = schema.name
                     if channel.topic in first_only and channel.topic in data.messages:
                         continue
@@ -222,6 +226,25 @@ def _any_reader(root: Path):
         yield reader
     finally:
         reader.close()
+
+
+def _mcap_messages(handle, topics):
+    """mcap's reader over a file, what its parsing raises for corrupted bytes in a chunk (an
+    unknown channel id: KeyError; a record length past any file: OverflowError) raised as an
+    McapError, so that the file is read as a cut one, up to that chunk. (rosbags' writer stores
+    no CRCs, so a CRC check seldom sees the corruption first.)"""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    messages = make_reader(handle, validate_crcs=True).iter_messages(topics=sorted(topics) if topics else None)
+    while True:
+        try:
+            item = next(messages)
+        except StopIteration:
+            return
+        except (KeyError, OverflowError) as err:      # (only mcap's own code runs in next())
+            raise McapError(f"a corrupted chunk ({type(err).__name__}: {err})") from None
+        yield item
 
 
 def _mcap_file(path: Path) -> Path | None:
@@ -267,7 +290,8 @@ def read_mcap_stream(mcap: Path, topics, first_only, data: BagData, typestore) -
                     complete = True
                     break
                 readable = handle.tell()
-        except (McapError, CRCValidationError, struct.error, EOFError) as err:
+        except (McapError, CRCValidationError, struct.error, EOFError, OverflowError) as err:
+            # (OverflowError: a corrupted record length, past any file)
             reason = f"{type(err).__name__} {err}".strip()
     for msgs in data.messages.values():
         msgs.sort()
@@ -293,13 +317,14 @@ def bag_read_errors() -> tuple:
     import struct
 
     from mcap.exceptions import McapError
+    from mcap.stream_reader import CRCValidationError
     from rosbags.highlevel import AnyReaderError
     from rosbags.rosbag2 import ReaderError
     from rosbags.serde import SerdeError
     from rosbags.typesys import TypesysError
 
-    return (McapError, AnyReaderError, ReaderError, SerdeError, TypesysError, OSError, EOFError,
-            struct.error, UnicodeDecodeError)
+    return (McapError, CRCValidationError, AnyReaderError, ReaderError, SerdeError, TypesysError, OSError,
+            EOFError, struct.error, UnicodeDecodeError)
 
 
 

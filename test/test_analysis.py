@@ -277,6 +277,58 @@ def test_a_bare_mcap_file_reads_the_same(short_flight, tmp_path):
     assert flight_metrics(a, mission_from_bag(a)) == flight_metrics(b, mission_from_bag(b))
 
 
+def test_a_message_that_cannot_be_deserialised_is_a_bad_bag(tmp_path, capsys):
+    """A corrupted message (rosbags' writer stores no CRCs, so nothing notices before it is
+    deserialised) ended stl-analyze with rosbags' SerdeError and a traceback: now one line
+    naming the bag, topic and message, and exit status 2."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from stl_planner.analysis import jazzy_typestore
+
+    ts = jazzy_typestore()
+    with Writer(tmp_path / "bad", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/cf1/stl_plan/mission_active", "std_msgs/msg/String", typestore=ts)
+        w.write(conn, 1, b"\x00\x01\x00\x00" + (5).to_bytes(4, "little") + b"\xff\xfe\xfd\xfc\x00")
+    assert cli.main([str(tmp_path / "bad"), "--out", str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"stl-analyze: {tmp_path / 'bad'}: /cf1/stl_plan/mission_active: message 1 of 1 "
+                           "cannot be deserialised as std_msgs/msg/String")
+
+
+def _with_unknown_channel(data: bytes) -> bytes:
+    """An MCAP file whose first message record in its last (uncompressed) chunk names a
+    channel the file does not have, as a corrupted byte would."""
+    import io
+
+    from mcap.reader import make_reader
+
+    chunks = make_reader(io.BytesIO(data)).get_summary().chunk_indexes
+    assert len(chunks) > 1
+    chunk = max(chunks, key=lambda c: c.chunk_start_offset)
+    assert chunk.compression == ""
+    at = chunk.chunk_start_offset + 1 + 8 + 8 + 8 + 8 + 4        # opcode, length, times, size, crc
+    at += 4 + int.from_bytes(data[at:at + 4], "little") + 8       # compression, records' length
+    while data[at] != 0x05:                                       # to the first Message record
+        at += 1 + 8 + int.from_bytes(data[at + 1:at + 9], "little")
+    corrupted = bytearray(data)
+    corrupted[at + 9:at + 11] = (0xFFFF).to_bytes(2, "little")
+    return bytes(corrupted)
+
+
+def test_a_corrupted_chunk_of_a_bare_mcap_is_read_as_a_cut_file(short_flight, tmp_path, capsys):
+    """mcap's reader raised a KeyError out of a chunk with a corrupted channel id (and an
+    OverflowError out of a corrupted record length), which ended stl-analyze with a
+    traceback: the file is now read up to that chunk, as a cut one, with the warning."""
+    (mcap,) = short_flight[0].glob("*.mcap")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(_with_unknown_channel(mcap.read_bytes()))
+    data = read_bag(bad, metric_topics()[0])
+    assert data.truncated is not None and "unknown channel" in data.truncated["reason"]
+    assert data.get("/cf1/pose")                   # what the earlier chunks hold
+    assert cli.main([str(bad), "--out", str(tmp_path / "out")]) == 0
+    assert "stl-analyze: warning:" in capsys.readouterr().err
+
+
 def test_compare_prints_one_row_per_bag(short_flight, capsys):
     bag, _, _ = short_flight
     assert cli.main(["--compare", str(bag), str(bag)]) == 0
