@@ -97,6 +97,8 @@ def recorded_references(data: BagData, name: str = DEFAULT_ROBOT_NAME) -> list:
                     zeros = np.zeros_like(xyz)
                     offsets = np.array([to_seconds(p.time_from_start) for p in pts])
                     ref = Reference(stamp_s(msg), offsets, xyz, zeros, zeros)
+            except BagError:         # (a ValueError too) a corrupted bag, not a refused reference
+                raise
             except ValueError:
                 ref = None
             out.append(ref)

@@ -428,3 +428,16 @@ def test_a_nodes_diagnostics_leave_the_other_nodes_arrays_undeserialised():
     assert got == [(7.0, {"mission_seq": "1"}), (20.0, {"mission_seq": "2", "accepted": "True"})]
     assert sorted(data.messages["/diagnostics"]._msgs) == [7, 20, 30]     # the others never read
     assert [t for t, _ in diagnostics(data, "mpc_node", "cf1")] == [float(k) for k in range(40) if k not in (20, 30)]
+
+
+def test_a_reference_that_cannot_be_deserialised_is_a_bad_bag_not_a_refused_one():
+    """recorded_references turned every ValueError into "no valid reference" (the MPC refused
+    it too), a BagError (a ValueError) of a corrupted message among them: the figures were drawn
+    without it and nothing said the bag was corrupted."""
+    from stl_planner.analysis import BagData, BagError, jazzy_typestore
+
+    data = BagData(Path("synthetic"))
+    data.add("/cf1/reference_trajectory", "trajectory_msgs/msg/MultiDOFJointTrajectory", 1,
+             b"\x00\x01\x00\x00" + b"\xff" * 12, jazzy_typestore())
+    with pytest.raises(BagError, match="reference_trajectory: message 1 of 1 cannot be deserialised"):
+        cli.recorded_references(data)
