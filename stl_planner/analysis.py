@@ -61,10 +61,7 @@ class Messages(Sequence):
     deserialised when it is first looked at (and kept); `raw(k)` and `stamps()` read nothing."""
 
     def __init__(self, msgtype: str, types: "Types", where: str = ""):
-        from rosbags.serde import SerdeError
-
         self.msgtype, self._types, self.where = msgtype, types, where     # where: bag and topic
-        self._undecodable = SerdeError        # what rosbags raises for bytes that hold no msgtype
         self._stamps: list[int] = []
         self._raw: list[bytes] = []
         self._msgs: dict[int, object] = {}
@@ -87,11 +84,8 @@ class Messages(Sequence):
         k = range(len(self))[k]
         msg = self._msgs.get(k)
         if msg is None:
-            try:
-                msg = self._msgs[k] = self._types.store.deserialize_cdr(self._raw[k], self.msgtype)
-            except self._undecodable as err:     # a corrupted bag (rosbags reads no CRCs)
-                raise BagError(f"{self.where}: message {k + 1} of {len(self)} cannot be deserialised "
-                               f"as {self.msgtype} ({err})") from None
+            msg = self._msgs[k] = self._types.deserialize(
+                self._raw[k], self.msgtype, f"{self.where}: message {k + 1} of {len(self)}")
         return self._stamps[k], msg
 
     def raw(self, k: int) -> bytes:
@@ -122,6 +116,16 @@ class Types:
 
     def __init__(self, store):
         self.store = store
+
+    def deserialize(self, raw: bytes, msgtype: str, what: str):
+        """The msgtype message in raw; BagError naming `what` for bytes that hold none (a
+        corrupted bag: rosbags' writer stores no CRCs, so nothing noticed before)."""
+        from rosbags.serde import SerdeError
+
+        try:
+            return self.store.deserialize_cdr(raw, msgtype)
+        except SerdeError as err:
+            raise BagError(f"{what} cannot be deserialised as {msgtype} ({err})") from None
 
     def __getstate__(self) -> dict:
         return self.store.fielddefs

@@ -40,6 +40,7 @@ from scipy.sparse import coo_matrix
 from ros_common.interrupts import EXIT_INTERRUPTED
 
 from . import spec as stl
+from .executables import interrupted
 
 _EPS = 1e-9        # seconds: F windows are widened and G windows shrunk by it (rounding)
 
@@ -335,7 +336,7 @@ def main(argv=None) -> int:
         while worker.is_alive():
             worker.join(0.2)
     except KeyboardInterrupt:
-        print("stl-certify: interrupted (Ctrl-C); nothing is proved", file=sys.stderr, flush=True)
+        interrupted("stl-certify")
         sys.stdout.flush()
         os._exit(EXIT_INTERRUPTED)     # the solver's thread cannot be stopped; the process can
     verdict = outcome[0]

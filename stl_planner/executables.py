@@ -7,6 +7,7 @@ stl_planner.mission_runner`) still run, but a Ctrl-C landing at the end of a sol
 lost. stl-analyze, stl-replay and stl-certify keep Python's SIGINT handling (stl-certify's
 HiGHS solve runs in a thread of its own); they import here too, so that a Ctrl-C during their
 imports ends them as one later does: one line and exit status 130."""
+import importlib
 import sys
 
 from ros_common.interrupts import EXIT_INTERRUPTED, hold_sigint
@@ -42,37 +43,39 @@ def stl_bench():
     return main()
 
 
-def _ended_by_ctrl_c(program: str, run, lost: str) -> int:
-    """run() (it imports the program and calls its main); a Ctrl-C it lets through, during its
-    imports or later, ends it with one line saying what is lost and exit status 130."""
+# what a Ctrl-C leaves undone, said by the programs that keep Python's SIGINT handling
+LOST_ON_CTRL_C = {"stl-analyze": "metrics.json and the figures not yet written are missing",
+                  "stl-replay": "the rest of the bag is not published",
+                  "stl-certify": "nothing is proved"}
+
+
+def interrupted(program: str) -> int:
+    """Say that a Ctrl-C ended `program` and what it leaves undone; the exit status to end with."""
+    print(f"{program}: interrupted (Ctrl-C); {LOST_ON_CTRL_C[program]}", file=sys.stderr, flush=True)
+    return EXIT_INTERRUPTED
+
+
+def _ended_by_ctrl_c(program: str, module: str, function: str = "main") -> int:
+    """module.function() (imported here); a Ctrl-C it lets through, during its imports or
+    later, ends it with `interrupted`'s line and exit status 130."""
     try:
-        return run()
+        return getattr(importlib.import_module(module), function)()
     except KeyboardInterrupt:
-        print(f"{program}: interrupted (Ctrl-C); {lost}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted(program)
 
 
 def stl_analyze():
     """stl-analyze: a Ctrl-C at any moment (its imports, the bag's reading, a figure) ends it
     with one line and exit status 130."""
-    def run():
-        from stl_planner.analyze import command
-        return command()
-    return _ended_by_ctrl_c("stl-analyze", run, "metrics.json and the figures not yet written are missing")
+    return _ended_by_ctrl_c("stl-analyze", "stl_planner.analyze", "command")
 
 
 def stl_replay():
-    def run():
-        from stl_planner.replay import main
-        return main()
-    return _ended_by_ctrl_c("stl-replay", run, "the rest of the bag is not published")
+    return _ended_by_ctrl_c("stl-replay", "stl_planner.replay")
 
 
 def stl_certify():
-    def run():
-        from stl_planner.certificate import main
-        return main()
-    return _ended_by_ctrl_c("stl-certify", run, "nothing is proved")
+    return _ended_by_ctrl_c("stl-certify", "stl_planner.certificate")
 
 
 PROGRAMS = {"sim_node": sim_node, "mpc_node": mpc_node, "planner_node": planner_node,

@@ -20,8 +20,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .analysis import BagError, bag_read_errors
+from .executables import interrupted
 from .recorder import is_latched, message_class
-from ros_common.interrupts import EXIT_INTERRUPTED
 from ros_common.node import shutdown
 
 
@@ -106,9 +106,8 @@ def main(argv=None) -> int:
     except BagError as err:
         print(f"stl-replay: {err}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        print("stl-replay: interrupted (Ctrl-C); the rest of the bag is not published", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except (KeyboardInterrupt, ExternalShutdownException):    # (rclpy's SIGINT handler: the latter)
+        return interrupted("stl-replay")
     finally:
         shutdown()
     print("replayed " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
