@@ -290,20 +290,26 @@ def fly_batch(runs: list[Run], jobs: int = 1, bag_dir=None, extra=(), progress: 
     flight = _Flight(runs, jobs, workdir, keep, tuple(extra), progress)
     previous = signal.getsignal(signal.SIGINT)
     in_main = threading.current_thread() is threading.main_thread()
-    # stl-mission holds SIGINT (ros_common.interrupts); the batch runs no solver and waits on its
-    # workers, so here the signal is let in again, for the handler below
-    held = in_main and sigint_held()
+    held = sigint_held()
     try:
         if in_main:
             signal.signal(signal.SIGINT, lambda *_: flight.stop())
-        if held:              # (after the handler: a SIGINT already pending lands in it)
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-        with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="batch") as pool:
-            rows = list(pool.map(flight.fly, runs))
-    finally:
-        if held:
+            # the workers start with SIGINT blocked (they inherit this thread's mask), so that
+            # the kernel hands a Ctrl-C to this thread alone: one that landed in a worker was
+            # handled only once the run this thread waited on had ended (a 200 s mission flew
+            # to its end, and the next run started and was killed by the late stop())
             signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="batch") as pool:
+            futures = [pool.submit(flight.fly, run) for run in runs]    # every worker started
+            if in_main:
+                # stl-mission holds SIGINT (ros_common.interrupts); the batch runs no solver and
+                # waits on its workers, so here the signal is let in again, for the handler
+                # above (a SIGINT already pending lands in it)
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            rows = [future.result() for future in futures]
+    finally:
         if in_main:
+            signal.pthread_sigmask(signal.SIG_BLOCK if held else signal.SIG_UNBLOCK, {signal.SIGINT})
             signal.signal(signal.SIGINT, previous)
         shutil.rmtree(workdir, ignore_errors=True)
     return rows

@@ -136,3 +136,36 @@ def test_a_run_that_reaches_its_start_after_a_ctrl_c_is_not_started(tmp_path, mo
     flight.stop()                               # the Ctrl-C, after fly()'s look at `stopping`
     row = flight._fly(flight.runs[0], 0)
     assert row["error"] == "not run: the batch was interrupted" and row["verdict"] == "error"
+
+
+WORKER_MASKS = """
+import signal, sys, threading
+from stl_planner import batch
+masks = []
+def fly(self, run):
+    masks.append((threading.current_thread() is threading.main_thread(),
+                  signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())))
+    return batch._row(run, None, 0, None)
+batch._Flight.fly = fly
+if sys.argv[1] == "held":
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+batch.fly_batch([batch.Run(k, "m.yaml") for k in range(1, 5)], jobs=2, progress=False)
+after = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+print(sorted(set(masks)), after)
+"""
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("held", ["held", "not held"])
+def test_the_batch_workers_leave_a_ctrl_c_to_the_main_thread(held):
+    """The workers' threads had SIGINT unblocked, so the kernel could hand a Ctrl-C to one of
+    them, and the main thread (blocked on the run it waited for) handled it only when that run
+    ended: test_interrupts' 200 s run flew to its end and the next one started, to be killed by
+    the late stop(). Now every worker starts with SIGINT blocked and the main thread alone takes
+    it; the mask is as it was after the batch."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", WORKER_MASKS, held], capture_output=True, text=True, timeout=50)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == f"[(False, True)] {held == 'held'}", done.stdout
