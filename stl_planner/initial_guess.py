@@ -148,6 +148,7 @@ class GuessBuilder:
         ws = mission.workspace
         self.ws_lo, self.ws_hi = ws.lo + 1e-3, ws.hi - 1e-3
         self._roadmaps: dict = {}
+        self._leg_times: dict = {}     # (from, to, guards in force, rest_legs) -> seconds or None
         self.guards: tuple = ()     # until-guards in force while a tour is being built
         self.needed = 0             # control points the last tour wanted (before padding to N)
 
@@ -178,6 +179,16 @@ class GuessBuilder:
             self._roadmaps[key] = Roadmaps(list(boxes), self.m.workspace)
         found = self._roadmaps[key].path(p, q)
         return None if found is None else [np.asarray(w, float) for w in found[0]]
+
+    def _shortest_time(self, p, q) -> float | None:
+        """The time `shortest_path(p, q)` takes, None where there is none. Cached: the beam
+        search of `tours` times the same legs between the same goals over and over."""
+        key = (p.tobytes(), q.tobytes(), tuple(id(g) for g in self.guards if not _inside(p, g)), self.rest_legs)
+        if key not in self._leg_times:
+            waypoints = self.shortest_path(p, q)
+            self._leg_times[key] = None if waypoints is None else sum(
+                self.seg_time(a, b) for a, b in zip([p] + waypoints[:-1], waypoints))
+        return self._leg_times[key]
 
     def _detour(self, p, q, depth) -> list:
         pad = self.clearance
@@ -352,12 +363,11 @@ class GuessBuilder:
         for goal in alt:
             if goal.dwell < 0 and cycled:
                 continue          # (build's round-robin of every recurrence in the tour has it)
-            waypoints = self.shortest_path(here, goal.box.center)
-            if waypoints is None:        # walled in (e.g. a door whose key is not visited yet)
+            seconds = self._shortest_time(here, goal.box.center)
+            if seconds is None:        # walled in (e.g. a door whose key is not visited yet)
                 self.guards = ()
                 return None
-            legs = zip([here] + waypoints[:-1], waypoints)
-            now += sum(self.seg_time(a, b) for a, b in legs)
+            now += seconds
             if goal.dwell < 0:
                 # the recurrences take turns from here until the last of their windows closes
                 # (build's _cycle): first visit due a + tau, leave tau/2 after the last opens
@@ -373,13 +383,9 @@ class GuessBuilder:
         self.guards = ()
         return order, here, now, worst, guards
 
-    def build(self, start, t0, N, last_groups=(), skip=(), order=None) -> tuple[np.ndarray, np.ndarray, dict]:
-        """(points (N, d), segment durations (N-1,), auxiliary values by task index).
-
-        First the skeleton: every goal of the tour `order` (default: the greedy order), with
-        detours and dwells; then the spare points split the segments whose hulls reach into
-        obstacles, worst first; the rest hover at the end.
-        """
+    def _skeleton(self, start, t0, N, last_groups=(), skip=(), order=None) -> None:
+        """The tour `order` (default: the greedy order) as points in self.pts, with detours and
+        dwells, before any spare point: every goal's visit; `needed` its number of points."""
         self.pts, self.stay, self.aux = [np.array(start, float)], [0.0], {}
         self.arrival_point: dict = {}    # task index -> (the point its visit arrives at, the window's opening)
         self.holds: dict = {}            # point index -> seconds its segment's stay may give back (`fitted_holds`)
@@ -400,14 +406,30 @@ class GuessBuilder:
                 cycled = True
         self.guards = ()
         self.needed = len(self.pts)
+
+    def needed_points(self, start, t0, N, order) -> int:
+        """The points the tour `order` needs before spare points (automatic N)."""
+        self._skeleton(start, t0, N, order=order)
+        return self.needed
+
+    def build(self, start, t0, N, last_groups=(), skip=(), order=None) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(points (N, d), segment durations (N-1,), auxiliary values by task index).
+
+        First the skeleton (`_skeleton`); then the spare points split the segments whose hulls
+        reach into obstacles, worst first; the rest hover at the end.
+        """
+        self._skeleton(start, t0, N, last_groups, skip, order)
         pts, stay = self.pts[:N], self.stay[:N]
+        # (each split changes two segments' intrusions only: recomputing all of them at every
+        # split was most of automatic N's time, 0.42 of 1.2 s building stlpy_narrow_passage)
+        bad = [self.intrusion(pts[i], pts[i + 1]) for i in range(len(pts) - 1)] if len(pts) < N else []
         while len(pts) < N:
-            bad = [self.intrusion(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
             i = int(np.argmax(bad)) if bad else 0
             if not bad or bad[i] <= 0:
                 break
             pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
             stay.insert(i + 1, 0.0)
+            bad[i:i + 1] = [self.intrusion(pts[i], pts[i + 1]), self.intrusion(pts[i + 1], pts[i + 2])]
             self.arrival_point = {task: (k + (k > i), a) for task, (k, a) in self.arrival_point.items()}
             self.holds = {k + (k > i): seconds for k, seconds in self.holds.items()}
         while len(pts) < N:       # spare points hover at the end

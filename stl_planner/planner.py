@@ -278,8 +278,7 @@ class SplinePlanner:
         needed = 0
         for order in self.guess.tours(start, 0.0, count=self.opt.first_stage_candidates,
                                       budget=self.opt.first_stage_budget):
-            self.guess.build(start, 0.0, N_MAX, order=order)
-            needed = max(needed, self.guess.needed)
+            needed = max(needed, self.guess.needed_points(start, 0.0, N_MAX, order))
         return int(np.clip(needed + AUTO_N_SPARE, N_MIN, N_MAX))
 
     # ------------------------------------------------------------------ problem construction
