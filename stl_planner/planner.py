@@ -408,6 +408,9 @@ class SplinePlanner:
             unbounded = {key: val for key, val in base.items() if key != "ipopt.max_wall_time"}
             self._verified_colds = [cold("stl_verified", oracle, cap, unbounded) for oracle, cap in cold_oracles(N)]
         self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
+        # the warm solver of starts that IPOPT did not solve (`_warm_probing`), built on first use
+        self._warm_probing_args = (nlp, {**base, **shared, **warm, "ipopt.mu_oracle": "probing", **user})
+        self._warm_probing_solver = None
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
@@ -438,6 +441,22 @@ class SplinePlanner:
         # which NLP a plan's primal-dual solution belongs to: a fallback's or a refined plan
         # (another timing or N) cannot warm-start this one
         self._nlp_shape = (self.timing.name, self.N, self._lbx.size, self.n_g)
+
+    def _warm_probing(self):
+        """The warm solver of a start that no IPOPT solve of this NLP ended at: the warm
+        solver's options with IPOPT's probing barrier oracle instead of its default quality
+        function. Two such starts: a first-stage start refined with free tangents (`_refined`),
+        and a plan adopted by its contained twin (`_kept_inside`), its tangents pulled in. From
+        them the quality function often wandered for a hundred iterations or more
+        (stopover:3675965384's start: 197 iterations to 0.320, 13 with probing; stlpy_either_or_25
+        64 -> 16; stlpy_narrow_passage 73 -> 11, whose refined plan then stays in the
+        workspace) or to a plan that misses the formula (obstacle_field:2628596262's twin: -0.229,
+        then a cold solve; probing 0.485 in 13). From a solved plan's multipliers the quality
+        function did as well, and probing lowered reach-avoid's refined plan (0.322 -> 0.217):
+        those keep `_warm`."""
+        if self._warm_probing_solver is None:
+            self._warm_probing_solver = ca.nlpsol("stl_warm_probing", "ipopt", *self._warm_probing_args)
+        return self._warm_probing_solver
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
         """Fleets: at SAMPLE_FRACTIONS of every segment and over the final hover, the distance
@@ -672,7 +691,7 @@ class SplinePlanner:
         if lam_g.size != self._lbg.size or plan._warm["x"].size != self._lbx.size:
             raise ValueError("adopted: the plan is not of this planner's uncontained NLP")
         adopted = replace(plan)
-        adopted._warm = dict(plan._warm, x=self.pulled_in(plan), lam_g=lam_g, nlp=self._nlp_shape)
+        adopted._warm = dict(plan._warm, x=self.pulled_in(plan), lam_g=lam_g, nlp=self._nlp_shape, adopted=True)
         return adopted
 
     def pulled_in(self, plan: Plan) -> np.ndarray:
@@ -788,8 +807,11 @@ class SplinePlanner:
         # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
         # past its flown points (online), from which the warm solver's small barrier parameter
         # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
+        warm_solver = self._warm
         if warm is not None and self.owns(warm):
             x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
+            if warm._warm.get("adopted"):
+                warm_solver = self._warm_probing()       # (no IPOPT solve of this NLP ended there)
         elif x0 is not None:
             x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)
         else:
@@ -797,7 +819,7 @@ class SplinePlanner:
         if x_warm is not None:
             p_warm, x_warm = self._with_reference(p, x_warm, first_duration)
             p_warm = self._with_peers(p_warm, x_warm)
-            plan = self._run(self._warm, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
+            plan = self._run(warm_solver, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
             plan.warm_started = True
             budget = None if verify else self.opt.max_wall_time_s   # (a verified solve has none)
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):
@@ -852,13 +874,15 @@ class SplinePlanner:
         solve, stays by it. Elsewhere the start is checked after a polish that missed the
         formula or the ceiling: in the patrol and stopover families that start was the first,
         and polishing the other three, which all failed too, was 3/4 of the time."""
-        best, spent = None, 0.0
+        best, spent, broken = None, 0.0, None
         for guess in starts[:self.opt.first_stage_polish if verify else 1]:
             checked, floor = verify and self.refines, None
             if checked:
                 t_check = time.perf_counter()
-                start = self._satisfying_start(guess, p, first_duration, 0.0)
+                start = self._satisfying_start(guess, p, first_duration, 0.0, broken_limits=True)
                 spent += time.perf_counter() - t_check
+                if start is not None and not start.ok:
+                    broken, start = broken or start, None      # (refined last, below)
                 if start is not None:
                     refined = self._refined(start, p, of_start=True)
                     spent += refined.solve_time      # (the refinement's, tried or kept)
@@ -891,6 +915,13 @@ class SplinePlanner:
                 best = floor
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
+        if broken is not None and not best.ok and not self.should_stop():
+            # every polish failed: the first start that satisfies the formula but breaks the
+            # limits, refined with free tangents (the door puzzle T=30: before its fallbacks)
+            refined = self._refined(broken, p, of_start=True)
+            spent += refined.solve_time
+            if refined.ok:
+                best = refined
         return best, spent
 
     def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
@@ -904,13 +935,16 @@ class SplinePlanner:
             return False
         return not verify or (not self.refines and plan.robustness < REFINE_BELOW * self.ceiling)
 
-    def _satisfying_start(self, x_start, p, first_duration, above: float) -> "Plan | None":
+    def _satisfying_start(self, x_start, p, first_duration, above: float,
+                          broken_limits: bool = False) -> "Plan | None":
         """The primal start as a plan if it is itself ok: IPOPT's barrier steps can leave a
         satisfying start for a KKT point that misses the formula (F[0,5] G[0,14] A & F[0,25] B:
         from its first stage's tour at exact rho 0.45 both oracles stopped at -0.73,
         Solve_Succeeded) or satisfies it less. Only a start more robust than `above` (the plan it
         would replace; 0 for none) is made a plan. Its solver_status is FIRST_STAGE: no IPOPT
-        solve made it."""
+        solve made it. broken_limits: also a start that satisfies the formula but breaks the
+        NLP's rows (a corner of the Catmull-Rom spline over the acceleration limit), as a plan
+        that is not ok (status FIRST_STAGE), for `_refined` to mend with free tangents."""
         p_start, x_start = self._with_reference(p, x_start, first_duration)
         p_start = self._with_peers(p_start, x_start)
         points, times, _, _ = self._spline_arrays(x_start, p_start)
@@ -924,7 +958,7 @@ class SplinePlanner:
         if not rho > above:
             return None
         plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
-        return plan if plan.ok else None
+        return plan if plan.ok or (broken_limits and plan.status == FIRST_STAGE) else None
 
     def _rest_legs_retry(self, best: Plan, p, args) -> Plan:
         """The last try of a verified cold solve whose every candidate and fallback failed, with
@@ -981,8 +1015,16 @@ class SplinePlanner:
         reach-avoid plan arrived at its goal's edge at the deadline (rho 0.006; 0.322 refined,
         in 29 more iterations). The refiner's build counts as build time (once per mission).
         A first-stage start (solver_status FIRST_STAGE) is refined only when `_polish` takes it
-        (of_start); its refinement was tried then, and is not tried again."""
-        if not (self.refines and plan.robustness < REFINE_BELOW * self.ceiling) or plan.refined:
+        (of_start); its refinement was tried then, and is not tried again. Such a start may
+        satisfy the formula and break the limits (`_satisfying_start`'s broken_limits; not ok):
+        its refinement is then the plan if that is ok, however robust: the door puzzle T=30's
+        start (exact 0.200, a corner over the acceleration limit) refined to 0.102 in 38
+        iterations, where its cold polishes, a fallback with 3 more points and then one with
+        free tangents took 3-10 s (to 0.196); stlpy_either_or 0.492 -> 0.500 in as many
+        iterations; stlpy_random_multitarget 0.378 -> 0.357 (62 iterations against 40 + 5).
+        A start is refined by `_warm_probing`, a plan by the warm solver."""
+        below = plan.robustness < REFINE_BELOW * self.ceiling or not plan.ok
+        if not (self.refines and below) or plan.refined:
             return plan
         if plan.solver_status == FIRST_STAGE and not of_start:
             return plan
@@ -998,8 +1040,9 @@ class SplinePlanner:
         p = refiner._with_peers(p, x)
         args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
                     x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
-        refined = refiner._run(refiner._warm, p, args)
-        if refined.ok and refined.robustness > plan.robustness:
+        solver = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
+        refined = refiner._run(solver, p, args)
+        if refined.ok and (refined.robustness > plan.robustness or not plan.ok):
             refined.refined = True
             refined.guess_time, refined.solve_time = plan.guess_time, plan.solve_time + refined.solve_time
             return refined

@@ -166,14 +166,17 @@ def test_free_timing_hulls_contain_their_segments():
     _assert_segments_inside_their_hulls(plan.make_spline())
 
 
-@pytest.mark.parametrize("name", ["stlpy_narrow_passage", "sequenced:954163146"])
-def test_a_plan_stays_near_the_workspace_between_its_control_points(name, monkeypatch):
+@pytest.mark.parametrize("name, by_the_twin", [("stlpy_narrow_passage", False), ("sequenced:954163146", True),
+                                               ("obstacle_field:1761164874", True)])
+def test_a_plan_stays_near_the_workspace_between_its_control_points(name, by_the_twin, monkeypatch):
     """The control points are bounded by the workspace, the spline between them was not: the
     cold plans of stlpy_narrow_passage and the random sequenced:954163146 swung 0.265 and 0.553 m
     out of it (the door puzzle T=30 0.54 m, and mpc_node refused that reference, 0.5 m beyond
     its workspace). Such a plan is solved again by the planner's contained twin, whose Bezier
     polygons are held in the workspace, starting from the plan with its multipliers (without
-    them IPOPT wandered off: sequenced:2111157612, 300 iterations and a cold solve after)."""
+    them IPOPT wandered off: sequenced:2111157612, 300 iterations and a cold solve after).
+    Since first-stage starts are refined with the probing oracle, stlpy_narrow_passage's plan
+    stays within WORKSPACE_TOLERANCE_M of it without the twin; the others need it (by_the_twin)."""
     from stl_planner.planner import WORKSPACE_TOLERANCE_M
     from stl_planner.random_missions import generate
 
@@ -193,13 +196,16 @@ def test_a_plan_stays_near_the_workspace_between_its_control_points(name, monkey
 
     monkeypatch.setattr(SplinePlanner, "_run", run)
     plan = planner.solve()
-    assert contained_starts and contained_starts[0] is not None and np.any(contained_starts[0])
+    if by_the_twin:
+        assert contained_starts and contained_starts[0] is not None and np.any(contained_starts[0])
     assert plan.ok and planner.workspace_excess(plan) <= WORKSPACE_TOLERANCE_M
     spline = plan.make_spline()
     samples = spline(np.linspace(plan.times[0], plan.times[-1], 20001))
-    assert np.all(samples >= m.workspace.lo - 0.01) and np.all(samples <= m.workspace.hi + 0.01)
     owner = planner.planner_of(plan)
-    assert owner is not None and owner.opt.contained
+    assert owner is not None
+    out = 0.01 if owner.opt.contained else WORKSPACE_TOLERANCE_M     # (its Bezier polygons are inside)
+    assert np.all(samples >= m.workspace.lo - out) and np.all(samples <= m.workspace.hi + out)
+    assert owner.opt.contained or not by_the_twin
     _assert_segments_inside_their_hulls(spline)
 
 
@@ -417,17 +423,38 @@ def test_an_iterate_just_outside_the_limits_is_slowed_down_into_them(timing):
 
 
 def test_a_mission_free_timing_fails_falls_back_to_free_tangents():
-    """stlpy_door_puzzle_30: free timing fails it at automatic N and at N + 3; free tangents at
-    the same N satisfy it. The fallback planners are built once. (Until 15 December the test's
-    mission was sequenced:4225537697, which the first stage's second search now solves without
-    a fallback.)"""
+    """stlpy_door_puzzle_30 without refinement: free timing fails it at automatic N and at
+    N + 3; free tangents at the same N satisfy it. The fallback planners are built once. (Until
+    15 December the test's mission was sequenced:4225537697, which the first stage's second
+    search now solves without a fallback; with refinement on, the door puzzle's first start is
+    refined before any fallback: the next test.)"""
     m = mission("stlpy_door_puzzle_30")
-    planner = SplinePlanner(m, options_for(m))
+    planner = SplinePlanner(m, options_for(m, refine=False))
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0, plan.status
     assert plan.timing == "hermite" and len(plan.times) == planner.N
     assert set(planner._fallbacks) == {"more points", "free tangents"}
     assert not any(fallback._fallback_options() for fallback in planner._fallbacks.values())
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+
+
+def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_before_any_fallback():
+    """stlpy_door_puzzle_30: the first stage's first tour satisfies the formula (exact rho 0.2)
+    but a corner of its Catmull-Rom spline is over the acceleration limit, so it is no plan;
+    both cold polishes of every start fail. Before the fallbacks (3 more points, then free
+    tangents: 3-10 s here), that start is refined with free tangents, which can slow the
+    corner, and the refinement is the plan, within the limits."""
+    m = mission("stlpy_door_puzzle_30")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    first = planner._guesses(p)[0]
+    assert planner._satisfying_start(first, p, None, 0.0) is None
+    broken = planner._satisfying_start(first, p, None, 0.0, broken_limits=True)
+    assert broken is not None and not broken.ok and broken.robustness > 0
+    plan = planner.solve()
+    assert plan.ok and plan.refined and plan.timing == "hermite", plan.status
+    assert set(planner._fallbacks) == {"free tangents"}        # (the refiner), no fallback
     ok, (v, a) = _limits_hold(m, plan)
     assert ok, (v, a)
 
@@ -695,7 +722,7 @@ def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too(monkeypatch
         return real(solver, p, args, verify, **kwargs)
 
     monkeypatch.setattr(planner, "_run", run)
-    monkeypatch.setattr(planner, "_satisfying_start", lambda *args: None)
+    monkeypatch.setattr(planner, "_satisfying_start", lambda *args, **kwargs: None)
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0
     assert sorted(set(polished)) == [0, 1, 2, 3] and not planner._fallbacks
