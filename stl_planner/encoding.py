@@ -71,6 +71,7 @@ class Encoder:
     def __init__(self, regions: dict, k: float, M: float):
         self.regions, self.k, self.M = regions, float(k), float(M)
         self._shared = {}     # (id(formula), id(where), semantics) -> (formula, where, Smooth)
+        self._bounds = {}     # region name -> its (lo, hi) as casadi columns
 
     # ---------------------------------------------------------------- smooth max / min
     def smax(self, terms: list) -> Smooth:
@@ -88,17 +89,29 @@ class Encoder:
                       min(t.lo for t in terms) - math.log(len(terms)) / self.k,
                       max(t.hi for t in terms))
 
+    # the same of an SX column of exact terms (lo = hi = 0: face predicates): one expression,
+    # not a term per element (each casadi operation from Python costs ~0.1 ms here)
+    def smax_column(self, v) -> Smooth:
+        return Smooth(logsumexp(self.k * v) / self.k, 0.0, math.log(v.numel()) / self.k)
+
+    def smin_column(self, v) -> Smooth:
+        return Smooth(-logsumexp(-self.k * v) / self.k, -math.log(v.numel()) / self.k, 0.0)
+
     def time(self, expr) -> Smooth:
         """A temporal predicate, scaled by M so it never caps the spatial robustness."""
         return Smooth(self.M * expr)
 
     # ---------------------------------------------------------------- state formulas
-    def _faces(self, atom: stl.Atom, q) -> list:
-        """Affine face predicates (unit normals) whose min (atom) or max (negation) is the depth."""
-        box = self.regions[atom.region]
+    def _faces(self, atom: stl.Atom, q):
+        """The affine face predicates (unit normals) at q, one SX column (lower faces, then
+        upper): their min (atom) or max (negation) is the depth."""
+        if atom.region not in self._bounds:
+            box = self.regions[atom.region]
+            self._bounds[atom.region] = ca.DM(box.lo), ca.DM(box.hi)
+        lo, hi = self._bounds[atom.region]
         if atom.negated:
-            return [box.lo[j] - q[j] for j in range(box.dim)] + [q[j] - box.hi[j] for j in range(box.dim)]
-        return [q[j] - box.lo[j] for j in range(box.dim)] + [box.hi[j] - q[j] for j in range(box.dim)]
+            return ca.vertcat(lo - q, q - hi)
+        return ca.vertcat(q - lo, hi - q)
 
     def point(self, s: stl.Formula, q) -> Smooth:
         """Smooth robustness of state formula s at position q."""
@@ -190,8 +203,8 @@ class _AtPoint(_StateSemantics):
         self.q = q
 
     def atom(self, atom: stl.Atom) -> Smooth:
-        faces = [Smooth(f) for f in self.enc._faces(atom, self.q)]
-        return self.enc.smax(faces) if atom.negated else self.enc.smin(faces)
+        faces = self.enc._faces(atom, self.q)
+        return self.enc.smax_column(faces) if atom.negated else self.enc.smin_column(faces)
 
 
 class _OverHull(_StateSemantics):
@@ -200,10 +213,11 @@ class _OverHull(_StateSemantics):
         self.hull = hull
 
     def atom(self, atom: stl.Atom) -> Smooth:
-        grown = [[f - self.hull.inflate for f in self.enc._faces(atom, p)] for p in self.hull.points]
+        # (faces x points: column i the faces at point i, grown by the hull's inflation)
+        grown = ca.horzcat(*[self.enc._faces(atom, p) - self.hull.inflate for p in self.hull.points])
         if atom.negated:     # all points in one common half-space
-            return self.enc.smax([self.enc.smin([Smooth(fs[j]) for fs in grown]) for j in range(len(grown[0]))])
-        return self.enc.smin([Smooth(f) for fs in grown for f in fs])
+            return self.enc.smax([self.enc.smin_column(grown[j, :].T) for j in range(grown.shape[0])])
+        return self.enc.smin_column(ca.vec(grown))
 
 
 def always_eventually_windows(a: float, b: float, tau: float, divisions: int) -> list:

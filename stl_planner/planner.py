@@ -386,31 +386,19 @@ class SplinePlanner:
         warm = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": opt.warm_mu_init,
                 "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                 "ipopt.warm_start_slack_bound_push": 1e-6}
-        # cold solves: the oracles in turn; warm ones: IPOPT's default barrier oracle
-        shared = {}    # the first solver's derivatives, reused: each solver would rebuild them
-
-        def cold(prefix: str, oracle: str, cap: int, options: dict):
-            return ca.nlpsol(f"{prefix}_{oracle.replace('-', '_')}", "ipopt", nlp, {
-                **options, **shared, "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, opt.max_iter), **user})
-
-        self._colds = []
-        for oracle, cap in cold_oracles(N):
-            self._colds.append(cold("stl_cold", oracle, cap, base))
-            # (a quasi-Newton Hessian, opt.ipopt's hessian_approximation, makes no nlp_hess_l)
-            shared = shared or {option: self._colds[0].get_function(name) for option, name in
-                                (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
-                                if self._colds[0].has_function(name)}
-        # a verified solve (the first plan) has no wall-time limit: there is no other plan to fly,
-        # and the door puzzle T=30's every candidate stopped at planner_node's 0.1 s in real
-        # time, so the flight began from no plan at all (-4.07 flown)
-        self._verified_colds = self._colds
-        if opt.max_wall_time_s:
-            unbounded = {key: val for key, val in base.items() if key != "ipopt.max_wall_time"}
-            self._verified_colds = [cold("stl_verified", oracle, cap, unbounded) for oracle, cap in cold_oracles(N)]
-        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **shared, **warm, **user})
-        # the warm solver of starts that IPOPT did not solve (`_warm_probing`), built on first use
-        self._warm_probing_args = (nlp, {**base, **shared, **warm, "ipopt.mu_oracle": "probing", **user})
-        self._warm_probing_solver = None
+        # warm solves: IPOPT's default barrier oracle; the first solver built, whose derivatives
+        # every other one reuses (each would rebuild them; a quasi-Newton Hessian, opt.ipopt's
+        # hessian_approximation, makes no nlp_hess_l)
+        self._warm = ca.nlpsol("stl_warm", "ipopt", nlp, {**base, **warm, **user})
+        shared = {option: self._warm.get_function(name) for option, name in
+                  (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))
+                  if self._warm.has_function(name)}
+        # the other solvers are built on first use: a contained twin or the refiner mostly
+        # solves warm only, and a planner online never needs both sets of cold solvers
+        self._solver_parts = dict(nlp=nlp, base=base, shared=shared, warm=warm, user=user)
+        self._solvers: dict = {}
+        if self.fall_back:        # (a planner's first plan is a cold solve: built with it)
+            self._colds, self._verified_colds
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
@@ -442,6 +430,35 @@ class SplinePlanner:
         # (another timing or N) cannot warm-start this one
         self._nlp_shape = (self.timing.name, self.N, self._lbx.size, self.n_g)
 
+    def _lazy_solver(self, name: str, options: dict, base: dict | None = None):
+        """The IPOPT solver `name` of this NLP, built on its first use: `options` over `base`
+        (default: the NLP's base options), with the shared derivatives."""
+        if name not in self._solvers:
+            parts = self._solver_parts
+            self._solvers[name] = ca.nlpsol(name, "ipopt", parts["nlp"], {
+                **(parts["base"] if base is None else base), **parts["shared"], **options, **parts["user"]})
+        return self._solvers[name]
+
+    def _cold_solvers(self, prefix: str, base: dict | None = None) -> list:
+        return [self._lazy_solver(f"{prefix}_{oracle.replace('-', '_')}", {
+            "ipopt.mu_oracle": oracle, "ipopt.max_iter": min(cap, self.opt.max_iter)}, base)
+            for oracle, cap in cold_oracles(self.N)]
+
+    @property
+    def _colds(self) -> list:
+        """The cold solvers: the oracles of cold_oracles(N), tried in turn."""
+        return self._cold_solvers("stl_cold")
+
+    @property
+    def _verified_colds(self) -> list:
+        """The cold solvers of a verified solve (the first plan): no wall-time limit, as there
+        is no other plan to fly (the door puzzle T=30's every candidate stopped at planner_node's
+        0.1 s in real time, and the flight began from no plan at all: -4.07 flown)."""
+        if not self.opt.max_wall_time_s:
+            return self._colds
+        base = self._solver_parts["base"]
+        return self._cold_solvers("stl_verified", {key: val for key, val in base.items() if key != "ipopt.max_wall_time"})
+
     def _warm_probing(self):
         """The warm solver of a start that no IPOPT solve of this NLP ended at: the warm
         solver's options with IPOPT's probing barrier oracle instead of its default quality
@@ -454,9 +471,7 @@ class SplinePlanner:
         then a cold solve; probing 0.485 in 13). From a solved plan's multipliers the quality
         function did as well, and probing lowered reach-avoid's refined plan (0.322 -> 0.217):
         those keep `_warm`."""
-        if self._warm_probing_solver is None:
-            self._warm_probing_solver = ca.nlpsol("stl_warm_probing", "ipopt", *self._warm_probing_args)
-        return self._warm_probing_solver
+        return self._lazy_solver("stl_warm_probing", {**self._solver_parts["warm"], "ipopt.mu_oracle": "probing"})
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
         """Fleets: at SAMPLE_FRACTIONS of every segment and over the final hover, the distance
@@ -807,11 +822,13 @@ class SplinePlanner:
         # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
         # past its flown points (online), from which the warm solver's small barrier parameter
         # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
-        warm_solver = self._warm
+        warm_solver, built = self._warm, 0.0
         if warm is not None and self.owns(warm):
             x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
-            if warm._warm.get("adopted"):
-                warm_solver = self._warm_probing()       # (no IPOPT solve of this NLP ended there)
+            if warm._warm.get("adopted"):         # (no IPOPT solve of this NLP ended there)
+                t_build = time.perf_counter()
+                warm_solver = self._warm_probing()
+                built = time.perf_counter() - t_build      # (on first use: counted as solve time)
         elif x0 is not None:
             x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)
         else:
@@ -820,6 +837,7 @@ class SplinePlanner:
             p_warm, x_warm = self._with_reference(p, x_warm, first_duration)
             p_warm = self._with_peers(p_warm, x_warm)
             plan = self._run(warm_solver, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
+            plan.solve_time += built
             plan.warm_started = True
             budget = None if verify else self.opt.max_wall_time_s   # (a verified solve has none)
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):
@@ -891,7 +909,10 @@ class SplinePlanner:
                     floor = start     # not improved: polished as before, and kept if better
             p_cold, x_start = self._with_reference(p, guess, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
-            for solver in self._verified_colds if verify else self._colds:
+            t_build = time.perf_counter()
+            solvers = self._verified_colds if verify else self._colds
+            spent += time.perf_counter() - t_build      # (a twin's are built on first use)
+            for solver in solvers:
                 if best is not None and self.should_stop():
                     return best, spent
                 plan = self._run(solver, p_cold, dict(args, p=p_cold, x0=x_start), verify)
@@ -1030,6 +1051,7 @@ class SplinePlanner:
             return plan
         t_build = time.perf_counter()
         refiner = self._fallback(*self._free_tangents())
+        solver = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
         self.build_time += time.perf_counter() - t_build
         at = refiner._tangent_slice().start
         tangents = refiner.timing.initial_tangents(plan.control_points, np.diff(plan.times),
@@ -1040,7 +1062,6 @@ class SplinePlanner:
         p = refiner._with_peers(p, x)
         args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
                     x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
-        solver = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
         refined = refiner._run(solver, p, args)
         if refined.ok and (refined.robustness > plan.robustness or not plan.ok):
             refined.refined = True
