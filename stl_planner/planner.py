@@ -470,7 +470,7 @@ class SplinePlanner:
         workspace) or to a plan that misses the formula (obstacle_field:2628596262's twin: -0.229,
         then a cold solve; probing 0.485 in 13). From a solved plan's multipliers the quality
         function did as well, and probing lowered reach-avoid's refined plan (0.322 -> 0.217):
-        those keep `_warm`."""
+        those keep `_warm`. A refinement that probing ends not ok is tried again with `_warm`."""
         return self._lazy_solver("stl_warm_probing", {**self._solver_parts["warm"], "ipopt.mu_oracle": "probing"})
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
@@ -1063,6 +1063,12 @@ class SplinePlanner:
         args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
                     x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
         refined = refiner._run(solver, p, args)
+        if not refined.ok and solver is not refiner._warm:
+            # (from a start, probing can wander where the quality function does not, though
+            # more seldom: stopover:528999188 -0.496, then 0.325; 2 of 240 random missions)
+            again = refiner._run(refiner._warm, p, args)
+            again.solve_time += refined.solve_time
+            refined = again
         if refined.ok and (refined.robustness > plan.robustness or not plan.ok):
             refined.refined = True
             refined.guess_time, refined.solve_time = plan.guess_time, plan.solve_time + refined.solve_time

@@ -459,6 +459,44 @@ def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_bef
     assert ok, (v, a)
 
 
+def _runs_of_every_planner(monkeypatch) -> list:
+    """(solver name, plan ok) of every NLP solve of any planner (the refiner and twins too)."""
+    runs = []
+    real = SplinePlanner._run
+
+    def record(self, solver, *args, **kwargs):
+        plan = real(self, solver, *args, **kwargs)
+        runs.append((solver.name(), plan.ok))
+        return plan
+
+    monkeypatch.setattr(SplinePlanner, "_run", record)
+    return runs
+
+
+def test_a_satisfying_first_stage_start_is_refined_with_the_probing_oracle(monkeypatch):
+    """stlpy_either_or_25: the first stage's start satisfies the formula (0.301) below its
+    ceiling; refined warm with IPOPT's default quality-function oracle it took 64 iterations,
+    with probing 16, to the same 0.500. That refinement is the plan: no cold solve runs."""
+    m = mission("stlpy_either_or_25")
+    runs = _runs_of_every_planner(monkeypatch)
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert plan.ok and plan.refined and plan.robustness > 0.45, (plan.status, plan.robustness)
+    assert runs == [("stl_warm_probing", True)]
+
+
+def test_a_start_refinement_that_probing_ends_not_ok_is_tried_with_the_quality_function(monkeypatch):
+    """stopover:528999188 (`stl-bench --random 120 --seed 6`): from its satisfying start (0.288)
+    the probing refinement ends at -0.496; the cold polishes after it found 0.313 in 0.8 s.
+    The quality-function oracle from the same start refines it to 0.325."""
+    from stl_planner.random_missions import generate
+
+    m = generate("stopover", 528999188).mission
+    runs = _runs_of_every_planner(monkeypatch)
+    plan = SplinePlanner(m, options_for(m)).solve()
+    assert runs[:2] == [("stl_warm_probing", False), ("stl_warm", True)]
+    assert plan.ok and plan.refined and plan.robustness > 0.32, (plan.status, plan.robustness)
+
+
 def _corridor(spec):
     """From rest at x = 0: GOAL at x in [3.5, 4.5], a DOOR across the way at [2, 3], the KEY
     behind the start at [-4.5, -3.5]; 1 m/s, 0.5 m/s^2."""
