@@ -463,7 +463,8 @@ class SplinePlanner:
         """The warm solver of a start that no IPOPT solve of this NLP ended at: the warm
         solver's options with IPOPT's probing barrier oracle instead of its default quality
         function. Two such starts: a first-stage start refined with free tangents (`_refined`),
-        and a plan adopted by its contained twin (`_kept_inside`), its tangents pulled in. From
+        and a plan adopted by its contained twin (`_kept_inside`), its tangents pulled in, where
+        the quality function is tried first and probing only if that is not ok (`_solve`). From
         them the quality function often wandered for a hundred iterations or more
         (stopover:3675965384's start: 197 iterations to 0.320, 13 with probing; stlpy_either_or_25
         64 -> 16; stlpy_narrow_passage 73 -> 11, whose refined plan then stays in the
@@ -822,13 +823,10 @@ class SplinePlanner:
         # a warm start: the previous plan's primal-dual solution; or x0, a previous plan shifted
         # past its flown points (online), from which the warm solver's small barrier parameter
         # needs ~3 IPOPT iterations where a cold start needed 13-33 (many_target_3d, lockstep)
-        warm_solver, built = self._warm, 0.0
+        adopted = False
         if warm is not None and self.owns(warm):
             x_warm, multipliers = warm._warm["x"], dict(lam_x0=warm._warm["lam_x"], lam_g0=warm._warm["lam_g"])
-            if warm._warm.get("adopted"):         # (no IPOPT solve of this NLP ended there)
-                t_build = time.perf_counter()
-                warm_solver = self._warm_probing()
-                built = time.perf_counter() - t_build      # (on first use: counted as solve time)
+            adopted = bool(warm._warm.get("adopted"))
         elif x0 is not None:
             x_warm, multipliers = np.asarray(x0, float), {}     # (its rows moved with its points)
         else:
@@ -836,8 +834,19 @@ class SplinePlanner:
         if x_warm is not None:
             p_warm, x_warm = self._with_reference(p, x_warm, first_duration)
             p_warm = self._with_peers(p_warm, x_warm)
-            plan = self._run(warm_solver, p_warm, dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
-            plan.solve_time += built
+            warm_args = dict(args, p=p_warm, x0=x_warm, **multipliers)
+            plan = self._run(self._warm, p_warm, warm_args, verify)
+            if adopted and not plan.ok:
+                # (a twin's start, no solution of its NLP: from it the quality function can wander
+                # where probing does not, obstacle_field:2628596262 -0.076, then 0.485; probing
+                # first changed the door puzzle T=30's twin plan, whose replans then failed in
+                # flight: 0.009 flown, 143 of 150 replans dropped, against 0.221 and none)
+                t_build = time.perf_counter()
+                probing = self._warm_probing()        # (built on first use: counted as solve time)
+                built = time.perf_counter() - t_build
+                again = self._run(probing, p_warm, warm_args, verify)
+                again.solve_time += plan.solve_time + built
+                plan = again
             plan.warm_started = True
             budget = None if verify else self.opt.max_wall_time_s   # (a verified solve has none)
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):

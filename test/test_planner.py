@@ -497,6 +497,22 @@ def test_a_start_refinement_that_probing_ends_not_ok_is_tried_with_the_quality_f
     assert plan.ok and plan.refined and plan.robustness > 0.32, (plan.status, plan.robustness)
 
 
+def test_a_twin_solves_its_adopted_plan_with_the_quality_function_first(monkeypatch):
+    """stlpy_door_puzzle_30 without refinement: the free-tangent fallback's plan leaves the
+    workspace, and its contained twin solves it again from the adopted plan. Solved first with
+    the probing oracle, that twin plan was another, whose online replans failed in flight
+    (`stl-mission stlpy_door_puzzle_30`: 0.009 m flown, 143 of 150 replans dropped, against
+    0.221 m and none): the quality function goes first, probing only if its plan is not ok
+    (obstacle_field:2628596262: -0.076, then 0.485 with probing, the test above)."""
+    m = mission("stlpy_door_puzzle_30")
+    runs = _runs_of_every_planner(monkeypatch)
+    planner = SplinePlanner(m, options_for(m, refine=False))
+    plan = planner.solve()
+    owner = planner.planner_of(plan)
+    assert plan.ok and owner is not None and owner.opt.contained
+    assert runs[-1] == ("stl_warm", True) and ("stl_warm_probing", True) not in runs
+
+
 def _corridor(spec):
     """From rest at x = 0: GOAL at x in [3.5, 4.5], a DOOR across the way at [2, 3], the KEY
     behind the start at [-4.5, -3.5]; 1 m/s, 0.5 m/s^2."""
