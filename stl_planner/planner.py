@@ -397,8 +397,8 @@ class SplinePlanner:
         # solves warm only, and a planner online never needs both sets of cold solvers
         self._solver_parts = dict(nlp=nlp, base=base, shared=shared, warm=warm, user=user)
         self._solvers: dict = {}
-        if self.fall_back:        # (a planner's first plan is a cold solve: built with it)
-            self._colds, self._verified_colds
+        if self.fall_back:        # (its first plan is a cold solve: those solvers are built now)
+            _ = self._colds, self._verified_colds
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
@@ -468,8 +468,8 @@ class SplinePlanner:
         them the quality function often wandered for a hundred iterations or more
         (stopover:3675965384's start: 197 iterations to 0.320, 13 with probing; stlpy_either_or_25
         64 -> 16; stlpy_narrow_passage 73 -> 11, whose refined plan then stays in the
-        workspace) or to a plan that misses the formula (obstacle_field:2628596262's twin: -0.229,
-        then a cold solve; probing 0.485 in 13). From a solved plan's multipliers the quality
+        workspace) or to a plan that misses the formula (obstacle_field:2628596262's twin:
+        -0.076, then a cold solve to a contained 0.016; probing 0.485 in 13). From a solved plan's multipliers the quality
         function did as well, and probing lowered reach-avoid's refined plan (0.322 -> 0.217):
         those keep `_warm`. A refinement that probing ends not ok is tried again with `_warm`."""
         return self._lazy_solver("stl_warm_probing", {**self._solver_parts["warm"], "ipopt.mu_oracle": "probing"})
@@ -1049,9 +1049,10 @@ class SplinePlanner:
         satisfy the formula and break the limits (`_satisfying_start`'s broken_limits; not ok):
         its refinement is then the plan if that is ok, however robust: the door puzzle T=30's
         start (exact 0.200, a corner over the acceleration limit) refined to 0.102 in 38
-        iterations, where its cold polishes, a fallback with 3 more points and then one with
-        free tangents took 3-10 s (to 0.196); stlpy_either_or 0.492 -> 0.500 in as many
-        iterations; stlpy_random_multitarget 0.378 -> 0.357 (62 iterations against 40 + 5).
+        iterations, where a fallback with 3 more points and then one with free tangents took
+        3-10 s (to 0.196). Such a start is refined only once every polish failed (`_polish`):
+        refined before them, stlpy_random_multitarget went 0.378 -> 0.357 (62 iterations
+        against 40 + 5), though stlpy_either_or 0.492 -> 0.500.
         A start is refined by `_warm_probing`, a plan by the warm solver."""
         below = plan.robustness < REFINE_BELOW * self.ceiling or not plan.ok
         if not (self.refines and below) or plan.refined:
