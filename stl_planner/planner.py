@@ -798,7 +798,7 @@ class SplinePlanner:
         if owner is None or not owner.timing.tight_hulls or self.workspace_excess(plan) <= WORKSPACE_TOLERANCE_M:
             return plan
         t_build = time.perf_counter()
-        twin = owner._fallback("contained", replace(owner.opt, contained=True))
+        twin = owner._fallback("contained", replace(owner.opt, contained=True, N=owner.N))    # (N: not again)
         built = time.perf_counter() - t_build
         start = twin.adopted(plan)
         inside = twin.solve(warm=start, x0=start._warm["x"], **request)
