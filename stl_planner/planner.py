@@ -987,7 +987,7 @@ class SplinePlanner:
                          0.0, self.opt.robustness_dt)
         if not rho > above:
             return None
-        plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False)
+        plan = self._plan_from(x_start, p_start, FIRST_STAGE, 0, 0.0, False, exact=rho)
         return plan if plan.ok or (broken_limits and plan.status == FIRST_STAGE) else None
 
     def _rest_legs_retry(self, best: Plan, p, args) -> Plan:
@@ -1146,9 +1146,10 @@ class SplinePlanner:
         return plan
 
     def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True,
-                   lam_x=None, lam_g=None) -> Plan:
+                   lam_x=None, lam_g=None, exact: float | None = None) -> Plan:
         """The plan of the primal point x, with IPOPT's multipliers for a later warm start (none:
-        zeros, one per variable and per constraint row)."""
+        zeros, one per variable and per constraint row). exact: x's exact robustness, if the
+        caller has already judged it (not judged again)."""
         nq = (self.N - 1) * self.d
         points, times, boundary, tangents = self._spline_arrays(x, p)
         aux = x[nq:nq + len(self._aux_tasks)]
@@ -1161,7 +1162,8 @@ class SplinePlanner:
             regions = self.mission.regions
             # the formula's windows are in absolute mission time: judge it from t = 0 (the spline
             # holds its start before t0), never from t0, which would shift every window by t0
-            rho = robustness(self.mission.formula, spline, regions, 0.0, self.opt.robustness_dt)
+            rho = (robustness(self.mission.formula, spline, regions, 0.0, self.opt.robustness_dt)
+                   if exact is None else exact)
             relaxed = (robustness(self.rest_formula, spline, regions, 0.0, self.opt.robustness_dt)
                        if self.avoid else None)
         else:
