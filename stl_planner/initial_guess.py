@@ -186,9 +186,12 @@ class GuessBuilder:
         key = (p.tobytes(), q.tobytes(), tuple(id(g) for g in self.guards if not _inside(p, g)), self.rest_legs)
         if key not in self._leg_times:
             waypoints = self.shortest_path(p, q)
-            self._leg_times[key] = None if waypoints is None else sum(
-                self.seg_time(a, b) for a, b in zip([p] + waypoints[:-1], waypoints))
+            self._leg_times[key] = None if waypoints is None else self._chain_time(p, waypoints)
         return self._leg_times[key]
+
+    def _chain_time(self, p, waypoints) -> float:
+        """The time from p through `waypoints`, leg by leg (`seg_time`)."""
+        return sum(self.seg_time(a, b) for a, b in zip([p] + waypoints[:-1], waypoints))
 
     def _detour(self, p, q, depth) -> list:
         pad = self.clearance
@@ -482,8 +485,7 @@ class GuessBuilder:
     def route(self, p, q) -> tuple[list, float]:
         """Waypoints from p to q around the obstacles, and the time they take."""
         waypoints = self.path(p, q)
-        legs = zip([p] + waypoints[:-1], waypoints)
-        return waypoints, sum(self.seg_time(a, b) for a, b in legs)
+        return waypoints, self._chain_time(p, waypoints)
 
     def _visit(self, goal: Goal, now, final: bool) -> float:
         c = self.aim(goal.box, now, goal.b)

@@ -834,19 +834,12 @@ class SplinePlanner:
         if x_warm is not None:
             p_warm, x_warm = self._with_reference(p, x_warm, first_duration)
             p_warm = self._with_peers(p_warm, x_warm)
-            warm_args = dict(args, p=p_warm, x0=x_warm, **multipliers)
-            plan = self._run(self._warm, p_warm, warm_args, verify)
-            if adopted and not plan.ok:
-                # (a twin's start, no solution of its NLP: from it the quality function can wander
-                # where probing does not, obstacle_field:2628596262 -0.076, then 0.485; probing
-                # first changed the door puzzle T=30's twin plan, whose replans then failed in
-                # flight: 0.009 flown, 143 of 150 replans dropped, against 0.221 and none)
-                t_build = time.perf_counter()
-                probing = self._warm_probing()        # (built on first use: counted as solve time)
-                built = time.perf_counter() - t_build
-                again = self._run(probing, p_warm, warm_args, verify)
-                again.solve_time += plan.solve_time + built
-                plan = again
+            # (a twin's adopted start, no solution of its NLP: from it the quality function can
+            # wander where probing does not, obstacle_field:2628596262 -0.076, then 0.485;
+            # probing first changed the door puzzle T=30's twin plan, whose replans then failed
+            # in flight: 0.009 flown, 143 of 150 replans dropped, against 0.221 and none)
+            plan = self._run_then(self._warm, self._warm_probing if adopted else None, p_warm,
+                                  dict(args, p=p_warm, x0=x_warm, **multipliers), verify)
             plan.warm_started = True
             budget = None if verify else self.opt.max_wall_time_s   # (a verified solve has none)
             if plan.ok or (budget and plan.solve_time > 0.5 * budget):
@@ -1061,7 +1054,7 @@ class SplinePlanner:
             return plan
         t_build = time.perf_counter()
         refiner = self._fallback(*self._free_tangents())
-        solver = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
+        first = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
         self.build_time += time.perf_counter() - t_build
         at = refiner._tangent_slice().start
         tangents = refiner.timing.initial_tangents(plan.control_points, np.diff(plan.times),
@@ -1072,13 +1065,9 @@ class SplinePlanner:
         p = refiner._with_peers(p, x)
         args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
                     x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
-        refined = refiner._run(solver, p, args)
-        if not refined.ok and solver is not refiner._warm:
-            # (from a start, probing can wander where the quality function does not, though
-            # more seldom: stopover:528999188 -0.496, then 0.325; 2 of 240 random missions)
-            again = refiner._run(refiner._warm, p, args)
-            again.solve_time += refined.solve_time
-            refined = again
+        # (from a start, probing can wander where the quality function does not, though more
+        # seldom: stopover:528999188 -0.496, then 0.325; 2 of 240 random missions)
+        refined = refiner._run_then(first, (lambda: refiner._warm) if first is not refiner._warm else None, p, args)
         if refined.ok and (refined.robustness > plan.robustness or not plan.ok):
             refined.refined = True
             refined.guess_time, refined.solve_time = plan.guess_time, plan.solve_time + refined.solve_time
@@ -1144,6 +1133,20 @@ class SplinePlanner:
                 if not plan.status.startswith("separation_violated"):
                     break
         return plan
+
+    def _run_then(self, first, then, p, args, verify: bool = True) -> Plan:
+        """The plan of the solver `first`; if that is not ok, the plan of the solver `then()`
+        (None: none) from the same start, whose solve time counts both solves and the second
+        solver's build, if `then()` builds it."""
+        plan = self._run(first, p, args, verify)
+        if plan.ok or then is None:
+            return plan
+        t_build = time.perf_counter()
+        second = then()
+        built = time.perf_counter() - t_build
+        again = self._run(second, p, args, verify)
+        again.solve_time += plan.solve_time + built
+        return again
 
     def _plan_from(self, x, p, solver_status, iterations, solve_time, success, verify=True,
                    lam_x=None, lam_g=None, exact: float | None = None) -> Plan:
