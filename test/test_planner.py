@@ -321,9 +321,20 @@ def test_cold_solve_goes_on_to_the_next_barrier_oracle_when_the_first_fails(monk
     assert used[0] == (0, False) and (1, True) in used
 
 
-def _recorded_runs(monkeypatch, planner) -> list:
-    """(solver, plan ok) of every NLP solve the planner runs from now on, in order."""
+def _recorded_runs(monkeypatch, planner=None) -> list:
+    """(solver, plan ok) of every NLP solve the planner runs from now on, in order; without a
+    planner, of every planner (the refiner, fallbacks and twins too)."""
     runs = []
+    if planner is None:
+        real_method = SplinePlanner._run
+
+        def record_any(self, solver, *args, **kwargs):
+            plan = real_method(self, solver, *args, **kwargs)
+            runs.append((solver, plan.ok))
+            return plan
+
+        monkeypatch.setattr(SplinePlanner, "_run", record_any)
+        return runs
     real = planner._run
 
     def record(solver, *args, **kwargs):
@@ -459,18 +470,8 @@ def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_bef
     assert ok, (v, a)
 
 
-def _runs_of_every_planner(monkeypatch) -> list:
-    """(solver name, plan ok) of every NLP solve of any planner (the refiner and twins too)."""
-    runs = []
-    real = SplinePlanner._run
-
-    def record(self, solver, *args, **kwargs):
-        plan = real(self, solver, *args, **kwargs)
-        runs.append((solver.name(), plan.ok))
-        return plan
-
-    monkeypatch.setattr(SplinePlanner, "_run", record)
-    return runs
+def _named(runs) -> list:
+    return [(solver.name(), ok) for solver, ok in runs]
 
 
 def test_a_satisfying_first_stage_start_is_refined_with_the_probing_oracle(monkeypatch):
@@ -478,10 +479,10 @@ def test_a_satisfying_first_stage_start_is_refined_with_the_probing_oracle(monke
     ceiling; refined warm with IPOPT's default quality-function oracle it took 64 iterations,
     with probing 16, to the same 0.500. That refinement is the plan: no cold solve runs."""
     m = mission("stlpy_either_or_25")
-    runs = _runs_of_every_planner(monkeypatch)
+    runs = _recorded_runs(monkeypatch)
     plan = SplinePlanner(m, options_for(m)).solve()
     assert plan.ok and plan.refined and plan.robustness > 0.45, (plan.status, plan.robustness)
-    assert runs == [("stl_warm_probing", True)]
+    assert _named(runs) == [("stl_warm_probing", True)]
 
 
 def test_a_start_refinement_that_probing_ends_not_ok_is_tried_with_the_quality_function(monkeypatch):
@@ -491,9 +492,9 @@ def test_a_start_refinement_that_probing_ends_not_ok_is_tried_with_the_quality_f
     from stl_planner.random_missions import generate
 
     m = generate("stopover", 528999188).mission
-    runs = _runs_of_every_planner(monkeypatch)
+    runs = _recorded_runs(monkeypatch)
     plan = SplinePlanner(m, options_for(m)).solve()
-    assert runs[:2] == [("stl_warm_probing", False), ("stl_warm", True)]
+    assert _named(runs)[:2] == [("stl_warm_probing", False), ("stl_warm", True)]
     assert plan.ok and plan.refined and plan.robustness > 0.32, (plan.status, plan.robustness)
 
 
@@ -503,14 +504,16 @@ def test_a_twin_solves_its_adopted_plan_with_the_quality_function_first(monkeypa
     the probing oracle, that twin plan was another, whose online replans failed in flight
     (`stl-mission stlpy_door_puzzle_30`: 0.009 m flown, 143 of 150 replans dropped, against
     0.221 m and none): the quality function goes first, probing only if its plan is not ok
-    (obstacle_field:2628596262: -0.076, then 0.485 with probing, the test above)."""
+    (obstacle_field:2628596262: -0.076, then 0.485 with probing,
+    test_a_guess_keeps_its_dwell_start_on_the_clock_its_durations_were_fitted_to)."""
     m = mission("stlpy_door_puzzle_30")
-    runs = _runs_of_every_planner(monkeypatch)
+    runs = _recorded_runs(monkeypatch)
     planner = SplinePlanner(m, options_for(m, refine=False))
     plan = planner.solve()
     owner = planner.planner_of(plan)
     assert plan.ok and owner is not None and owner.opt.contained
-    assert runs[-1] == ("stl_warm", True) and ("stl_warm_probing", True) not in runs
+    named = _named(runs)
+    assert named[-1] == ("stl_warm", True) and ("stl_warm_probing", True) not in named
 
 
 def _corridor(spec):
