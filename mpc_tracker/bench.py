@@ -2,7 +2,9 @@
 
 Closed loop on the discretised model: the reference is a 0.5 m circle at 0.3 rad/s plus a
 vertical sine, 2,000 ticks (40 s) for the chosen solver; the alternatives run fewer ticks when
-they are slow. Times are wall time of the CasADi conic call, warm-started every tick.
+they are slow. Times are wall time of a tick's solve, warm-started every tick: the optimum with
+no bound active when it is one (`inside` counts those ticks), else the CasADi conic call. The
+chosen solver runs twice, with and without that shortcut (`conic only`), in the same process.
 """
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import time
 
 import numpy as np
 
-from .mpc import DoubleIntegratorMPC, Limits, MPCConfig
+from .mpc import SOLVED_INSIDE_BOUNDS, DoubleIntegratorMPC, Limits, MPCConfig
 
 ALTERNATIVES = ("qpoases", "daqp", "proxqp", "highs", "qrqp")
 
@@ -24,19 +26,20 @@ def reference(t):
     return p, v, a
 
 
-def run(solver: str, ticks: int, budget_s: float):
+def run(solver: str, ticks: int, budget_s: float, inside_first: bool = True):
     t0 = time.perf_counter()
-    mpc = DoubleIntegratorMPC(MPCConfig(solver=solver))
+    mpc = DoubleIntegratorMPC(MPCConfig(solver=solver, bounds_inactive_first=inside_first))
     build = time.perf_counter() - t0
     N, dt, limits = mpc.N, mpc.cfg.dt, Limits()
     x, u_prev = np.array([0.0, 0.0, 0.8, 0.0, 0.15, 0.1]), np.zeros(3)
-    times, errors, failures = [], [], 0
+    times, errors, failures, inside = [], [], 0, 0
     start = time.perf_counter()
     for k in range(ticks):
         p, v, a = reference(k * dt + dt * np.arange(N + 1))
         sol = mpc.solve(x, p, v, a[:N], u_prev, limits)
         times.append(sol.solve_time)
         failures += not sol.success
+        inside += sol.status == SOLVED_INSIDE_BOUNDS
         u = sol.u[0] if sol.success else u_prev
         x = np.concatenate([x[:3] + dt * x[3:] + 0.5 * dt * dt * u, x[3:] + dt * u])
         u_prev = u
@@ -44,7 +47,8 @@ def run(solver: str, ticks: int, budget_s: float):
         if time.perf_counter() - start > budget_s:
             break
     t = np.array(times) * 1e3
-    return {"solver": solver, "ticks": len(t), "build_s": build, "median_ms": float(np.median(t)),
+    name = solver if inside_first else f"{solver}, conic only"
+    return {"solver": name, "inside": inside, "ticks": len(t), "build_s": build, "median_ms": float(np.median(t)),
             "p95_ms": float(np.percentile(t, 95)), "p99_ms": float(np.percentile(t, 99)),
             "max_ms": float(t.max()), "failures": failures,
             "rms_error_mm": float(np.sqrt(np.mean(np.square(errors[50:]))) * 1e3)}
@@ -58,12 +62,15 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print(f"MPC: 3D double integrator, N = 100 x 20 ms, {args.ticks} ticks for osqp "
           f"(alternatives: at most {args.budget:g} s each)\n")
-    print(f"{'solver':8s} {'ticks':>6s} {'build s':>7s} {'median':>8s} {'p95':>8s} {'p99':>8s} "
-          f"{'max':>8s} {'fail':>5s} {'rms err':>8s}")
-    for solver in args.solvers:
+    print(f"{'solver':18s} {'ticks':>6s} {'inside':>6s} {'build s':>7s} {'median':>8s} {'p95':>8s} "
+          f"{'p99':>8s} {'max':>8s} {'fail':>5s} {'rms err':>8s}")
+    runs = [(solver, True) for solver in args.solvers]
+    if "osqp" in args.solvers:
+        runs.insert(args.solvers.index("osqp") + 1, ("osqp", False))
+    for solver, inside_first in runs:
         budget = 1e9 if solver == "osqp" else args.budget
-        r = run(solver, args.ticks, budget)
-        print(f"{r['solver']:8s} {r['ticks']:6d} {r['build_s']:7.2f} {r['median_ms']:6.3f}ms "
+        r = run(solver, args.ticks, budget, inside_first)
+        print(f"{r['solver']:18s} {r['ticks']:6d} {r['inside']:6d} {r['build_s']:7.2f} {r['median_ms']:6.3f}ms "
               f"{r['p95_ms']:6.3f}ms {r['p99_ms']:6.3f}ms {r['max_ms']:6.2f}ms {r['failures']:5d} "
               f"{r['rms_error_mm']:6.3f}mm")
     print("\n20 ms period: every osqp tick must stay below it (see max).")

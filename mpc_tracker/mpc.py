@@ -43,6 +43,8 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 
 
 @dataclass(frozen=True)
@@ -56,8 +58,12 @@ class MPCConfig:
     terminal_weight: float = 10.0     # times q_position/q_velocity on the last state
     solver: str = "osqp"
     solver_options: dict = field(default_factory=dict)
+    # try the optimum without inequalities first; the conic solver only when a bound is active
+    bounds_inactive_first: bool = True
 
 
+# the status of a tick whose optimum has no bound active (solved without the conic solver)
+SOLVED_INSIDE_BOUNDS = "solved_inside_bounds"
 WEIGHTS = ("q_position", "q_velocity", "r_input", "r_rate", "terminal_weight")   # QP parameters
 
 
@@ -96,6 +102,59 @@ _SOLVER_DEFAULTS = {
     "highs": {"highs": {"output_flag": False}, "error_on_fail": False},
 }
 
+# bounds checked with this much slack (1e-9 m, m/s, m/s^2) before the equality-constrained optimum
+# is taken, then clipped into them: far below OSQP's own 1e-4 tolerance on the same bounds
+_INSIDE_TOLERANCE = 1e-9
+
+
+class _EqualityConstrainedQP:
+    """The MPC's QP without its bounds: min 1/2 w'Hw + q(p)'w  s.t.  J w + g0(p) = 0.
+
+    Its optimum solves one linear KKT system, [H J'; J 0] [w; lam] = [-q; -g0]. When that w is
+    inside every variable bound no bound is active, so it is also the optimum of the whole QP
+    (the KKT conditions hold with zero bound multipliers, and the QP is strictly convex on its
+    equality set: every input carries an r_input cost and the states follow from the inputs).
+    In flight that is most ticks: the plans keep within the limits the bounds encode. The KKT
+    matrix depends on the weights only, so it is factored once per weight set (scipy's sparse
+    LU), and a tick is two CasADi evaluations and one pair of triangular solves. H, q, J and g0
+    are read off the QP's own CasADi expressions, so the two problems cannot disagree."""
+
+    def __init__(self, cost, g, w, p):
+        zero = ca.DM.zeros(w.shape)
+        hessian, gradient = ca.hessian(cost, w)
+        self._hessian = ca.Function("mpc_hessian", [p], [hessian])          # of the weights only
+        self._jacobian = ca.Function("mpc_jacobian", [p], [ca.jacobian(g, w)])(ca.DM.zeros(p.shape)).sparse()
+        rhs = ca.Function("mpc_kkt_rhs", [p], [ca.vertcat(-ca.substitute(gradient, w, zero),
+                                                           -ca.substitute(g, w, zero))])
+        self.n = w.shape[0]
+        self._p = np.zeros(p.shape[0])
+        self._rhs = np.zeros(self.n + g.shape[0])
+        self._buffer, self._evaluate = rhs.buffer()
+        self._buffer.set_arg(0, memoryview(self._p))
+        self._buffer.set_res(0, memoryview(self._rhs))
+        self._weights: np.ndarray | None = None
+        self._lu = None
+
+    def _factored(self, weights: np.ndarray):
+        if self._weights is None or not np.array_equal(weights, self._weights):
+            hessian = self._hessian(self._p).sparse()
+            kkt = scipy.sparse.bmat([[hessian, self._jacobian.T], [self._jacobian, None]], format="csc")
+            self._lu, self._weights = scipy.sparse.linalg.splu(kkt), weights.copy()
+        return self._lu
+
+    def solve(self, p: np.ndarray, weights: np.ndarray, lbx: np.ndarray, ubx: np.ndarray):
+        """(w, lam_g) of the QP's optimum if no bound is active in it, else None. p: the QP's
+        parameter vector, whose last entries are `weights`."""
+        self._p[:] = p
+        lu = self._factored(weights)
+        self._evaluate()
+        solution = lu.solve(self._rhs)
+        w = solution[:self.n]
+        if not (np.all(np.isfinite(solution)) and np.all(w >= lbx - _INSIDE_TOLERANCE)
+                and np.all(w <= ubx + _INSIDE_TOLERANCE)):
+            return None
+        return np.clip(w, lbx, ubx), solution[self.n:]
+
 
 class DoubleIntegratorMPC:
     def __init__(self, config: MPCConfig = MPCConfig()):
@@ -128,6 +187,7 @@ class DoubleIntegratorMPC:
         opts = {**_SOLVER_DEFAULTS.get(c.solver, {}), **c.solver_options}
         self.solver = ca.qpsol("mpc", c.solver, qp, opts)
         self.N = N
+        self._inactive = _EqualityConstrainedQP(cost, qp["g"], w, p) if c.bounds_inactive_first else None
         self._lbg = np.array(lbg)
         self._warm = False                    # the call's x0, lam_x0, lam_g0 hold a warm start
         self._buffer = None                   # (solver, FunctionBuffer, evaluate, inputs, outputs)
@@ -226,11 +286,15 @@ class DoubleIntegratorMPC:
                         np.asarray(a_ref, float).ravel(), np.asarray(u_prev, float), self.weights],
                        out=inputs["p"])
         lbx, ubx, widened = self.bounds(x0, limits)
+        start = time.perf_counter()
+        if self._inactive is not None:
+            inside = self._inactive.solve(inputs["p"], self.weights, lbx, ubx)
+            if inside is not None:
+                return self._inside_bounds(*inside, time.perf_counter() - start, widened)
         inputs["lbx"][:], inputs["ubx"][:] = lbx, ubx
         if not self._warm:                 # a cold start: what the call's defaults would be
             for name in ("x0", "lam_x0", "lam_g0"):
                 inputs[name][:] = 0.0
-        start = time.perf_counter()
         captured = io.StringIO()
         try:
             with contextlib.redirect_stderr(captured):    # a failed call prints all of the QP
@@ -255,6 +319,17 @@ class DoubleIntegratorMPC:
         self._warm = bool(ok)
         return MPCSolution(U, X, str(stats.get("return_status", "unknown")), ok,
                            int(stats.get("iter_count", -1)), elapsed, widened)
+
+    def _inside_bounds(self, w: np.ndarray, lam_g: np.ndarray, elapsed: float, widened: bool) -> MPCSolution:
+        """The optimum with no bound active (_EqualityConstrainedQP): the tick's solution, and
+        the next conic solve's warm start as after a solve of its own (no bound multipliers)."""
+        _, _, inputs, _ = self._call_buffer()
+        inputs["x0"][:] = self._shift(w)
+        inputs["lam_x0"][:] = 0.0
+        inputs["lam_g0"][:] = lam_g
+        self._warm = True
+        X, U = self._unpack(w)
+        return MPCSolution(U, X, SOLVED_INSIDE_BOUNDS, True, 0, elapsed, widened)
 
     def _interrupted(self, x0: np.ndarray, elapsed: float, widened: bool) -> MPCSolution:
         """OSQP took a Ctrl-C meant for the process: hand it on (see the module docstring)."""

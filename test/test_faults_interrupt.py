@@ -69,11 +69,12 @@ def inject_inside_mpc_solve(at_call: int, log: list, patch=None):
         calls[0] += 1
         if calls[0] != at_call:
             return original(self, *args, **kwargs)
-        fast, self.solver = self.solver, slow
+        # the slow OSQP, and no optimum taken without it: the tick must reach OSQP's handler
+        (fast, self.solver), (shortcut, self._inactive) = (self.solver, slow), (self._inactive, None)
         try:
             sol, inside = interrupt_inside_osqp(lambda: original(self, *args, **kwargs))
         finally:
-            self.solver = fast
+            self.solver, self._inactive = fast, shortcut
         log.append((inside, sol.status))
         return sol
 

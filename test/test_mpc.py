@@ -6,7 +6,7 @@ from crazyflie_sim.dynamics import euler_from_quaternion
 from crazyflie_sim.params import GRAVITY, hover_pwm
 from crazyflie_sim.simulator import SimConfig, Simulator
 from mpc_tracker.conversion import ConversionParams, acceleration_to_command, command_to_acceleration
-from mpc_tracker.mpc import DoubleIntegratorMPC, Limits
+from mpc_tracker.mpc import SOLVED_INSIDE_BOUNDS, DoubleIntegratorMPC, Limits, MPCConfig
 from mpc_tracker.reference import Reference
 from mpc_tracker.tracker import Tracker, VehicleState
 
@@ -69,6 +69,59 @@ def test_outside_the_limits_the_qp_stays_feasible_and_steers_back():
     assert sols[0].widened
     assert xs[-1, 0] == pytest.approx(1.0, abs=0.02) and not sols[-1].widened
     assert np.all(np.abs(np.array([s.u for s in sols])) <= 0.25 + 1e-3)
+
+
+# OSQP to 1e-10 (its default 1e-4 is 0.1 mm), as the reference the shortcut is judged against
+_TIGHT_OSQP = {"osqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 100_000,
+                        "polish": True, "scaling": 0}, "error_on_fail": False}
+
+
+def _conic_only(**weights):
+    return DoubleIntegratorMPC(MPCConfig(bounds_inactive_first=False, solver_options=_TIGHT_OSQP, **weights))
+
+
+def test_a_tick_with_no_active_bound_is_solved_without_the_conic_solver_and_as_it_would():
+    """Following a circle well inside the limits no bound is active: the equality-constrained
+    optimum is the QP's (OSQP's, solved to 1e-10), reported as such, with no iteration."""
+    mpc, conic = DoubleIntegratorMPC(), _conic_only()
+    p, v, a = circle(DT * np.arange(N + 1))
+    x0 = np.array([0.003, -0.002, 0.5, 0.0, 0.15, 0.0])
+    ours, theirs = (m.solve(x0, p, v, a[:N], np.zeros(3), LIMITS) for m in (mpc, conic))
+    assert ours.success and ours.status == SOLVED_INSIDE_BOUNDS and ours.iterations == 0
+    assert theirs.success and theirs.status == "solved"
+    assert np.abs(ours.u - theirs.u).max() < 1e-6 and np.abs(ours.x - theirs.x).max() < 1e-6
+    assert np.allclose(ours.x[0], x0) and np.allclose(ours.x[1], step_model(x0, ours.u[0]))
+
+
+def test_a_tick_whose_optimum_needs_a_bound_goes_to_the_conic_solver_warm():
+    """1.2 m away at rest: the unconstrained optimum pulls harder than 0.25 m/s^2, so OSQP
+    solves it (warm from the tick before, which had none active) and every bound holds."""
+    mpc = DoubleIntegratorMPC()
+    x0 = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    still = np.tile(x0[:3], (N + 1, 1))
+    first = mpc.solve(x0, still, np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), LIMITS)
+    assert first.status == SOLVED_INSIDE_BOUNDS and np.allclose(first.u, 0.0, atol=1e-9)
+    far = np.tile([1.2, 0.0, 0.5], (N + 1, 1))
+    pulled = mpc.solve(x0, far, np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), LIMITS)
+    assert pulled.success and pulled.status == "solved"
+    assert np.abs(pulled.u).max() == pytest.approx(0.25, abs=1e-3)     # it uses the bound
+    assert np.all(np.abs(pulled.u) <= 0.25 + 1e-3) and np.all(np.abs(pulled.x[1:, 3:]) <= 0.5 + 1e-3)
+    reference = _conic_only().solve(x0, far, np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), LIMITS)
+    assert np.abs(pulled.u[0] - reference.u[0]).max() < 1e-3     # OSQP's own 1e-4 tolerance
+
+
+def test_weights_set_between_ticks_change_the_optimum_taken_without_the_conic_solver():
+    """The KKT matrix holds the weights: set_weights must refactor it before the next tick."""
+    mpc = DoubleIntegratorMPC()
+    x0 = np.array([0.02, -0.01, 0.5, 0.0, 0.0, 0.0])
+    hold = (np.tile([0.0, 0.0, 0.5], (N + 1, 1)), np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), LIMITS)
+    before = mpc.solve(x0, *hold)
+    mpc.set_weights(q_position=40.0, r_rate=1.0)
+    after = mpc.solve(x0, *hold)
+    fresh = _conic_only(q_position=40.0, r_rate=1.0).solve(x0, *hold)
+    assert before.status == after.status == SOLVED_INSIDE_BOUNDS
+    assert np.abs(after.u - fresh.u).max() < 1e-6
+    assert np.abs(after.u[0]).max() > 1.5 * np.abs(before.u[0]).max()
 
 
 def test_braking_trajectory_is_feasible():
