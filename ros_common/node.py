@@ -3,7 +3,9 @@ moment), the last line of defence of a callback (`LastLine`), where a node's top
 (`robot_scope`, `reference_qos`), and the package's node base class (`NodeWithoutPublisherEvents`)."""
 from __future__ import annotations
 
+import faulthandler
 import functools
+import io
 import signal
 import sys
 import traceback
@@ -155,6 +157,19 @@ def run_node(node_class, args=None) -> None:
 
 
 SPIN_TIMEOUT_S = 0.1    # the longest a noted Ctrl-C waits for the spin loop to see it
+# a node still ending after this long prints every thread's stack on stderr (and goes on ending):
+# below the 5 s after which ros2 launch escalates to SIGTERM, so a teardown hung in the middleware
+# says where before it is killed
+TEARDOWN_REPORT_S = 3.0
+
+
+def _stderr_fd() -> int:
+    """stderr's file descriptor for faulthandler, which writes below Python (2 where sys.stderr
+    is not a file, as under pytest's capsys)."""
+    try:
+        return sys.stderr.fileno()
+    except (AttributeError, ValueError, io.UnsupportedOperation):
+        return 2
 
 
 def _run_node(node_class, args, interrupted: list) -> None:
@@ -189,6 +204,10 @@ def _run_node(node_class, args, interrupted: list) -> None:
         if executor.context.ok():
             raise
     finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        shutdown()
+        faulthandler.dump_traceback_later(TEARDOWN_REPORT_S, file=_stderr_fd())
+        try:
+            executor.shutdown(timeout_sec=0.0)
+            node.destroy_node()
+            shutdown()
+        finally:
+            faulthandler.cancel_dump_traceback_later()

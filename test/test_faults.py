@@ -4,8 +4,10 @@ for what it is, and no node, CLI or report claims more than it knows.
 Pure checks first (no ROS), then recorded flights built by hand (analysis), then the real nodes
 over DDS. Interrupts of a whole run are in test_faults_interrupt.py."""
 import math
+import os
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -1082,3 +1084,44 @@ def test_run_node_ends_cleanly_when_sigterm_shuts_the_context_down_mid_spin(monk
     ros_main.run_node(Idle, args=[])
     assert len(spins) == 3
     assert "Traceback" not in capfd.readouterr().err
+
+
+HUNG_TEARDOWN = textwrap.dedent("""
+    import os, signal, sys, time
+    from pathlib import Path
+    from rclpy.node import Node
+    from ros_common import node as ros_main
+
+    ros_main.TEARDOWN_REPORT_S = 0.2
+    log = Path(sys.argv[1])
+
+    class HangsOnDestroy(Node):
+        def __init__(self):
+            super().__init__("hangs_on_destroy")
+            self.create_timer(0.01, lambda: signal.raise_signal(signal.SIGINT))
+
+        def destroy_node(self):
+            # hung until the stacks are on stderr (a file here): no race with the report's timer
+            deadline = time.monotonic() + 60
+            while "in destroy_node" not in log.read_text() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            super().destroy_node()
+
+    ros_main.run_node(HangsOnDestroy, args=[])
+    print("ended", flush=True)
+""")
+
+
+@pytest.mark.timeout(90)
+def test_a_node_whose_teardown_hangs_prints_where_before_it_is_killed(tmp_path):
+    """A node that does not end after Ctrl-C (seen once in CI: mpc_node under ros2 launch, still
+    running 15 s after SIGINT and SIGTERM, and killed without a word) prints every thread's stack
+    on stderr once its teardown has taken TEARDOWN_REPORT_S, and goes on ending."""
+    log = tmp_path / "stderr.txt"
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id()), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    with log.open("w") as err:
+        done = subprocess.run([sys.executable, "-c", HUNG_TEARDOWN, str(log)], cwd=ROOT, env=env,
+                              stdout=subprocess.PIPE, stderr=err, text=True, timeout=80)
+    text = log.read_text()
+    assert done.returncode == 0 and done.stdout.strip() == "ended", text
+    assert "Timeout (0:00:00.200000)!" in text and "in destroy_node" in text and "in _run_node" in text
