@@ -192,7 +192,7 @@ class DoubleIntegratorMPC:
         self._warm = False                    # the call's x0, lam_x0, lam_g0 hold a warm start
         self._buffer = None                   # (solver, FunctionBuffer, evaluate, inputs, outputs)
         self._steps = np.arange(N)[:, None]
-        self._limit_arrays: tuple | None = None   # (limits, lo, hi, acceleration, lbu, ubu)
+        self._limit_arrays: tuple | None = None   # (limits, lo, hi, acceleration, lbu, ubu, lbx, ubx)
         self.weights = self._check_weights({name: getattr(c, name) for name in WEIGHTS})
 
     @staticmethod
@@ -218,16 +218,31 @@ class DoubleIntegratorMPC:
         return w[:nx].reshape(self.N + 1, 6), w[nx:].reshape(self.N, 3)
 
     def _limits(self, limits: Limits) -> tuple:
-        """(lo, hi) of the state, the acceleration limit and the input bounds of `limits`, made
-        once per Limits (they change only when mpc_node's limit parameters are set)."""
+        """(lo, hi) of the state, the acceleration limit, the input bounds and the variable bounds
+        without widening of `limits`, made once per Limits (they change only when mpc_node's
+        limit parameters are set)."""
         cached = self._limit_arrays
         if cached is None or cached[0] != limits:
             acc = np.asarray(limits.acceleration, float)
-            cached = self._limit_arrays = (
-                limits, np.concatenate([limits.workspace_min, -np.asarray(limits.velocity, float)]),
-                np.concatenate([limits.workspace_max, limits.velocity]).astype(float), acc,
-                np.tile(-acc, self.N), np.tile(acc, self.N))
+            lo = np.concatenate([limits.workspace_min, -np.asarray(limits.velocity, float)])
+            hi = np.concatenate([limits.workspace_max, limits.velocity]).astype(float)
+            lbu, ubu = np.tile(-acc, self.N), np.tile(acc, self.N)
+            cached = self._limit_arrays = (limits, lo, hi, acc, lbu, ubu,
+                                           np.concatenate([np.tile(lo, self.N + 1), lbu]),
+                                           np.concatenate([np.tile(hi, self.N + 1), ubu]))
         return cached[1:]
+
+    def _brakes_inside(self, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, acc: np.ndarray) -> bool:
+        """Whether the braking trajectory from x0 stays within the limits, so that it widens no
+        bound: x0 inside them, and so the end of its stop, which each axis approaches
+        monotonically at speeds below |v0|; the stop is at most v0^2/(2a) + |v0| dt/2 long (the
+        last step brakes partially), bounded here by v0^2/(2a) + |v0| dt. False for a state it
+        cannot judge (NaN, a zero acceleration limit): the trajectory itself is made then."""
+        p, v = x0[:3], x0[3:]
+        if not (np.all(acc > 0) and np.all(x0 >= lo) and np.all(x0 <= hi)):
+            return False
+        stop = p + np.sign(v) * (v * v / (2.0 * acc) + np.abs(v) * self.cfg.dt)
+        return bool(np.all(stop >= lo[:3]) and np.all(stop <= hi[:3]))
 
     def braking_trajectory(self, x0: np.ndarray, limits: Limits) -> np.ndarray:
         """States (N+1, 6) under full deceleration to rest (the last step brakes partially)."""
@@ -247,8 +262,19 @@ class DoubleIntegratorMPC:
         return states
 
     def bounds(self, x0: np.ndarray, limits: Limits):
-        """Variable bounds for this tick: limits, widened to contain the braking trajectory."""
-        lo, hi, _, lbu, ubu = self._limits(limits)
+        """Variable bounds for this tick: limits, widened to contain the braking trajectory
+        (which widens nothing when it stays inside them: the limits as they are, and x_0's)."""
+        lo, hi, acc, _, _, lbx, ubx = self._limits(limits)
+        if self._brakes_inside(x0, lo, hi, acc):
+            lbx, ubx = lbx.copy(), ubx.copy()
+            np.minimum(lo, x0, out=lbx[:6])
+            np.maximum(hi, x0, out=ubx[:6])
+            return lbx, ubx, False
+        return self.widened_bounds(x0, limits)
+
+    def widened_bounds(self, x0: np.ndarray, limits: Limits):
+        """bounds(), with the braking trajectory made whether or not it widens any."""
+        lo, hi, _, lbu, ubu, _, _ = self._limits(limits)
         brake = self.braking_trajectory(x0, limits)
         x_lo = np.minimum(lo, brake)
         x_hi = np.maximum(hi, brake)

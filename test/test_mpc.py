@@ -1,6 +1,8 @@
 """The QP MPC on its own model, the (2.29) conversion, and every tracker fallback (no ROS)."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from crazyflie_sim.dynamics import euler_from_quaternion
 from crazyflie_sim.params import GRAVITY, hover_pwm
@@ -257,3 +259,38 @@ def test_closed_loop_with_the_simulator_tracks_a_circle():
         if sim.time > 5:
             errors.append(res.tracking_error)
     assert np.sqrt(np.mean(np.square(errors))) < 0.005 and max(errors) < 0.01
+
+
+_MPC = DoubleIntegratorMPC()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.5), min_size=3, max_size=3), st.lists(st.floats(-0.8, 0.8), min_size=3, max_size=3),
+       st.sampled_from([LIMITS, Limits(velocity=(1.0, 1.0, 0.3), acceleration=(0.5, 0.5, 0.1))]))
+def test_bounds_made_without_the_braking_trajectory_are_the_widened_bounds_bit_for_bit(p, v, limits):
+    """bounds() skips the braking trajectory when it cannot widen anything; the bounds are then
+    exactly those made with it."""
+    x0 = np.array(p + v)
+    fast, full = _MPC.bounds(x0, limits), _MPC.widened_bounds(x0, limits)
+    assert np.array_equal(fast[0], full[0]) and np.array_equal(fast[1], full[1]) and fast[2] == full[2]
+
+
+def test_a_state_well_inside_its_limits_needs_no_braking_trajectory():
+    lo, hi, acc = _MPC._limits(LIMITS)[:3]
+    assert _MPC._brakes_inside(np.array([0.0, 0.0, 1.0, 0.3, -0.2, 0.1]), lo, hi, acc)
+    assert not _MPC._brakes_inside(np.array([1.4, 0.0, 1.0, 0.45, 0.0, 0.0]), lo, hi, acc)   # stops outside
+    assert not _MPC._brakes_inside(np.array([0.0, 0.0, 1.0, np.nan, 0.0, 0.0]), lo, hi, acc)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.02, 0.5), st.floats(-0.02, 0.02), st.sampled_from([0, 1, 2]), st.sampled_from([-1.0, 1.0]))
+def test_bounds_of_a_state_that_stops_at_a_wall_are_the_widened_bounds_bit_for_bit(speed, offset, axis, direction):
+    """Moving towards a wall with its stop, v^2/(2a), within 2 cm of it: where the discrete
+    stop's last partial step decides whether a bound is widened."""
+    lo, hi, acc = _MPC._limits(LIMITS)[:3]
+    x0 = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    wall = hi[axis] if direction > 0 else lo[axis]
+    x0[axis] = wall - direction * (speed * speed / (2 * acc[axis]) + offset)
+    x0[3 + axis] = direction * speed
+    fast, full = _MPC.bounds(x0, LIMITS), _MPC.widened_bounds(x0, LIMITS)
+    assert np.array_equal(fast[0], full[0]) and np.array_equal(fast[1], full[1]) and fast[2] == full[2]
