@@ -214,6 +214,7 @@ class MPCNode(NodeWithoutPublisherEvents):
         self._last_command: Twist | None = None
         # every tick's messages, made once and refilled (publish() copies them out)
         self._command_msg = Twist()
+        self._path_msg: Path | None = None     # refilled by publish_path
         self._tick_status = DiagnosticStatus(name=f"{self.name}/mpc_node", hardware_id=self.name)
         self._tick_values = {key: KeyValue(key=key) for key in TICK_DIAGNOSTICS}
         self._tick_status.values = list(self._tick_values.values())
@@ -375,7 +376,8 @@ class MPCNode(NodeWithoutPublisherEvents):
         thread)."""
         dt = self.tracker.cfg.mpc.dt
         steps = np.arange(0, len(positions), PATH_STRIDE)
-        self.path_pub.publish(poses_msg(now, self.frame, now + dt * steps, positions[steps]))
+        self._path_msg = poses_msg(now, self.frame, now + dt * steps, positions[steps], reuse=self._path_msg)
+        self.path_pub.publish(self._path_msg)
 
     def _fault_values(self):
         return [("rejected_references", self.rejected_references),

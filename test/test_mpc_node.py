@@ -124,3 +124,20 @@ def test_the_last_command_goes_out_again_while_simulated_time_stands_still():
 
         wait_for(lambda: answered(5), 20, "a command per odometry while time stands still")
         assert {cmd.linear.z for cmd in probe.cmds} == {probe.cmds[0].linear.z}   # the same one again
+
+
+def test_a_path_refilled_in_place_is_the_path_made_anew():
+    """mpc_node refills its predicted path's poses every 5th tick instead of making 21 new ones:
+    the same message, field by field and byte for byte; a path of another size is made anew."""
+    from rclpy.serialization import serialize_message
+
+    from ros_common.messages import poses_msg
+
+    rng = np.random.default_rng(3)
+    first = poses_msg(1.0, "world", 1.0 + 0.1 * np.arange(21), rng.normal(size=(21, 3)))
+    times, positions = 2.5 + 0.1 * np.arange(21), rng.normal(size=(21, 3))
+    again = poses_msg(2.5, "map", times, positions, reuse=first)
+    fresh = poses_msg(2.5, "map", times, positions)
+    assert again is first and again == fresh and serialize_message(again) == serialize_message(fresh)
+    other = poses_msg(3.0, "world", [3.0, 3.1], np.zeros((2, 3)), reuse=first)
+    assert other is not first and len(other.poses) == 2 and len(first.poses) == 21
