@@ -105,6 +105,9 @@ _SOLVER_DEFAULTS = {
 # bounds checked with this much slack (1e-9 m, m/s, m/s^2) before the equality-constrained optimum
 # is taken, then clipped into them: far below OSQP's own 1e-4 tolerance on the same bounds
 _INSIDE_TOLERANCE = 1e-9
+# the largest KKT residual, relative to the right-hand side, of a solution taken (LU on a well
+# posed system leaves ~1e-15; nearly singular weights leave more, and go to the conic solver)
+_KKT_RESIDUAL = 1e-9
 
 
 class _EqualityConstrainedQP:
@@ -133,25 +136,37 @@ class _EqualityConstrainedQP:
         self._buffer.set_arg(0, memoryview(self._p))
         self._buffer.set_res(0, memoryview(self._rhs))
         self._weights: np.ndarray | None = None
-        self._lu = None
+        self._kkt = self._lu = None
 
     def _factored(self, weights: np.ndarray):
+        """The KKT matrix of these weights and its LU factors; None if it is singular (weights
+        that leave the inputs free: every one zero), so every tick goes to the conic solver."""
         if self._weights is None or not np.array_equal(weights, self._weights):
             hessian = self._hessian(self._p).sparse()
-            kkt = scipy.sparse.bmat([[hessian, self._jacobian.T], [self._jacobian, None]], format="csc")
-            self._lu, self._weights = scipy.sparse.linalg.splu(kkt), weights.copy()
+            self._kkt = scipy.sparse.bmat([[hessian, self._jacobian.T], [self._jacobian, None]], format="csc")
+            self._weights = weights.copy()
+            try:
+                self._lu = scipy.sparse.linalg.splu(self._kkt)
+            except RuntimeError:              # "Factor is exactly singular"
+                self._lu = None
         return self._lu
 
     def solve(self, p: np.ndarray, weights: np.ndarray, lbx: np.ndarray, ubx: np.ndarray):
         """(w, lam_g) of the QP's optimum if no bound is active in it, else None. p: the QP's
-        parameter vector, whose last entries are `weights`."""
+        parameter vector, whose last entries are `weights`. None too where the KKT solve is not
+        accurate (a residual above _KKT_RESIDUAL of the right-hand side: nearly singular weights)."""
         self._p[:] = p
         lu = self._factored(weights)
+        if lu is None:
+            return None
         self._evaluate()
         solution = lu.solve(self._rhs)
         w = solution[:self.n]
         if not (np.all(np.isfinite(solution)) and np.all(w >= lbx - _INSIDE_TOLERANCE)
                 and np.all(w <= ubx + _INSIDE_TOLERANCE)):
+            return None
+        residual = np.abs(self._kkt @ solution - self._rhs).max()
+        if residual > _KKT_RESIDUAL * max(1.0, np.abs(self._rhs).max()):
             return None
         return np.clip(w, lbx, ubx), solution[self.n:]
 

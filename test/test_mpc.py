@@ -126,6 +126,20 @@ def test_weights_set_between_ticks_change_the_optimum_taken_without_the_conic_so
     assert np.abs(after.u[0]).max() > 1.5 * np.abs(before.u[0]).max()
 
 
+def test_weights_that_leave_the_inputs_free_go_to_the_conic_solver():
+    """Every weight zero (ros2 param set allows each >= 0) makes the KKT matrix singular: the
+    factorisation raised out of the tick. Now such a weight set goes to the conic solver, and
+    the shortcut comes back with weights that pose the problem again."""
+    mpc = DoubleIntegratorMPC()
+    x0 = np.array([0.02, -0.01, 0.5, 0.0, 0.0, 0.0])
+    hold = (np.tile([0.0, 0.0, 0.5], (N + 1, 1)), np.zeros((N + 1, 3)), np.zeros((N, 3)), np.zeros(3), LIMITS)
+    mpc.set_weights(q_position=0.0, q_velocity=0.0, r_input=0.0, r_rate=0.0, terminal_weight=0.0)
+    free = mpc.solve(x0, *hold)
+    assert free.status != SOLVED_INSIDE_BOUNDS and np.all(np.isfinite(free.u))
+    mpc.set_weights(q_position=10.0, q_velocity=1.0, r_input=0.5, r_rate=2.0, terminal_weight=10.0)
+    assert mpc.solve(x0, *hold).status == SOLVED_INSIDE_BOUNDS
+
+
 def test_braking_trajectory_is_feasible():
     mpc = DoubleIntegratorMPC()
     x0 = np.array([0.2, -0.3, 0.6, 0.45, -0.2, 0.1])
