@@ -115,12 +115,14 @@ class _EqualityConstrainedQP:
 
     Its optimum solves one linear KKT system, [H J'; J 0] [w; lam] = [-q; -g0]. When that w is
     inside every variable bound no bound is active, so it is also the optimum of the whole QP
-    (the KKT conditions hold with zero bound multipliers, and the QP is strictly convex on its
-    equality set: every input carries an r_input cost and the states follow from the inputs).
-    In flight that is most ticks: the plans keep within the limits the bounds encode. The KKT
-    matrix depends on the weights only, so it is factored once per weight set (scipy's sparse
-    LU), and a tick is two CasADi evaluations and one pair of triangular solves. H, q, J and g0
-    are read off the QP's own CasADi expressions, so the two problems cannot disagree."""
+    (the KKT conditions hold with zero bound multipliers, and with r_input > 0 the QP is strictly
+    convex on its equality set: every input carries a cost and the states follow from the
+    inputs; a weight set with a singular KKT matrix is left to the conic solver). In flight that
+    is most ticks: the plans keep within the limits the bounds encode. The KKT matrix depends on
+    the weights only, so it is factored once per weight set (scipy's sparse LU), and a tick is
+    one CasADi evaluation (the right-hand side), a pair of triangular solves and a residual
+    check. H, q, J and g0 are read off the QP's own CasADi expressions, so the two problems
+    cannot disagree."""
 
     def __init__(self, cost, g, w, p):
         zero = ca.DM.zeros(w.shape)
