@@ -126,6 +126,11 @@ def test_a_new_mission_while_flying_and_a_bad_one_rejected(tmp_path):
 
 @pytest.mark.timeout(150)
 def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
+    """The three `ros2 run` nodes as processes of their own, in real time. Not in lockstep: there
+    the simulator and the MPC wait for each other but not for the planner, whose replans land
+    later in simulated time the faster that pair runs and the less CPU it leaves the planner (a
+    CI run flew -0.48 after the MPC's ticks got 7x cheaper; 5 runs by hand, 5 satisfied, settled
+    at 13.8-19.7 s: a race, not a test). In real time a replan is late by its own wall time."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -134,11 +139,11 @@ def test_three_separate_processes_fly_the_mission_over_dds(tmp_path):
     cfg = ROOT / "config"
     common = ["-p", "use_sim_time:=true"]
     mpc = [sys.executable, "-m", "stl_planner.executables", "mpc_node", "--ros-args", "--params-file", str(cfg / "mpc.yaml"),
-           *common, "-p", "run_on_odometry:=true", "-p", f"mission:={SHORT}"]
+           *common, "-p", f"mission:={SHORT}"]
     planner = [sys.executable, "-m", "stl_planner.executables", "planner_node", "--ros-args", "--params-file",
                str(cfg / "planner.yaml"), *common, "-p", f"mission:={SHORT}"]
     sim = [sys.executable, "-m", "stl_planner.executables", "sim_node", "--ros-args", "--params-file", str(cfg / "sim.yaml"),
-           "-p", "lockstep:=true", "-p", "initial_position:=[-1.0, -1.0, 0.5]"]
+           "-p", "lockstep:=false", "-p", "initial_position:=[-1.0, -1.0, 0.5]"]
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = Node("observer", context=ctx)
