@@ -51,6 +51,10 @@ PEAK_TO_MEAN_SPEED = 1.5
 # robust: on stlpy_either_or the prediction sank 0.186 -> 0.106 -> 0.009 over the flight (flown
 # 0.015 m). Dropping every less robust one left many_target_3d's replans starting from an ever
 # older plan (26 of 103 taken, replan p95 8 -> 29 ms); within 5 mm they go on (122 of 122).
+# The 5 mm are a budget, not a tolerance at every replan: what replans taken below the current
+# plan gave up adds up until one is taken at least as robust (each replan of many_target_25 came
+# out 3-5 mm below the one before and was taken: 0.294 -> 0.276 over eight replans, and the
+# mission settled at 20.6 s instead of 15.6 s).
 ACCEPT_TOLERANCE_M = 0.005
 
 
@@ -83,6 +87,7 @@ class OnlineReplanner:
         self.current: Plan | None = None
         self._verified = False        # the first plan's verified cold solve has been run
         self.current_robustness = -math.inf
+        self.tolerance_spent = 0.0    # of ACCEPT_TOLERANCE_M, since a replan was taken at least as robust
         self.peers: tuple = ()
 
     def set_peers(self, peers) -> None:
@@ -265,7 +270,10 @@ class OnlineReplanner:
             # less robust one, beats it (two vehicles each keeping a plan that the other's new
             # plan has made unsafe held each other up until their deadlines passed)
             self.current_robustness = -math.inf
-        if self.current is None or satisfying_will_do or rho >= self.current_robustness - ACCEPT_TOLERANCE_M:
+        at_least_as_robust = self.current is None or satisfying_will_do or rho >= self.current_robustness
+        given_up = 0.0 if at_least_as_robust else self.current_robustness - rho
+        if at_least_as_robust or self.tolerance_spent + given_up <= ACCEPT_TOLERANCE_M:
+            self.tolerance_spent = 0.0 if at_least_as_robust else self.tolerance_spent + given_up
             reason = "first plan" if self.current is None else "accepted"
             if self.current is None and self.root.opt.deadline_margin_s < margin:
                 reason += (f" (without the {margin:g} s deadline margin: no plan with it satisfies "

@@ -83,6 +83,35 @@ def test_a_satisfying_replan_far_less_robust_than_the_current_plan_is_dropped(mo
     assert r.accepted and online.current is r.plan and online.current_robustness == predicted["new"]
 
 
+def test_the_accept_tolerance_is_spent_once_not_at_every_replan(monkeypatch):
+    """Each replan of many_target_25 came out 3-5 mm below the one before, within the tolerance
+    of the current plan, and was taken: 0.294 -> 0.276 over eight replans. What the replans taken
+    below the current plan gave up adds up, until one is taken at least as robust."""
+    from stl_planner.online import ACCEPT_TOLERANCE_M
+
+    m = load_mission(SHORT)
+    online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
+    first = online.replan(0.0, m.start)
+    assert first.accepted
+    predicted = {id(first.plan): 0.25}
+    step = 0.8 * ACCEPT_TOLERANCE_M
+
+    def robustness_of(plan, now):         # the current plan keeps its value; a new one: 4 mm less
+        if id(plan) not in predicted:
+            predicted[id(plan)] = online.current_robustness - step
+        return predicted[id(plan)]
+
+    monkeypatch.setattr(online, "predicted_robustness", robustness_of)
+    online.current_robustness = 0.25
+    taken = [online.replan(0.2 * k, m.start).accepted for k in range(1, 6)]
+    assert taken == [True, False, False, False, False]
+    assert online.current_robustness == pytest.approx(0.25 - step)
+    # a replan at least as robust as the current plan is taken, and becomes the new anchor
+    monkeypatch.setattr(online, "predicted_robustness",
+                        lambda plan, now: 0.25 if plan is not online.current else online.current_robustness)
+    assert online.replan(1.2, m.start).accepted and online.tolerance_spent == 0.0
+
+
 def test_passed_control_points_are_dropped_from_the_warm_start():
     m = load_mission(SHORT)
     online = OnlineReplanner(m, options_for(m), solve_deadline_s=1.0)
