@@ -53,7 +53,7 @@ PEAK_TO_MEAN_SPEED = 1.5
 # older plan (26 of 103 taken, replan p95 8 -> 29 ms); within 5 mm they go on (122 of 122).
 # The 5 mm are a budget, not a tolerance at every replan: what replans taken below the current
 # plan gave up adds up until one is taken at least as robust (each replan of many_target_25 came
-# out 3-5 mm below the one before and was taken: 0.294 -> 0.276 over eight replans, and the
+# out up to 5 mm below the one before and was taken: 0.294 -> 0.276 over eight replans, and the
 # mission settled at 20.6 s instead of 15.6 s).
 ACCEPT_TOLERANCE_M = 0.005
 

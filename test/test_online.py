@@ -84,7 +84,7 @@ def test_a_satisfying_replan_far_less_robust_than_the_current_plan_is_dropped(mo
 
 
 def test_the_accept_tolerance_is_spent_once_not_at_every_replan(monkeypatch):
-    """Each replan of many_target_25 came out 3-5 mm below the one before, within the tolerance
+    """Each replan of many_target_25 came out up to 5 mm below the one before, within the tolerance
     of the current plan, and was taken: 0.294 -> 0.276 over eight replans. What the replans taken
     below the current plan gave up adds up, until one is taken at least as robust."""
     from stl_planner.online import ACCEPT_TOLERANCE_M
