@@ -93,12 +93,13 @@ def test_the_accept_tolerance_is_spent_once_not_at_every_replan(monkeypatch):
     online = OnlineReplanner(m, options_for(m), solve_deadline_s=10.0)
     first = online.replan(0.0, m.start)
     assert first.accepted
-    predicted = {id(first.plan): 0.25}
+    predicted, plans = {id(first.plan): 0.25}, [first.plan]     # (plans: kept, so ids stay theirs)
     step = 0.8 * ACCEPT_TOLERANCE_M
 
     def robustness_of(plan, now):         # the current plan keeps its value; a new one: 4 mm less
         if id(plan) not in predicted:
             predicted[id(plan)] = online.current_robustness - step
+            plans.append(plan)
         return predicted[id(plan)]
 
     monkeypatch.setattr(online, "predicted_robustness", robustness_of)
@@ -106,7 +107,7 @@ def test_the_accept_tolerance_is_spent_once_not_at_every_replan(monkeypatch):
     taken = [online.replan(0.2 * k, m.start).accepted for k in range(1, 6)]
     assert taken == [True, False, False, False, False]
     assert online.current_robustness == pytest.approx(0.25 - step)
-    # a replan at least as robust as the current plan is taken, and becomes the new anchor
+    # a replan at least as robust as the current plan is taken, and the budget is whole again
     monkeypatch.setattr(online, "predicted_robustness",
                         lambda plan, now: 0.25 if plan is not online.current else online.current_robustness)
     assert online.replan(1.2, m.start).accepted and online.tolerance_spent == 0.0
