@@ -469,9 +469,10 @@ class SplinePlanner:
         (stopover:3675965384's start: 197 iterations to 0.320, 13 with probing; stlpy_either_or_25
         64 -> 16; stlpy_narrow_passage 73 -> 11, whose refined plan then stays in the
         workspace) or to a plan that misses the formula (obstacle_field:2628596262's twin:
-        -0.076, then a cold solve to a contained 0.016; probing 0.485 in 13). From a solved plan's multipliers the quality
-        function did as well, and probing lowered reach-avoid's refined plan (0.322 -> 0.217):
-        those keep `_warm`. A refinement that probing ends not ok is tried again with `_warm`."""
+        -0.076, then a cold solve to a contained 0.016; probing 0.485 in 13). From a solved
+        plan's multipliers the quality function did as well, and probing lowered reach-avoid's
+        refined plan (0.322 -> 0.217): those keep `_warm`. A refinement that probing ends not ok
+        is tried again with `_warm`."""
         return self._lazy_solver("stl_warm_probing", {**self._solver_parts["warm"], "ipopt.mu_oracle": "probing"})
 
     def _build_separation(self, q, t, durations, v0, g, lbg, ubg):
