@@ -36,7 +36,7 @@ import sys
 import tempfile
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,6 +52,7 @@ from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 EXIT_SATISFIED, EXIT_VIOLATED, EXIT_ERROR, EXIT_UNDECIDED = 0, 1, 2, 3
 RUN_KEYS = ("mission", "sim_param", "planner_param", "seeds")
 MAX_JOBS = 64
+WAIT_SLICE_S = 0.1    # the main thread's longest wait between two runs of Python's signal handlers
 HELP = ("fly every run of a batch FILE (a YAML list of {mission, sim_param, planner_param, seeds}) "
         "or every mission file of a DIR, each in a process of its own, and print one table; "
         "--report writes the JSON list, --bag DIR keeps each run's bag. Exit status: 0 all "
@@ -306,6 +307,13 @@ def fly_batch(runs: list[Run], jobs: int = 1, bag_dir=None, extra=(), progress: 
                 # waits on its workers, so here the signal is let in again, for the handler
                 # above (a SIGINT already pending lands in it)
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            # waited on in slices: Python runs a handler only in the main thread, between two
+            # bytecodes; a signal the kernel handed to another thread with SIGINT open (a
+            # caller's own) does not wake a main thread blocked on a future, so the stop came
+            # only when the run it waited on ended (a 200 s mission flew to its end)
+            pending = futures
+            while pending:
+                pending = wait(pending, timeout=WAIT_SLICE_S).not_done
             rows = [future.result() for future in futures]
     finally:
         if in_main:

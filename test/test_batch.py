@@ -169,3 +169,48 @@ def test_the_batch_workers_leave_a_ctrl_c_to_the_main_thread(held):
     done = subprocess.run([sys.executable, "-c", WORKER_MASKS, held], capture_output=True, text=True, timeout=50)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == f"[(False, True)] {held == 'held'}", done.stdout
+
+
+CALLERS_THREAD = """
+import signal, sys, threading
+from pathlib import Path
+from stl_planner import batch
+
+started = Path(sys.argv[1])
+# each run: a process that says it started, then waits for its SIGINT (held: it inherits the
+# worker's mask, as stl-mission holds it); without one it ends by itself, exit status 5, only
+# long after the test has timed out
+child = ("import pathlib, signal, sys; pathlib.Path(%r).touch(); "
+         "sys.exit(0 if signal.sigtimedwait({signal.SIGINT}, 120) else 5)" % str(started))
+batch.run_command = lambda run, report, bag=None, extra=(): [sys.executable, "-c", child]
+
+def callers_thread():                 # a thread of the caller's own, with SIGINT not blocked
+    threading.Event().wait()
+caller = threading.Thread(target=callers_thread, daemon=True)
+caller.start()
+
+def ctrl_c_into_the_callers_thread():
+    while not started.exists():
+        threading.Event().wait(0.05)
+    signal.pthread_kill(caller.ident, signal.SIGINT)
+threading.Thread(target=ctrl_c_into_the_callers_thread, daemon=True).start()
+
+rows = batch.fly_batch([batch.Run(k, "m.yaml") for k in (1, 2, 3)], jobs=1, progress=False)
+print([row["error"] for row in rows])
+"""
+
+
+@pytest.mark.timeout(60)
+def test_a_ctrl_c_that_lands_in_another_thread_of_the_caller_still_stops_the_batch(tmp_path):
+    """Python runs signal handlers in the main thread only; a SIGINT the kernel gives to another
+    thread with it unblocked (here a caller's thread, pthread_kill'ed) set the flag but did not
+    wake the main thread, blocked on the run it waited for: the batch's stop came only when
+    that run ended (here never). The main thread now waits in slices of WAIT_SLICE_S."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", CALLERS_THREAD, str(tmp_path / "started")],
+                          capture_output=True, text=True, timeout=40)
+    assert done.returncode == 0, done.stderr
+    first, *rest = eval(done.stdout.strip())
+    assert first.startswith("exit status 0") and rest == ["not run: the batch was interrupted"] * 2, done.stdout
