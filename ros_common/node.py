@@ -163,13 +163,20 @@ SPIN_TIMEOUT_S = 0.1    # the longest a noted Ctrl-C waits for the spin loop to 
 TEARDOWN_REPORT_S = 3.0
 
 
+def stderr_is_a_file() -> bool:
+    """Whether sys.stderr has a file descriptor, as faulthandler needs (not a notebook's stream,
+    nor pytest's capsys)."""
+    try:
+        sys.stderr.fileno()
+    except (AttributeError, ValueError, io.UnsupportedOperation):
+        return False
+    return True
+
+
 def _stderr_fd() -> int:
     """stderr's file descriptor for faulthandler, which writes below Python (2 where sys.stderr
-    is not a file, as under pytest's capsys)."""
-    try:
-        return sys.stderr.fileno()
-    except (AttributeError, ValueError, io.UnsupportedOperation):
-        return 2
+    is not a file)."""
+    return sys.stderr.fileno() if stderr_is_a_file() else 2
 
 
 def _run_node(node_class, args, interrupted: list) -> None:

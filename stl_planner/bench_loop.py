@@ -3,7 +3,7 @@
     python -m stl_planner.bench_loop                          # many_target_2d, 3 runs
     python -m stl_planner.bench_loop many_target_3d two_target_25 --repeat 5 --json bench.json
     python -m stl_planner.bench_loop --fleet config/fleets/three_many_target.yaml
-    python -m stl_planner.bench_loop --executor events        # stl-mission --executor events
+    python -m stl_planner.bench_loop --executor single        # stl-mission --executor single
 
 For each mission (and each `--fleet FILE`), `--repeat` times: `stl-mission MISSION --lockstep
 --bag ... --report ...` (`stl-mission --fleet FILE ...`) in a process of its own (simulators,
@@ -177,7 +177,7 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     extra = [*extra, *(("--executor", executor) if executor else ())]
-    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor or 'the default'} executor), "
+    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor or 'the default, auto: events'} executor), "
           f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
     c_med, c_p95 = _med_p95(core, slow_is_low=True)

@@ -440,10 +440,10 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
     As run_mission otherwise (SIGINT ends the flight; the report then has `interrupted` true).
     planner_executor: "shared" (every node on one executor), "process" (each planner_node a
     process of its own) or "auto": shared in lockstep, process in real time. executor: the
-    flight's executor, as run_mission's (None: its default)."""
+    flight's executor, as run_mission's (None: its default, auto)."""
     from .mission_runner import DEFAULT_EXECUTOR, checked_executor, run_session
 
-    executor = checked_executor(DEFAULT_EXECUTOR if executor is None else executor)
+    executor = checked_executor(DEFAULT_EXECUTOR if executor is None else executor, lockstep)
     if planner_executor not in FLEET_PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
                          f"got {planner_executor!r}")

@@ -30,6 +30,7 @@ at its flag is lost.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -63,7 +64,7 @@ from .planner_node import PlannerNode
 from .recorder import Recorder
 from ros_common.interrupts import InterruptFlag
 from ros_common.naming import DEFAULT_ROBOT_NAME
-from ros_common.node import NodeWithoutPublisherEvents, shutdown
+from ros_common.node import NodeWithoutPublisherEvents, shutdown, stderr_is_a_file
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
@@ -109,25 +110,38 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptF
 # The flight's executor (stl-mission --executor): "single", rclpy's SingleThreadedExecutor, which
 # builds its wait set over every entity of every node at each wait (most of a lockstep flight's
 # time is that, README "The whole loop"); "events", rclpy.experimental.EventsExecutor, which is
-# handed each event as it happens: the same lockstep flights 1.5x faster here, but experimental
-# in Jazzy, with open crash reports (ros2/rclpy#1644), so only on request.
-FLIGHT_EXECUTORS = ("single", "events")
-DEFAULT_EXECUTOR = "single"
+# handed each event as it happens: the same lockstep flight (test_runner_executors), 1.5-1.9x
+# faster here. "auto", the default: events in lockstep, where its flights are those of the single
+# executor message for message; single in real time, where which callback waits for which
+# decides the flight, and the package's nodes (`ros2 run`) spin a SingleThreadedExecutor too.
+# It is experimental in Jazzy, with open crash reports when entities it holds are destroyed
+# (ros2/rclpy#1644): a flight takes its nodes off it first (release_nodes).
+FLIGHT_EXECUTORS = ("auto", "single", "events")
+DEFAULT_EXECUTOR = "auto"
 
 
-def checked_executor(kind: str) -> str:
-    """kind if it is one of FLIGHT_EXECUTORS, else ValueError naming them."""
+def checked_executor(kind: str, lockstep: bool) -> str:
+    """The executor kind a flight spins ("single" or "events"; "auto" resolved by `lockstep`);
+    ValueError naming FLIGHT_EXECUTORS for any other."""
     if kind not in FLIGHT_EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(FLIGHT_EXECUTORS)}, got {kind!r}")
+    if kind == "auto":
+        return "events" if lockstep else "single"
     return kind
 
 
 def flight_executor(kind: str, context):
-    """The executor that spins a flight's nodes (FLIGHT_EXECUTORS)."""
-    if checked_executor(kind) == "events":
+    """The executor that spins a flight's nodes: kind "single" or "events" (checked_executor's)."""
+    if kind == "events":
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor(context=context)
+        # it enables faulthandler on sys.stderr, which fails where that is no file (a notebook,
+        # pytest's capsys: io.UnsupportedOperation): a crash's traceback goes to the process's
+        # own stderr then
+        if stderr_is_a_file():
+            return EventsExecutor(context=context)
+        with contextlib.redirect_stderr(sys.__stderr__):
+            return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
 
 
@@ -381,14 +395,15 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     sim_params: sim_node parameters to override (e.g. {"wind": [0.5, 0, 0], "seed": 3}).
     planner_executor: "process", "thread", "shared" or "auto" (shared in lockstep, else process;
     see the module docstring).
-    executor: the flight's executor, "single" or "events" (FLIGHT_EXECUTORS).
+    executor: the flight's executor, "single", "events" or "auto" (events in lockstep, else
+    single; FLIGHT_EXECUTORS).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
     `interrupted` true."""
     if planner_executor not in PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS)}, got {planner_executor!r}")
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"
-    checked_executor(executor)
+    executor = checked_executor(executor, lockstep)
     path = resolve_mission(mission_file)
     mission = load_mission(path)
     start = world_start(mission.start, altitude_2d)
@@ -589,8 +604,9 @@ def main(argv=None) -> int:
                          "not thread)")
     ap.add_argument("--executor", choices=FLIGHT_EXECUTORS, default=DEFAULT_EXECUTOR,
                     help="the executor that spins the flight's nodes: single (rclpy's "
-                         "SingleThreadedExecutor, the default) or events (rclpy.experimental."
-                         "EventsExecutor: faster lockstep flights, experimental in Jazzy)")
+                         "SingleThreadedExecutor), events (rclpy.experimental.EventsExecutor: the same "
+                         "lockstep flights, faster; experimental in Jazzy) or auto (the default: events in "
+                         "lockstep, single in real time)")
     ap.add_argument("--fleet", metavar="N|FILE",
                     help="several vehicles in one world (stl_planner/fleet.py): N copies of MISSION with "
                          "their starts spread, or a fleet file (namespace, mission, start per vehicle)")

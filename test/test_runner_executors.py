@@ -4,6 +4,7 @@ Real time at 2x (the point of these modes); the assertions are about behaviour (
 plans arrive, the thread or process is gone, the report says which mode ran), never timing."""
 import json
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -243,6 +244,18 @@ def test_the_events_executor_flies_the_same_lockstep_flight(tmp_path):
             assert abs(counts["events"][topic] - n) <= 1, topic
 
 
+def test_lockstep_flights_spin_the_events_executor_unless_told_otherwise():
+    """--executor auto, the default: the events executor in lockstep (its flights are the single
+    executor's, above, and faster), rclpy's SingleThreadedExecutor in real time."""
+    from stl_planner.mission_runner import DEFAULT_EXECUTOR, checked_executor
+
+    assert DEFAULT_EXECUTOR == "auto"
+    assert checked_executor("auto", lockstep=True) == "events"
+    assert checked_executor("auto", lockstep=False) == "single"
+    for kind in ("single", "events"):
+        assert checked_executor(kind, lockstep=True) == checked_executor(kind, lockstep=False) == kind
+
+
 def test_unknown_flight_executors_are_refused(capsys):
     from stl_planner.fleet import run_fleet
     from stl_planner.mission_runner import main, run_mission
@@ -254,3 +267,24 @@ def test_unknown_flight_executors_are_refused(capsys):
     with pytest.raises(SystemExit) as exit_:
         main([str(SHORT), "--executor", "fibre"])
     assert exit_.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+def test_the_events_executor_is_made_where_stderr_is_no_file(monkeypatch):
+    """rclpy's EventsExecutor enables faulthandler on sys.stderr, which raised
+    io.UnsupportedOperation where that is no file (a notebook's stream, pytest's capsys): a
+    lockstep flight, now on it by default, failed before its first step."""
+    import io
+
+    import rclpy
+
+    from stl_planner.mission_runner import flight_executor
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id())
+    try:
+        executor = flight_executor("events", context)
+        executor.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert sys.stderr.getvalue() == ""
