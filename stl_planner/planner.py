@@ -888,14 +888,16 @@ class SplinePlanner:
         (`_satisfying_start`), and the later starts are not polished. Where plans are refined
         (`refines`: free timing), the start is checked before its polish: a satisfying start
         at its ceiling is the plan, one below it is refined (`_refined`), and only if that
-        gives no better plan is it polished as before, the start kept if the polish does worse.
+        gives no better plan is it polished as before, the start kept if the polish does worse;
+        the first start that satisfies the formula but breaks the limits is refined, and its
+        refinement is the plan if that is ok (else the start is polished).
         From a satisfying start a cold IPOPT solve, whose barrier begins large, mostly leaves it,
         and often ends at a plan that misses the formula (stlpy_either_or_25: 60 + 83 iterations
         to -0.97 and -0.16, then its start refined to 0.500), where the refinement, a warm
         solve, stays by it. Elsewhere the start is checked after a polish that missed the
         formula or the ceiling: in the patrol and stopover families that start was the first,
         and polishing the other three, which all failed too, was 3/4 of the time."""
-        best, spent, broken = None, 0.0, None
+        best, spent, broken_refined = None, 0.0, False
         for guess in starts[:self.opt.first_stage_polish if verify else 1]:
             checked, floor = verify and self.refines, None
             if checked:
@@ -903,7 +905,15 @@ class SplinePlanner:
                 start = self._satisfying_start(guess, p, first_duration, 0.0, broken_limits=True)
                 spent += time.perf_counter() - t_check
                 if start is not None and not start.ok:
-                    broken, start = broken or start, None      # (refined last, below)
+                    # it satisfies the formula but breaks the limits: refined at once (the first
+                    # such start), as a satisfying start is, instead of polished cold first
+                    if not broken_refined:
+                        broken_refined = True
+                        refined = self._refined(start, p, of_start=True)
+                        spent += refined.solve_time
+                        if refined.ok:
+                            return refined, spent
+                    start = None
                 if start is not None:
                     refined = self._refined(start, p, of_start=True)
                     spent += refined.solve_time      # (the refinement's, tried or kept)
@@ -939,13 +949,6 @@ class SplinePlanner:
                 best = floor
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
-        if broken is not None and not best.ok and not self.should_stop():
-            # every polish failed: the first start that satisfies the formula but breaks the
-            # limits, refined with free tangents (the door puzzle T=30: before its fallbacks)
-            refined = self._refined(broken, p, of_start=True)
-            spent += refined.solve_time
-            if refined.ok:
-                best = refined
         return best, spent
 
     def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
@@ -1044,9 +1047,12 @@ class SplinePlanner:
         its refinement is then the plan if that is ok, however robust: the door puzzle T=30's
         start (exact 0.200, a corner over the acceleration limit) refined to 0.102 in 38
         iterations, where a fallback with 3 more points and then one with free tangents took
-        3-10 s (to 0.196). Such a start is refined only once every polish failed (`_polish`):
-        refined before them, stlpy_random_multitarget went 0.378 -> 0.357 (62 iterations
-        against 40 + 5), though stlpy_either_or 0.492 -> 0.500.
+        3-10 s (to 0.196). Such a start is refined before any polish (`_polish`): refined only
+        once every polish had failed, the door puzzle T=30 took 672 ms instead of 135 (its two
+        cold polishes of the first tour fail), stlpy_either_or 0.492 instead of 0.500, 9 of 1200
+        random missions 1.6 times the time (`stl-bench --random 1200 --seed 8`, six families;
+        robustness within 1.9 mm), but stlpy_random_multitarget 87 ms and 0.378 instead of
+        115 ms and 0.357 (62 iterations against 40 + 5; 24 December, 21:05-21:25 UTC).
         A start is refined by `_warm_probing`, a plan by the warm solver."""
         below = plan.robustness < REFINE_BELOW * self.ceiling or not plan.ok
         if not (self.refines and below) or plan.refined:

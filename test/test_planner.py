@@ -166,7 +166,7 @@ def test_free_timing_hulls_contain_their_segments():
     _assert_segments_inside_their_hulls(plan.make_spline())
 
 
-@pytest.mark.parametrize("name, by_the_twin", [("stlpy_narrow_passage", False), ("sequenced:954163146", True),
+@pytest.mark.parametrize("name, by_the_twin", [("stlpy_narrow_passage", False), ("obstacle_field:3347202264", True),
                                                ("obstacle_field:1761164874", True)])
 def test_a_plan_stays_near_the_workspace_between_its_control_points(name, by_the_twin, monkeypatch):
     """The control points are bounded by the workspace, the spline between them was not: the
@@ -176,7 +176,9 @@ def test_a_plan_stays_near_the_workspace_between_its_control_points(name, by_the
     polygons are held in the workspace, starting from the plan with its multipliers (without
     them IPOPT wandered off: sequenced:2111157612, 300 iterations and a cold solve after).
     Since first-stage starts are refined with the probing oracle, stlpy_narrow_passage's plan
-    stays within WORKSPACE_TOLERANCE_M of it without the twin; the others need it (by_the_twin)."""
+    stays within WORKSPACE_TOLERANCE_M of it without the twin; the others need it (by_the_twin;
+    sequenced:954163146 no longer does since a start that breaks the limits is refined first,
+    obstacle_field:3347202264 does instead)."""
     from stl_planner.planner import WORKSPACE_TOLERANCE_M
     from stl_planner.random_missions import generate
 
@@ -450,12 +452,13 @@ def test_a_mission_free_timing_fails_falls_back_to_free_tangents():
     assert ok, (v, a)
 
 
-def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_before_any_fallback():
+def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_before_any_polish(monkeypatch):
     """stlpy_door_puzzle_30: the first stage's first tour satisfies the formula (exact rho 0.2)
-    but a corner of its Catmull-Rom spline is over the acceleration limit, so it is no plan;
-    both cold polishes of every start fail. Before the fallbacks (3 more points, then free
-    tangents: 3-10 s here), that start is refined with free tangents, which can slow the
-    corner, and the refinement is the plan, within the limits."""
+    but a corner of its Catmull-Rom spline is over the acceleration limit, so it is no plan.
+    That start is refined with free tangents, which can slow the corner, and the refinement is
+    the plan, within the limits: no fallback (3 more points, then free tangents: 3-10 s here),
+    and no cold polish either (both cold polishes of every start fail: refined only after them,
+    the plan took 672 ms instead of 135 here)."""
     m = mission("stlpy_door_puzzle_30")
     planner = SplinePlanner(m, options_for(m))
     p = planner._params(np.asarray(m.start, float), 0.0)
@@ -463,9 +466,11 @@ def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_bef
     assert planner._satisfying_start(first, p, None, 0.0) is None
     broken = planner._satisfying_start(first, p, None, 0.0, broken_limits=True)
     assert broken is not None and not broken.ok and broken.robustness > 0
+    polishes = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
     assert plan.ok and plan.refined and plan.timing == "hermite", plan.status
     assert set(planner._fallbacks) == {"free tangents"}        # (the refiner), no fallback
+    assert polishes == [], _named(polishes)
     ok, (v, a) = _limits_hold(m, plan)
     assert ok, (v, a)
 
@@ -679,19 +684,20 @@ def test_a_late_guess_starts_squeezed_only_where_a_squeeze_meets_or_nearly_meets
             assert total(squeezed) == pytest.approx(factor * 25.0) and rho == pytest.approx(c - factor * 25.0)
 
 
-def test_either_or_is_planned_from_its_first_guess_by_the_first_oracle(monkeypatch):
+def test_either_or_is_planned_from_its_first_guess(monkeypatch):
     """stlpy_either_or (T = 20): the first guess meets the formula (squeezed, by the first
-    factor of GUESS_SQUEEZES that does), and IPOPT's first oracle finds an ok plan from it
-    (before 23 December no squeeze of a guess met the formula, and the best came within 0.012
-    of it)."""
+    factor of GUESS_SQUEEZES that does; before 23 December no squeeze of a guess met it, and the
+    best came within 0.012 of it), over the limits at a corner: refined with free tangents, it
+    is the plan, and no cold polish runs (before 24 December the first oracle's polish of it
+    was, at 0.492 against 0.500 now)."""
     m = mission("stlpy_either_or")
     planner = SplinePlanner(m, options_for(m))
     p = planner._params(np.asarray(m.start, float), 0.0)
     assert float(planner._rho(planner._guesses(p)[0], p)) > 0
     runs = _recorded_runs(monkeypatch, planner)
     plan = planner.solve()
-    assert plan.ok and plan.robustness > 0, plan.status
-    assert runs[0][1], [(solver.name(), ok) for solver, ok in runs]
+    assert plan.ok and plan.refined and plan.robustness > 0.49, (plan.status, plan.robustness)
+    assert runs == [], [(solver.name(), ok) for solver, ok in runs]
 
 
 def test_a_repaired_iterate_does_not_end_the_cold_solve_before_the_next_oracle():
@@ -842,17 +848,17 @@ def test_a_failed_plan_counts_the_guess_time_of_every_fallback(monkeypatch):
 
 
 def test_a_cold_solve_ends_between_its_nlp_solves_when_asked(monkeypatch):
-    """stlpy_door_puzzle_30: the verified cold solve tries every candidate, two fallbacks, a
-    retry and stl-certify's proof, seconds in all; online that is the first plan, and a Ctrl-C
-    held by the executables waited for all of it (6.8 s from SIGINT to exit in `stl-mission
-    stlpy_door_puzzle_30`). Asked to stop, the solve returns its best plan after the NLP solve
-    it is in."""
-    m = mission("stlpy_door_puzzle_30")
+    """stlpy_door_puzzle (T = 25, no plan satisfies it): the verified cold solve tries every
+    candidate, the fallbacks, a retry and stl-certify's proof, seconds in all; online that is
+    the first plan, and a Ctrl-C held by the executables waited for all of it (6.8 s from
+    SIGINT to exit in `stl-mission stlpy_door_puzzle_30`, when its cold solve still went that
+    way). Asked to stop, the solve returns its best plan after the NLP solve it is in."""
+    m = mission("stlpy_door_puzzle")
     planner = SplinePlanner(m, options_for(m))
-    runs = _recorded_runs(monkeypatch, planner)
+    runs = _recorded_runs(monkeypatch)
     planner.should_stop = lambda: len(runs) >= 1
     plan = planner.solve()
-    assert len(runs) == 1 and not planner._fallbacks
+    assert len(runs) == 1 and set(planner._fallbacks) <= {"free tangents"}, _named(runs)
     assert plan.status != "ok" or plan.robustness > 0
 
 
