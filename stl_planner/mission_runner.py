@@ -5,9 +5,10 @@
     stl-mission many_target_2d --realtime 1.0
 
 A plain script you can copy and change: it builds the three nodes of the package plus a
-recorder, spins them on SingleThreadedExecutors (steadier 50 Hz timers than a multi-threaded
-one on 2 cores), stops when the mission horizon is over (or on Ctrl-C), closes the bag and
-writes the report, computed from the bag by stl_planner.analysis (so stl-analyze agrees).
+recorder, spins them on one executor (`--executor`: in real time a SingleThreadedExecutor,
+steadier 50 Hz timers than a multi-threaded one on 2 cores; in lockstep rclpy's EventsExecutor,
+the same flight faster), stops when the mission horizon is over (or on Ctrl-C), closes the bag
+and writes the report, computed from the bag by stl_planner.analysis (so stl-analyze agrees).
 
 Where the planner runs (`--planner-executor`): `process` (the default in real time) starts
 planner_node as a process of its own (`python -m stl_planner.executables planner_node`, same ROS domain), so
