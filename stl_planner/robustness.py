@@ -142,15 +142,28 @@ def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int) -> np.ndarray:
         return np.full(n, -np.inf)
     left_first = _window(left, 0, lo, np.minimum)          # G[0,a] left
     right_in_window = _window(right, lo, hi, np.maximum)   # F[a,b] right
-    # unbounded until, U[s] = min(left[s], max(right[s], U[s+1])), from the held end backwards
-    m = n + lo
-    held_left, held_right = _held(left, lo).tolist(), _held(right, lo).tolist()
-    unbounded = [0.0] * m
-    after = min(held_left[-1], held_right[-1])     # a held signal: its until is constant
-    for s in range(m - 1, -1, -1):
-        after = min(held_left[s], max(held_right[s], after))
-        unbounded[s] = after
-    return np.minimum(np.minimum(left_first, right_in_window), np.array(unbounded[lo:lo + n]))
+    held_left, held_right = _held(left, lo), _held(right, lo)
+    after = min(held_left[-1], held_right[-1])     # past the end a held signal's until is constant
+    unbounded = _unbounded_until(held_left, held_right, after)
+    return np.minimum(np.minimum(left_first, right_in_window), unbounded[lo:lo + n])
+
+
+def _unbounded_until(left: np.ndarray, right: np.ndarray, after: float) -> np.ndarray:
+    """U[s] = min(left[s], max(right[s], U[s+1])) with U[m] = after, for every s, without a
+    Python loop: each step is the clamp of U[s+1] to [min(left[s], right[s]), left[s]], clamps
+    compose into clamps ([a1, b1] after [a2, b2] is [clip(a2, a1, b1), clip(b2, a1, b1)]), so
+    log2(m) vector steps compose every suffix (the loop took 1.6 ms of the door puzzle T=30's
+    3,000 samples, eight times per plan). min and max are exact: the same numbers as the loop."""
+    low, high = np.minimum(left, right), left.copy()
+    m, span = len(left), 1
+    while span < m:
+        # suffixes [s, s + span) composed with [s + span, s + 2 span): inner first, outer after
+        inner_low, inner_high = low[span:], high[span:]
+        outer_low, outer_high = low[:-span], high[:-span]
+        low[:-span], high[:-span] = (np.minimum(np.maximum(inner_low, outer_low), outer_high),
+                                     np.minimum(np.maximum(inner_high, outer_low), outer_high))
+        span *= 2
+    return np.minimum(np.maximum(after, low), high)
 
 
 def grid(t0: float, bound: float, dt: float = DEFAULT_DT) -> np.ndarray:

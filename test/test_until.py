@@ -1,6 +1,8 @@
 """Until: parser, exact monitor at interval edges, smooth encoding bounds, and a planned mission."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from stl_planner import spec as stl
 from stl_planner.mission import mission_from_dict
@@ -153,3 +155,28 @@ def test_the_door_puzzle_with_30_s_is_planned_keys_first():
     assert len(untils) == 2 and all(robustness(t.to_formula(), spline, m.regions) > 0 for t in untils)
     vmax, amax = spline.max_abs_derivatives(dt=0.005)
     assert np.all(vmax <= m.limits.velocity * 1.001) and np.all(amax <= m.limits.acceleration * 1.001)
+
+
+def _unbounded_until_by_loop(left, right, after):
+    out, u = np.empty(len(left)), after
+    for s in range(len(left) - 1, -1, -1):
+        u = min(left[s], max(right[s], u))
+        out[s] = u
+    return out
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 3000), st.integers(0, 2**32 - 1))
+def test_the_unbounded_until_without_a_loop_is_the_loop_exactly(n, seed):
+    """The backward pass U[s] = min(left[s], max(right[s], U[s+1])) as composed clamps (log2 n
+    vector steps, robustness._unbounded_until): the loop's numbers exactly, long signals (the
+    door puzzle's 3,000 samples) and the +-inf of unknown samples included."""
+    from stl_planner.robustness import _unbounded_until
+
+    rng = np.random.default_rng(seed)
+    left, right = rng.normal(size=n), rng.normal(size=n)
+    for signal in (left, right):
+        signal[rng.random(n) < 0.1] = np.inf
+        signal[rng.random(n) < 0.1] = -np.inf
+    after = min(left[-1], right[-1])
+    assert np.array_equal(_unbounded_until(left, right, after), _unbounded_until_by_loop(left, right, after))
