@@ -139,9 +139,7 @@ def flight_executor(kind: str, context):
         # it enables faulthandler on sys.stderr, which fails where that is no file (a notebook,
         # pytest's capsys: io.UnsupportedOperation): a crash's traceback goes to the process's
         # own stderr then
-        if stderr_is_a_file():
-            return EventsExecutor(context=context)
-        with contextlib.redirect_stderr(sys.__stderr__):
+        with contextlib.nullcontext() if stderr_is_a_file() else contextlib.redirect_stderr(sys.__stderr__):
             return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
 

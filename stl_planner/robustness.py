@@ -158,6 +158,7 @@ def _unbounded_until(left: np.ndarray, right: np.ndarray, after: float) -> np.nd
     m, span = len(left), 1
     while span < m:
         # suffixes [s, s + span) composed with [s + span, s + 2 span): inner first, outer after
+        # (minimum(maximum(.)) rather than np.clip, which took twice the time here)
         inner_low, inner_high = low[span:], high[span:]
         outer_low, outer_high = low[:-span], high[:-span]
         low[:-span], high[:-span] = (np.minimum(np.maximum(inner_low, outer_low), outer_high),
