@@ -6,6 +6,7 @@
     stl-bench --suite stlpy                     # the public stlpy benchmark scenarios
     stl-bench --random 200 --seed 0 --family multitarget   # seeded random missions
     stl-bench --suite stlpy --peer stlpy        # side by side with stlpy's smooth solver
+    stl-bench --stlpy-multitarget 200 --peer stlpy   # stlpy's own random missions, seeds 0..199
     stl-bench --json results.json
 
 Every row's "ok" is the exact monitor's verdict on the planned spline (robustness > 0), never
@@ -32,6 +33,7 @@ import numpy as np
 
 from ros_common.interrupts import EXIT_INTERRUPTED, sigint_held, take_held_sigint
 
+from . import stlpy_missions
 from .boundary import whole_number_argument
 from .mission import MissionError, load_mission, missions_dir
 from .planner import MODES, SPLINE_KINDS, SplinePlanner, options_for
@@ -198,23 +200,43 @@ def random_study(count: int, seed: int, families, spline: str, mode: str, timing
                  out=None, refine: bool = True) -> list[dict]:
     """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
     median and p95 solve time (the wall time of the solve call), and every failure's status."""
-    out = out or sys.stdout
     missions = generate_batch(count, seed, tuple(families or FAMILIES))
+    return cold_study([(rm.family, rm.seed, rm.mission) for rm in missions],
+                      f"Random missions (seed {seed}, {count} missions", spline, mode, timing, N, out, refine)
+
+
+def stlpy_multitarget_study(count: int, first_seed: int, spline: str, mode: str, timing: str, N,
+                            out=None, refine: bool = True) -> list[dict]:
+    """cold_study of stlpy's own RandomMultitarget draws, seeds first_seed .. first_seed+count-1
+    (stlpy_missions: no witness, so a failure may be an infeasible draw; --peer compares)."""
+    entries = [(stlpy_missions.FAMILY, seed, mission)
+               for seed, mission in stlpy_missions.random_multitargets(count, first_seed)]
+    return cold_study(entries, f"stlpy's RandomMultitarget (seeds {first_seed}..{first_seed + count - 1}, "
+                               f"drawn as stlpy draws them; no feasibility witness", spline, mode, timing, N, out,
+                      refine)
+
+
+def cold_study(entries, heading: str, spline: str, mode: str, timing: str, N, out=None,
+               refine: bool = True) -> list[dict]:
+    """One cold plan of each (family, seed, mission) of `entries`: per family the satisfied rate
+    (exact rho > 0), median and p95 solve time (the wall time of the solve call), and every
+    failure's status (a refusal says why)."""
+    out = out or sys.stdout
     # the heading first: a long batch says what it is solving before it is done
-    print(f"\nRandom missions (seed {seed}, {count} missions; {spline}, {mode}, timing {timing or 'the hint, else free'}, "
-          f"cold, one solve each):", file=out, flush=True)
+    print(f"\n{heading}; {spline}, {mode}, timing {timing or 'the hint, else free'}, cold, one solve each):",
+          file=out, flush=True)
     rows = []
-    for rm in missions:
-        row = bench_row(rm.mission, f"{rm.family}:{rm.seed}", spline, mode, N, 1, timing, refine)
-        row.update(seed=rm.seed, family=rm.family)
+    for family, seed, mission in entries:
+        row = bench_row(mission, f"{family}:{seed}", spline, mode, N, 1, timing, refine)
+        row.update(seed=seed, family=family)
         rows.append(row)
-    print(f"  {'family':16s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
+    print(f"  {'family':18s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
           f"{'max ms':>8s}", file=out)
     for family in dict.fromkeys(r["family"] for r in rows):
         mine = [r for r in rows if r["family"] == family]
         times = [r["solve_time_median_s"] * 1e3 for r in mine]
         ok = sum(_verdict(r) for r in mine)
-        print(f"  {family:16s} {len(mine):8d} {ok:5d} ({100 * ok / len(mine):3.0f}%) {np.median(times):10.1f} "
+        print(f"  {family:18s} {len(mine):8d} {ok:5d} ({100 * ok / len(mine):3.0f}%) {np.median(times):10.1f} "
               f"{np.percentile(times, 95):8.1f} {max(times):8.1f}", file=out)
     failures = [r for r in rows if not _verdict(r)]
     for r in failures:
@@ -320,7 +342,11 @@ def _main(argv) -> int:
                          "planner.timing hint, else free")
     ap.add_argument("--mission", type=Path, help="benchmark this mission file instead")
     ap.add_argument("--random", type=int, metavar="COUNT", help="benchmark COUNT seeded random missions")
-    ap.add_argument("--seed", type=seed_argument, default=0, help="seed of --random (default 0)")
+    ap.add_argument("--stlpy-multitarget", type=whole_number_argument("--stlpy-multitarget", 1), metavar="COUNT",
+                    help="benchmark stlpy's own RandomMultitarget missions, seeds --seed .. --seed + COUNT - 1, "
+                         "drawn as stlpy draws them (no feasibility witness: see stl_planner/stlpy_missions.py)")
+    ap.add_argument("--seed", type=seed_argument, default=0,
+                    help="seed of --random, the first seed of --stlpy-multitarget (default 0)")
     ap.add_argument("--family", nargs="+", action="extend", help=f"families of --random (default: {', '.join(FAMILIES)}; "
                     f"{', '.join(sorted(set(ALL_FAMILIES) - set(FAMILIES)))} only when named)")
     ap.add_argument("--peer", choices=["stlpy"], help="solve the same missions with a peer planner "
@@ -337,10 +363,16 @@ def _main(argv) -> int:
     for name in ("scenario", "spline", "mode", "family"):     # each value once, in order
         if getattr(args, name):
             setattr(args, name, list(dict.fromkeys(getattr(args, name))))
-    if args.random is not None:
+    batch = "--random" if args.random is not None else "--stlpy-multitarget" if args.stlpy_multitarget else None
+    if args.random is not None and args.stlpy_multitarget:
+        ap.error("--random and --stlpy-multitarget are two batches: give one")
+    if args.stlpy_multitarget and args.seed + args.stlpy_multitarget > stlpy_missions.SEEDS:
+        ap.error(f"--stlpy-multitarget: stlpy's seeds are below {stlpy_missions.SEEDS} (2**32), got up to "
+                 f"{args.seed + args.stlpy_multitarget - 1}")
+    if batch:
         for name in ("spline", "mode"):     # one solve per mission: a second value would be ignored
             if len(getattr(args, name) or ()) > 1:
-                ap.error(f"--random takes one --{name}, got {' '.join(getattr(args, name))}")
+                ap.error(f"{batch} takes one --{name}, got {' '.join(getattr(args, name))}")
     args.spline, args.mode = args.spline or list(SPLINE_KINDS), args.mode or list(MODES)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
@@ -367,6 +399,15 @@ def _main(argv) -> int:
             else:
                 rows = random_study(args.random, args.seed, args.family, spline, args.mode[0], args.timing, args.N,
                                     refine=refine)
+        elif args.stlpy_multitarget:
+            spline = args.spline[0]
+            if args.peer:
+                missions = [(f"{stlpy_missions.FAMILY}:{seed}", mission) for seed, mission in
+                            stlpy_missions.random_multitargets(args.stlpy_multitarget, args.seed)]
+                rows = peer_study(missions, spline, args.timing, args.N, args.peer, refine=refine)
+            else:
+                rows = stlpy_multitarget_study(args.stlpy_multitarget, args.seed, spline, args.mode[0], args.timing,
+                                               args.N, refine=refine)
         elif args.peer:
             names = args.scenario or SUITES[args.suite]
             if args.mission:
@@ -394,7 +435,7 @@ def _main(argv) -> int:
     except MissionError as err:
         print(f"stl-bench: {err}", file=sys.stderr)
         return 2
-    if args.random is not None or args.peer:
+    if batch or args.peer:
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
             print(f"\nwrote {len(rows)} rows to {args.json}")
