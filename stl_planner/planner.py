@@ -82,6 +82,10 @@ SQUEEZE_GAIN = 1.0
 # a satisfying free-timing plan below this share of the formula's ceiling (robustness_ceiling)
 # is refined with free tangents too (SplinePlanner._refined)
 REFINE_BELOW = 0.95
+# the refinement of a first-stage start that satisfies the formula but breaks the limits is the
+# plan at once if it keeps at least this share of the start's robustness; a weaker one is kept
+# aside while the next start is tried (SplinePlanner._polish)
+KEPT_OF_BROKEN_START = 0.25
 # a plan whose spline leaves the workspace by more than this is solved again, contained in it:
 # half mpc_node's default reference_margin_m (0.5 m, beyond which it refuses a reference); the
 # MPC's state bounds keep the vehicle itself in the workspace. At 0.01 m the contained replans of
@@ -889,15 +893,21 @@ class SplinePlanner:
         (`refines`: free timing), the start is checked before its polish: a satisfying start
         at its ceiling is the plan, one below it is refined (`_refined`), and only if that
         gives no better plan is it polished as before, the start kept if the polish does worse;
-        the first start that satisfies the formula but breaks the limits is refined, and its
-        refinement is the plan if that is ok (else the start is polished).
+        a start that satisfies the formula but breaks the limits is refined, and its refinement
+        is the plan if that is ok and keeps KEPT_OF_BROKEN_START of the start's robustness; an
+        ok but weaker one is kept aside and the next start is tried the same way (the most
+        robust of them is the plan if nothing polished does better), and once a refinement
+        fails the starts are polished. stlpy's RandomMultitarget seed 45 (`stl-bench
+        --stlpy-multitarget`): every start broke the limits; the first one's refinement, 0.012
+        (its start 0.498: the limits cost its dip into the target the start stands on the edge
+        of), was the plan, where the second one's keeps 0.497.
         From a satisfying start a cold IPOPT solve, whose barrier begins large, mostly leaves it,
         and often ends at a plan that misses the formula (stlpy_either_or_25: 60 + 83 iterations
         to -0.97 and -0.16, then its start refined to 0.500), where the refinement, a warm
         solve, stays by it. Elsewhere the start is checked after a polish that missed the
         formula or the ceiling: in the patrol and stopover families that start was the first,
         and polishing the other three, which all failed too, was 3/4 of the time."""
-        best, spent, broken_refined = None, 0.0, False
+        best, spent, broken_refined, weak = None, 0.0, False, None
         for guess in starts[:self.opt.first_stage_polish if verify else 1]:
             checked, floor = verify and self.refines, None
             if checked:
@@ -905,14 +915,21 @@ class SplinePlanner:
                 start = self._satisfying_start(guess, p, first_duration, 0.0, broken_limits=True)
                 spent += time.perf_counter() - t_check
                 if start is not None and not start.ok:
-                    # it satisfies the formula but breaks the limits: refined at once (the first
-                    # such start), as a satisfying start is, instead of polished cold first
+                    # it satisfies the formula but breaks the limits: refined at once, as a
+                    # satisfying start is, instead of polished cold first (each such start, until
+                    # a refinement fails)
                     if not broken_refined:
-                        broken_refined = True
                         refined = self._refined(start, p, of_start=True)
                         spent += refined.solve_time
-                        if refined.ok:
+                        if refined.ok and refined.robustness >= KEPT_OF_BROKEN_START * start.robustness:
                             return refined, spent
+                        if refined.ok:
+                            # weak: the limits cost this tour most of its margin; the next
+                            # start's refinement may keep its own (the weak one is kept if not)
+                            if weak is None or refined.robustness > weak.robustness:
+                                weak = refined
+                            continue
+                        broken_refined = True      # (a failed one: the later starts are polished)
                     start = None
                 if start is not None:
                     refined = self._refined(start, p, of_start=True)
@@ -949,6 +966,8 @@ class SplinePlanner:
                 best = floor
             if best.ok and (verify or best.solver_status != "Maximum_Iterations_Exceeded"):
                 break
+        if weak is not None and (best is None or not best.ok or weak.robustness > best.robustness):
+            best = weak
         return best, spent
 
     def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
@@ -1044,8 +1063,8 @@ class SplinePlanner:
         A first-stage start (solver_status FIRST_STAGE) is refined only when `_polish` takes it
         (of_start); its refinement was tried then, and is not tried again. Such a start may
         satisfy the formula and break the limits (`_satisfying_start`'s broken_limits; not ok):
-        its refinement is then the plan if that is ok, however robust: the door puzzle T=30's
-        start (exact 0.200, a corner over the acceleration limit) refined to 0.102 in 38
+        its refinement is then the plan if that is ok and not much weaker (`_polish`): the door
+        puzzle T=30's start (exact 0.200, a corner over the acceleration limit) refined to 0.102 in 38
         iterations, where a fallback with 3 more points and then one with free tangents took
         3-10 s (to 0.196). Such a start is refined before any polish (`_polish`): refined only
         once every polish had failed, the door puzzle T=30 took 672 ms instead of 135 (its two

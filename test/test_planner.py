@@ -475,6 +475,28 @@ def test_a_start_that_satisfies_the_formula_but_breaks_the_limits_is_refined_bef
     assert ok, (v, a)
 
 
+def test_a_refinement_that_loses_most_of_its_starts_margin_gives_way_to_the_next_starts(monkeypatch):
+    """stlpy's RandomMultitarget seed 45 (stl_planner.stlpy_missions): the start (5, 2) stands
+    0.01 m inside T5_2, and every first-stage tour satisfies the formula (0.498-0.499) but breaks
+    the limits. The first tour's dip into T5_2 cannot be flown in time within them: its
+    refinement kept 0.012 and was the plan. Now a refinement that keeps less than
+    KEPT_OF_BROKEN_START of its start's robustness is set aside and the next start's is tried
+    (0.497), no cold polish needed."""
+    from stl_planner import stlpy_missions
+
+    m = stlpy_missions.random_multitarget(45)
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    starts = [planner._satisfying_start(g, p, None, 0.0, broken_limits=True) for g in planner._guesses(p)[:2]]
+    assert all(s is not None and not s.ok and s.robustness > 0.4 for s in starts)
+    polishes = _recorded_runs(monkeypatch, planner)
+    plan = planner.solve()
+    assert plan.ok and plan.refined and plan.robustness > 0.4, (plan.status, plan.robustness)
+    assert polishes == [], _named(polishes)
+    ok, (v, a) = _limits_hold(m, plan)
+    assert ok, (v, a)
+
+
 def _named(runs) -> list:
     return [(solver.name(), ok) for solver, ok in runs]
 
