@@ -26,7 +26,7 @@ def test_seed_0_is_the_shipped_random_multitarget_mission():
 @pytest.mark.parametrize("seed", [1, 2, 4, 37])
 def test_the_draws_are_stlpys_own_clipped_to_the_workspace(seed):
     """stlpy's RandomMultitarget(1, 5, 2, 25, seed): the same boxes, each clipped to 0..10 (seed
-    4's obstacle reaches x = 10.7), and stlpy's global generator left as it was."""
+    4's obstacle reaches x = 10.7); drawing ours leaves numpy's global generator as it was."""
     benchmarks = pytest.importorskip("stlpy.benchmarks")
     state = np.random.get_state()
     theirs = benchmarks.RandomMultitarget(1, 5, 2, 25, seed=seed)
