@@ -196,24 +196,16 @@ def _verdict(row: dict) -> bool:
     return row["status"] == "ok"
 
 
-def random_study(count: int, seed: int, families, spline: str, mode: str, timing: str, N,
-                 out=None, refine: bool = True) -> list[dict]:
-    """Cold plans of seeded random missions: per family the satisfied rate (exact rho > 0),
-    median and p95 solve time (the wall time of the solve call), and every failure's status."""
-    missions = generate_batch(count, seed, tuple(families or FAMILIES))
-    return cold_study([(rm.family, rm.seed, rm.mission) for rm in missions],
-                      f"Random missions (seed {seed}, {count} missions", spline, mode, timing, N, out, refine)
-
-
-def stlpy_multitarget_study(count: int, first_seed: int, spline: str, mode: str, timing: str, N,
-                            out=None, refine: bool = True) -> list[dict]:
-    """cold_study of stlpy's own RandomMultitarget draws, seeds first_seed .. first_seed+count-1
-    (stlpy_missions: no witness, so a failure may be an infeasible draw; --peer compares)."""
-    entries = [(stlpy_missions.FAMILY, seed, mission)
-               for seed, mission in stlpy_missions.random_multitargets(count, first_seed)]
-    return cold_study(entries, f"stlpy's RandomMultitarget (seeds {first_seed}..{first_seed + count - 1}, "
-                               f"drawn as stlpy draws them; no feasibility witness", spline, mode, timing, N, out,
-                      refine)
+def batch_entries(args) -> tuple[list, str]:
+    """The (family, seed, mission) of --random's or --stlpy-multitarget's batch, and its heading."""
+    if args.random is not None:
+        missions = generate_batch(args.random, args.seed, tuple(args.family or FAMILIES))
+        return ([(rm.family, rm.seed, rm.mission) for rm in missions],
+                f"Random missions (seed {args.seed}, {args.random} missions")
+    last = args.seed + args.stlpy_multitarget - 1
+    return ([(stlpy_missions.FAMILY, seed, mission)
+             for seed, mission in stlpy_missions.random_multitargets(args.stlpy_multitarget, args.seed)],
+            f"stlpy's RandomMultitarget (seeds {args.seed}..{last}, drawn as stlpy draws them; no feasibility witness")
 
 
 def cold_study(entries, heading: str, spline: str, mode: str, timing: str, N, out=None,
@@ -390,24 +382,14 @@ def _main(argv) -> int:
             return 2
     rows, refine = [], not args.no_refine
     try:
-        if args.random is not None:
-            spline = args.spline[0]
+        if batch:
+            entries, heading = batch_entries(args)
             if args.peer:
-                missions = [(f"{rm.family}:{rm.seed}", rm.mission)
-                            for rm in generate_batch(args.random, args.seed, tuple(args.family or FAMILIES))]
-                rows = peer_study(missions, spline, args.timing, args.N, args.peer, refine=refine)
+                rows = peer_study([(f"{family}:{seed}", mission) for family, seed, mission in entries],
+                                  args.spline[0], args.timing, args.N, args.peer, refine=refine)
             else:
-                rows = random_study(args.random, args.seed, args.family, spline, args.mode[0], args.timing, args.N,
-                                    refine=refine)
-        elif args.stlpy_multitarget:
-            spline = args.spline[0]
-            if args.peer:
-                missions = [(f"{stlpy_missions.FAMILY}:{seed}", mission) for seed, mission in
-                            stlpy_missions.random_multitargets(args.stlpy_multitarget, args.seed)]
-                rows = peer_study(missions, spline, args.timing, args.N, args.peer, refine=refine)
-            else:
-                rows = stlpy_multitarget_study(args.stlpy_multitarget, args.seed, spline, args.mode[0], args.timing,
-                                               args.N, refine=refine)
+                rows = cold_study(entries, heading, args.spline[0], args.mode[0], args.timing, args.N,
+                                  refine=refine)
         elif args.peer:
             names = args.scenario or SUITES[args.suite]
             if args.mission:
