@@ -26,7 +26,7 @@ import math
 import statistics
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -208,18 +208,22 @@ def batch_entries(args) -> tuple[list, str]:
             f"stlpy's RandomMultitarget (seeds {args.seed}..{last}, drawn as stlpy draws them; no feasibility witness")
 
 
+def _solves(repeats: int) -> str:
+    return "one solve each" if repeats == 1 else f"the median of {repeats} solves each"
+
+
 def cold_study(entries, heading: str, spline: str, mode: str, timing: str, N, out=None,
-               refine: bool = True) -> list[dict]:
-    """One cold plan of each (family, seed, mission) of `entries`: per family the satisfied rate
-    (exact rho > 0), median and p95 solve time (the wall time of the solve call), and every
-    failure's status (a refusal says why)."""
+               refine: bool = True, repeats: int = 1) -> list[dict]:
+    """Cold plans of each (family, seed, mission) of `entries` (`repeats` solves, their median
+    timed): per family the satisfied rate (exact rho > 0), median and p95 solve time (the wall
+    time of the solve call), and every failure's status (a refusal says why)."""
     out = out or sys.stdout
     # the heading first: a long batch says what it is solving before it is done
-    print(f"\n{heading}; {spline}, {mode}, timing {timing or 'the hint, else free'}, cold, one solve each):",
+    print(f"\n{heading}; {spline}, {mode}, timing {timing or 'the hint, else free'}, cold, {_solves(repeats)}):",
           file=out, flush=True)
     rows = []
     for family, seed, mission in entries:
-        row = bench_row(mission, f"{family}:{seed}", spline, mode, N, 1, timing, refine)
+        row = bench_row(mission, f"{family}:{seed}", spline, mode, N, repeats, timing, refine)
         row.update(seed=seed, family=family)
         rows.append(row)
     print(f"  {'family':18s} {'missions':>8s} {'satisfied':>10s} {'median ms':>10s} {'p95 ms':>8s} "
@@ -238,22 +242,26 @@ def cold_study(entries, heading: str, spline: str, mode: str, timing: str, N, ou
 
 
 def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
-               refine: bool = True) -> list[dict]:
+               refine: bool = True, repeats: int = 1) -> list[dict]:
     """Ours and a peer on the same missions in one run: satisfied, exact robustness (both judged
-    by our monitor), solve time and the ratio. The peer must be installed (`main` checks
-    peers.peer_available before any solve; solve_with_stlpy raises RuntimeError otherwise)."""
-    from .peers import PeerResult, solve_with_stlpy
+    by our monitor), solve time (each side's median over `repeats` solves) and the ratio. The
+    peer must be installed (`main` checks peers.peer_available before any solve;
+    solve_with_stlpy raises RuntimeError otherwise)."""
+    from . import peers
+    from .peers import PeerResult
 
     out = out or sys.stdout
-    print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing or 'the hint, else free'}, cold; both "
-          f"trajectories judged by our exact monitor; peer also by its own):", file=out)
+    print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing or 'the hint, else free'}, cold, "
+          f"{_solves(repeats)} on both sides; both trajectories judged by our exact monitor; peer also by its own):",
+          file=out)
     print(f"  {'mission':26s} {'ours ok':>7s} {'rho':>7s} {'ms':>8s} | {peer + ' ok':>8s} {'rho':>7s} "
           f"{'own rho':>7s} {'ms':>8s} | {'time ratio':>10s}", file=out)
     rows = []
     for name, mission in missions:
-        ours = bench_row(mission, name, spline, "robust", N, 1, timing, refine)
+        ours = bench_row(mission, name, spline, "robust", N, repeats, timing, refine)
         try:
-            theirs = solve_with_stlpy(mission)
+            solves = [peers.solve_with_stlpy(mission) for _ in range(repeats)]   # (the same plan each time)
+            theirs = replace(solves[-1], solve_time_s=float(np.median([r.solve_time_s for r in solves])))
         except ValueError as err:   # a mission the peer cannot express: its row says why
             theirs = PeerResult(peer, f"not run: {err}", math.nan, math.nan, math.nan, None, None)
         _interruption_point()
@@ -346,7 +354,9 @@ def _main(argv) -> int:
     ap.add_argument("--N", type=_n_argument, help="control points, or 'auto' for automatic N (default: "
                                                   "the thesis's for its scenarios, else the mission's "
                                                   "planner.N, else automatic)")
-    ap.add_argument("--repeats", type=int, default=5, help="solves per row (>= 5 for the tables)")
+    ap.add_argument("--repeats", type=int, help="solves per row, each row timed by their median (default: "
+                                                "5 for the tables, >= 5 for the thesis's; 1 for --random, "
+                                                "--stlpy-multitarget and --peer, on both sides)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list")
     ap.add_argument("--no-studies", action="store_true", help="skip the warm-start and horizon studies")
     ap.add_argument("--no-refine", action="store_true",
@@ -366,6 +376,8 @@ def _main(argv) -> int:
             if len(getattr(args, name) or ()) > 1:
                 ap.error(f"{batch} takes one --{name}, got {' '.join(getattr(args, name))}")
     args.spline, args.mode = args.spline or list(SPLINE_KINDS), args.mode or list(MODES)
+    if args.repeats is None:
+        args.repeats = 1 if batch or args.peer else 5
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     if args.random is not None and args.random < 1:
@@ -386,10 +398,11 @@ def _main(argv) -> int:
             entries, heading = batch_entries(args)
             if args.peer:
                 rows = peer_study([(f"{family}:{seed}", mission) for family, seed, mission in entries],
-                                  args.spline[0], args.timing, args.N, args.peer, refine=refine)
+                                  args.spline[0], args.timing, args.N, args.peer, refine=refine,
+                                  repeats=args.repeats)
             else:
                 rows = cold_study(entries, heading, args.spline[0], args.mode[0], args.timing, args.N,
-                                  refine=refine)
+                                  refine=refine, repeats=args.repeats)
         elif args.peer:
             names = args.scenario or SUITES[args.suite]
             if args.mission:
@@ -397,7 +410,8 @@ def _main(argv) -> int:
                 missions = [(mission.name, mission)]
             else:
                 missions = [(n, load_mission(missions_dir() / f"{n}.yaml")) for n in names]
-            rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer, refine=refine)
+            rows = peer_study(missions, args.spline[0], args.timing, args.N, args.peer, refine=refine,
+                              repeats=args.repeats)
         elif args.mission:
             mission = load_mission(args.mission)
             for spline in args.spline:

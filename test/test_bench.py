@@ -210,3 +210,45 @@ def test_a_rows_solve_time_is_the_whole_call(monkeypatch, missions_path):
     row = bench.bench_row(m, "many_target_25", "catmull_rom", "robust", None, 1)
     assert row["status"] == "ok" and len(reported) == 1
     assert row["solve_time_median_s"] >= reported[0] + 0.2
+
+
+def test_side_by_side_rows_time_both_planners_by_the_median_of_the_repeats(monkeypatch, missions_path, tmp_path):
+    """`stl-bench --peer stlpy --repeats 3` timed one solve of each planner and said nothing:
+    --repeats was ignored side by side (and in --random batches). Now each side's solve time is
+    the median of the repeats."""
+    from stl_planner import peers
+
+    calls = {"ours": 0, "peer": 0}
+    real = bench.timed_solve
+
+    def counted(planner, **request):
+        calls["ours"] += 1
+        return real(planner, **request)
+
+    peer_times = iter([0.3, 0.1, 0.2])
+
+    def fake_peer(mission):
+        calls["peer"] += 1
+        return peers.PeerResult("stlpy", "ok", next(peer_times), 0.1, 0.1, None, None)
+
+    monkeypatch.setattr(bench, "timed_solve", counted)
+    monkeypatch.setattr(peers, "peer_available", lambda name="stlpy": None)
+    monkeypatch.setattr(peers, "solve_with_stlpy", fake_peer)
+    out = tmp_path / "rows.json"
+    assert bench.main(["--mission", str(missions_path / "stlpy_reach_avoid.yaml"), "--spline", "catmull_rom",
+                       "--peer", "stlpy", "--repeats", "3", "--json", str(out)]) == 0
+    assert calls == {"ours": 3, "peer": 3}
+    (row,) = json.loads(out.read_text())
+    assert row["peer_solve_time_s"] == 0.2 and row["ours_satisfied"]
+
+
+def test_a_random_batch_takes_its_repeats_and_one_solve_by_default(monkeypatch, capsys):
+    calls = []
+    real = bench.timed_solve
+    monkeypatch.setattr(bench, "timed_solve", lambda planner, **request: calls.append(1) or real(planner, **request))
+    assert bench.main(["--random", "1", "--seed", "3", "--family", "multitarget", "--spline", "catmull_rom",
+                       "--mode", "robust"]) == 0
+    assert len(calls) == 1 and "one solve each" in capsys.readouterr().out
+    assert bench.main(["--random", "1", "--seed", "3", "--family", "multitarget", "--spline", "catmull_rom",
+                       "--mode", "robust", "--repeats", "2"]) == 0
+    assert len(calls) == 3 and "the median of 2 solves each" in capsys.readouterr().out
