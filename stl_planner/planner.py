@@ -906,8 +906,18 @@ class SplinePlanner:
         to -0.97 and -0.16, then its start refined to 0.500), where the refinement, a warm
         solve, stays by it. Elsewhere the start is checked after a polish that missed the
         formula or the ceiling: in the patrol and stopover families that start was the first,
-        and polishing the other three, which all failed too, was 3/4 of the time."""
-        best, spent, broken_refined, weak = None, 0.0, False, None
+        and polishing the other three, which all failed too, was 3/4 of the time.
+        The first checked start that misses the formula is polished on the free-tangent NLP
+        first (`_polished_with_free_tangents`), and that plan, if ok, is the plan: from
+        stlpy_reach_avoid's late tour (-2.13) the Catmull-Rom polish met the goal's edge at the
+        deadline (39 iterations, 0.006) and its refinement took 29 more (0.322), slower than
+        stlpy's smooth solver; free tangents reach the same 0.322 in 29 (55 -> 25 ms). Once a
+        solve, as one that fails costs a cold solve: at `stl-bench --random 1200 --seed 10`
+        (six families) it changed 12 sequenced plans (within 3.3 mm either way), 6 missions took
+        50-106 ms more and the total was the same (28.0 / 28.2 s, side by side); of stlpy's
+        RandomMultitarget seeds 0-299 it changed 2 (seed 35 0.245 -> 0.496, seed 65 0.123 ->
+        0.105); the thesis's scenarios kept their plans."""
+        best, spent, broken_refined, weak, free_tried = None, 0.0, False, None, False
         for guess in starts[:self.opt.first_stage_polish if verify else 1]:
             checked, floor = verify and self.refines, None
             if checked:
@@ -937,6 +947,13 @@ class SplinePlanner:
                     if refined is not start or start.robustness >= REFINE_BELOW * self.ceiling:
                         return refined, spent
                     floor = start     # not improved: polished as before, and kept if better
+                elif not free_tried:
+                    # it misses the formula: polished on the free-tangent NLP first (once a solve)
+                    free_tried = True
+                    free = self._polished_with_free_tangents(guess, p, first_duration)
+                    spent += free.solve_time
+                    if free.ok or self.should_stop():     # (asked to stop: the plan there is)
+                        return free, spent
             p_cold, x_start = self._with_reference(p, guess, first_duration)
             p_cold = self._with_peers(p_cold, x_start)
             t_build = time.perf_counter()
@@ -969,6 +986,26 @@ class SplinePlanner:
         if weak is not None and (best is None or not best.ok or weak.robustness > best.robustness):
             best = weak
         return best, spent
+
+    def _polished_with_free_tangents(self, guess, p, first_duration) -> Plan:
+        """The primal start `guess` of this NLP polished cold on the free-tangent NLP (the
+        refiner's, `_refined`; its first cold oracle), the Catmull-Rom tangents of the start as
+        its tangents' start; the plan is refined. See `_polish`."""
+        t_build = time.perf_counter()
+        refiner = self._refiner()
+        solver = refiner._verified_colds[0]
+        self.build_time += time.perf_counter() - t_build      # (the refiner's, once a mission)
+        p_guess, x_guess = self._with_reference(p, guess, first_duration)
+        points, times, _, _ = self._spline_arrays(x_guess, p_guess)
+        at = refiner._tangent_slice().start
+        tangents = refiner.timing.initial_tangents(points, np.diff(times), self._start_velocity(p))
+        x = np.clip(np.insert(x_guess, at, tangents), refiner._lbx, refiner._ubx)
+        p_r, x = refiner._with_reference(p, x, first_duration)
+        p_r = refiner._with_peers(p_r, x)
+        plan = refiner._run(solver, p_r, dict(p=p_r, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg,
+                                              ubg=refiner._ubg, x0=x))
+        plan.refined = plan.ok
+        return plan
 
     def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
         """Whether an ok plan that used up its oracle's iteration cap goes on to the next oracle
@@ -1079,7 +1116,7 @@ class SplinePlanner:
         if plan.solver_status == FIRST_STAGE and not of_start:
             return plan
         t_build = time.perf_counter()
-        refiner = self._fallback(*self._free_tangents())
+        refiner = self._refiner()
         first = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
         self.build_time += time.perf_counter() - t_build
         at = refiner._tangent_slice().start
@@ -1100,6 +1137,15 @@ class SplinePlanner:
             return refined
         plan.solve_time += refined.solve_time
         return plan
+
+    def _refiner(self) -> "SplinePlanner":
+        """The free-tangent planner (built on first use) that refines this planner's plans, with
+        this solve's peers: it solves no request of its own there, and kept the peers of its
+        last one (none at first), so a fleet vehicle's refined first plan ignored the peers'
+        plans."""
+        refiner = self._fallback(*self._free_tangents())
+        refiner._peers = self._peers
+        return refiner
 
     @property
     def refines(self) -> bool:

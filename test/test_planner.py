@@ -501,6 +501,23 @@ def _named(runs) -> list:
     return [(solver.name(), ok) for solver, ok in runs]
 
 
+def test_a_start_that_misses_the_formula_is_polished_with_free_tangents_first(monkeypatch):
+    """stlpy_reach_avoid: the first stage's tour arrives late (exact rho -2.1); its Catmull-Rom
+    polish met the goal's edge at the deadline (39 iterations, 0.006) and the refinement with
+    free tangents took 29 more to 0.322, slower than stlpy's smooth solver. Polished on the
+    free-tangent NLP from the start, one solve gives the same plan."""
+    m = mission("stlpy_reach_avoid")
+    planner = SplinePlanner(m, options_for(m))
+    p = planner._params(np.asarray(m.start, float), 0.0)
+    assert planner._satisfying_start(planner._guesses(p)[0], p, None, 0.0, broken_limits=True) is None
+    runs = _recorded_runs(monkeypatch)
+    plan = planner.solve()
+    assert plan.ok and plan.refined and plan.robustness > 0.3, (plan.status, plan.robustness)
+    assert _named(runs) == [("stl_cold_quality_function", True)], _named(runs)
+    assert plan.timing == "hermite"
+    assert _limits_hold(m, plan)[0]
+
+
 def test_a_satisfying_first_stage_start_is_refined_with_the_probing_oracle(monkeypatch):
     """stlpy_either_or_25: the first stage's start satisfies the formula (0.301) below its
     ceiling; refined warm with IPOPT's default quality-function oracle it took 64 iterations,
@@ -808,6 +825,9 @@ def test_a_cold_solve_polishes_the_first_stages_fourth_candidate_too(monkeypatch
 
     monkeypatch.setattr(planner, "_run", run)
     monkeypatch.setattr(planner, "_satisfying_start", lambda *args, **kwargs: None)
+    # (and the free-tangent polish of the first start that misses the formula fails too)
+    monkeypatch.setattr(planner, "_polished_with_free_tangents",
+                        lambda guess, p, first_duration: planner._failed(p[:planner.d], 0.0, "solver_error: made to fail"))
     plan = planner.solve()
     assert plan.ok and plan.robustness > 0
     assert sorted(set(polished)) == [0, 1, 2, 3] and not planner._fallbacks

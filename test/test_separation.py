@@ -75,6 +75,25 @@ def test_head_on_peer_is_passed_at_the_separation(timing):
     assert again.peer_distance == np.inf
 
 
+def test_a_refined_plan_keeps_the_separation_from_the_peers_of_its_solve(monkeypatch):
+    """The refinement with free tangents (planner._refined) ran on a planner of its own that
+    kept the peers of its own last solve, none: a fleet vehicle's refined first plan ignored the
+    other vehicles' plans. Here every ok plan is refined, from a Catmull-Rom polish."""
+    from stl_planner import planner as planner_module
+
+    mission = mission_from_yaml(SWAP)
+    planner = SplinePlanner(mission, PlannerOptions(max_peers=1))
+    peer = head_on(planner.solve())
+    monkeypatch.setattr(planner_module, "REFINE_BELOW", 10.0)
+    monkeypatch.setattr(planner, "_polished_with_free_tangents",
+                        lambda guess, p, first_duration: planner._failed(p[:planner.d], 0.0, "solver_error: not here"))
+    plan = planner.solve(peers=[peer])
+    assert plan.refined and plan.ok
+    # judged against the peer (inf: solved as if alone)
+    assert 0.3 <= plan.peer_distance < np.inf
+    assert dense_distance(plan, [peer]) >= 0.3 - 1e-3
+
+
 def test_plan_closer_than_the_separation_is_never_ok():
     mission = mission_from_yaml(SWAP)
     planner = SplinePlanner(mission, PlannerOptions(max_peers=1, separation_m=0.3))
