@@ -110,7 +110,7 @@ def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptF
 
 # The flight's executor (stl-mission --executor): "single", rclpy's SingleThreadedExecutor, which
 # builds its wait set over every entity of every node at each wait (most of a lockstep flight's
-# time is that, README "The whole loop"); "events", rclpy.experimental.EventsExecutor, which is
+# time is that, doc/benchmark_log.md "The whole loop"); "events", rclpy.experimental.EventsExecutor, which is
 # handed each event as it happens: the same lockstep flight (test_runner_executors), 1.5-1.9x
 # faster here. "auto", the default: events in lockstep, where its flights are those of the single
 # executor message for message; single in real time, where which callback waits for which

@@ -163,7 +163,7 @@ class PlannerOptions:
     certify_time_limit_s: float = 10.0
     # every segment's Bezier polygon held in the workspace (constraint rows), so that the spline,
     # not only its control points, stays inside: the twin that a plan which left it is solved
-    # again with (SplinePlanner._kept_inside); off by default (README, "The spline stays in the
+    # again with (SplinePlanner._kept_inside); off by default (README, "The spline stays near the
     # workspace": in every NLP the rows cost 45 % more solve time)
     contained: bool = False
 

@@ -33,7 +33,7 @@ def check_plan(m, plan, spline_cls):
     assert np.all(plan.control_points <= m.workspace.hi + 1e-9)
 
 
-# centripetal timing's exact robustness at the thesis's N (README, Benchmarks; issue 9 keeps them)
+# centripetal timing's exact robustness at the thesis's N (README "Benchmarks", the thesis's tables; issue 9 keeps them)
 CENTRIPETAL_RHO = {"two_target_25": 0.230, "two_target_50": 0.300, "many_target_50": 0.299,
                    "timed_delivery": 0.299, "persistent_surveillance": 0.300}
 
