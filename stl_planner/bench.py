@@ -248,7 +248,6 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
     peer must be installed (`main` checks peers.peer_available before any solve;
     solve_with_stlpy raises RuntimeError otherwise)."""
     from . import peers
-    from .peers import PeerResult
 
     out = out or sys.stdout
     print(f"\nSide by side with {peer} (ours: {spline}, robust, timing {timing or 'the hint, else free'}, cold, "
@@ -263,7 +262,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
             solves = [peers.solve_with_stlpy(mission) for _ in range(repeats)]   # (the same plan each time)
             theirs = replace(solves[-1], solve_time_s=float(np.median([r.solve_time_s for r in solves])))
         except ValueError as err:   # a mission the peer cannot express: its row says why
-            theirs = PeerResult(peer, f"not run: {err}", math.nan, math.nan, math.nan, None, None)
+            theirs = peers.PeerResult(peer, f"not run: {err}", math.nan, math.nan, math.nan, None, None)
         _interruption_point()
         t_ours, t_peer = ours["solve_time_median_s"], theirs.solve_time_s
         row = {"scenario": name, "ours_satisfied": _verdict(ours), "ours_robustness": ours["robustness"],
@@ -355,7 +354,7 @@ def _main(argv) -> int:
                                                   "the thesis's for its scenarios, else the mission's "
                                                   "planner.N, else automatic)")
     ap.add_argument("--repeats", type=int, help="solves per row, each row timed by their median (default: "
-                                                "5 for the tables, >= 5 for the thesis's; 1 for --random, "
+                                                "5 for the tables, as the thesis's; 1 for --random, "
                                                 "--stlpy-multitarget and --peer, on both sides)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list")
     ap.add_argument("--no-studies", action="store_true", help="skip the warm-start and horizon studies")

@@ -997,15 +997,21 @@ class SplinePlanner:
         self.build_time += time.perf_counter() - t_build      # (the refiner's, once a mission)
         p_guess, x_guess = self._with_reference(p, guess, first_duration)
         points, times, _, _ = self._spline_arrays(x_guess, p_guess)
-        at = refiner._tangent_slice().start
-        tangents = refiner.timing.initial_tangents(points, np.diff(times), self._start_velocity(p))
-        x = np.clip(np.insert(x_guess, at, tangents), refiner._lbx, refiner._ubx)
-        p_r, x = refiner._with_reference(p, x, first_duration)
-        p_r = refiner._with_peers(p_r, x)
-        plan = refiner._run(solver, p_r, dict(p=p_r, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg,
-                                              ubg=refiner._ubg, x0=x))
+        args = self._on_refiner(refiner, x_guess, points, times, p, first_duration)
+        plan = refiner._run(solver, args["p"], args)
         plan.refined = plan.ok
         return plan
+
+    def _on_refiner(self, refiner: "SplinePlanner", x, points, times, p, first_duration=None) -> dict:
+        """The solver arguments of this NLP's primal point x (its spline: `points` at `times`)
+        on the refiner's NLP: x with its Catmull-Rom tangents inserted as the tangent variables
+        (the refiner's family holds every Catmull-Rom spline), the refiner's bounds, duration
+        reference and peers."""
+        tangents = refiner.timing.initial_tangents(points, np.diff(times), self._start_velocity(p))
+        x = np.clip(np.insert(x, refiner._tangent_slice().start, tangents), refiner._lbx, refiner._ubx)
+        p, x = refiner._with_reference(p, x, first_duration)
+        p = refiner._with_peers(p, x)
+        return dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg, x0=x)
 
     def _capped_below_ceiling(self, plan: Plan, verify: bool) -> bool:
         """Whether an ok plan that used up its oracle's iteration cap goes on to the next oracle
@@ -1119,15 +1125,12 @@ class SplinePlanner:
         refiner = self._refiner()
         first = refiner._warm_probing() if plan.solver_status == FIRST_STAGE else refiner._warm
         self.build_time += time.perf_counter() - t_build
-        at = refiner._tangent_slice().start
-        tangents = refiner.timing.initial_tangents(plan.control_points, np.diff(plan.times),
-                                                    self._start_velocity(p))
-        x = np.clip(np.insert(plan._warm["x"], at, tangents), refiner._lbx, refiner._ubx)
-        lam_x = np.insert(plan._warm["lam_x"], at, np.zeros(tangents.size))
-        p, x = refiner._with_reference(p, x)
-        p = refiner._with_peers(p, x)
-        args = dict(p=p, lbx=refiner._lbx, ubx=refiner._ubx, lbg=refiner._lbg, ubg=refiner._ubg,
-                    x0=x, lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
+        args = self._on_refiner(refiner, plan._warm["x"], plan.control_points, plan.times, p)
+        tangent_slots = refiner._tangent_slice()        # (zero multipliers for the new variables)
+        lam_x = np.insert(plan._warm["lam_x"], tangent_slots.start,
+                          np.zeros(tangent_slots.stop - tangent_slots.start))
+        args.update(lam_x0=lam_x, lam_g0=plan._warm["lam_g"])
+        p = args["p"]
         # (from a start, probing can wander where the quality function does not, though more
         # seldom: stopover:528999188 -0.496, then 0.325; 2 of 240 random missions)
         refined = refiner._run_then(first, (lambda: refiner._warm) if first is not refiner._warm else None, p, args)
