@@ -283,7 +283,7 @@ def peer_study(missions: list, spline: str, timing: str, N, peer: str, out=None,
     by_family = set(groups) != {""}
     if by_family:
         for family, members in sorted(groups.items()):
-            _peer_summary(members, peer, f"{family or 'other'}:", out)
+            _peer_summary(members, peer, f"{family or 'scenarios'}:", out)
     _peer_summary(rows, peer, "all:" if by_family else "", out)
     return rows
 
@@ -328,8 +328,9 @@ def _main(argv) -> int:
     # `--family stopover --family sequenced` benchmarked the sequenced missions alone)
     ap.add_argument("--scenario", nargs="+", action="extend", choices=SCENARIOS + STLPY_SCENARIOS,
                     help="shipped scenarios (default: the suite's)")
-    ap.add_argument("--suite", choices=sorted(SUITES), default="thesis",
-                    help="thesis (Tables 5.1/5.2, default) or stlpy (public benchmark scenarios)")
+    ap.add_argument("--suite", choices=sorted(SUITES),
+                    help="thesis (Tables 5.1/5.2, default) or stlpy (public benchmark scenarios); with a "
+                         "batch and --peer, its scenarios are solved side by side too, before the batch")
     ap.add_argument("--spline", nargs="+", action="extend", choices=SPLINE_KINDS,
                     help=f"default: {' '.join(SPLINE_KINDS)} (--random: one)")
     ap.add_argument("--mode", nargs="+", action="extend", choices=MODES,
@@ -370,6 +371,15 @@ def _main(argv) -> int:
     if args.stlpy_multitarget and args.seed + args.stlpy_multitarget > stlpy_missions.SEEDS:
         ap.error(f"--stlpy-multitarget: stlpy's seeds are below {stlpy_missions.SEEDS} (2**32), got up to "
                  f"{args.seed + args.stlpy_multitarget - 1}")
+    # a batch side by side may take shipped scenarios too (--suite, --scenario): one run, one
+    # summary over every mission both planners satisfy
+    with_scenarios = batch is not None and (args.suite is not None or args.scenario is not None)
+    if with_scenarios and not args.peer:
+        ap.error(f"{batch} with --suite or --scenario needs --peer (the scenarios then run side by side "
+                 f"with the batch)")
+    if with_scenarios and args.mission:
+        ap.error(f"{batch} --peer takes shipped scenarios (--suite, --scenario), not --mission")
+    args.suite = args.suite or "thesis"
     if batch:
         for name in ("spline", "mode"):     # one solve per mission: a second value would be ignored
             if len(getattr(args, name) or ()) > 1:
@@ -396,7 +406,9 @@ def _main(argv) -> int:
         if batch:
             entries, heading = batch_entries(args)
             if args.peer:
-                rows = peer_study([(f"{family}:{seed}", mission) for family, seed, mission in entries],
+                scenarios = ([(n, load_mission(missions_dir() / f"{n}.yaml"))
+                              for n in args.scenario or SUITES[args.suite]] if with_scenarios else [])
+                rows = peer_study(scenarios + [(f"{family}:{seed}", mission) for family, seed, mission in entries],
                                   args.spline[0], args.timing, args.N, args.peer, refine=refine,
                                   repeats=args.repeats)
             else:

@@ -252,3 +252,30 @@ def test_a_random_batch_takes_its_repeats_and_one_solve_by_default(monkeypatch, 
     assert bench.main(["--random", "1", "--seed", "3", "--family", "multitarget", "--spline", "catmull_rom",
                        "--mode", "robust", "--repeats", "2"]) == 0
     assert len(calls) == 3 and "the median of 2 solves each" in capsys.readouterr().out
+
+
+def test_a_batch_side_by_side_takes_shipped_scenarios_in_the_same_run_and_summary(monkeypatch, capsys, tmp_path):
+    """`--suite`/`--scenario` beside `--random ... --peer` were ignored silently, so the shipped
+    scenarios and a batch could only be compared with the peer in two runs and two summaries.
+    Now the scenarios are solved first, in the same run, and the last summary is over both."""
+    from stl_planner import peers
+
+    monkeypatch.setattr(peers, "peer_available", lambda name="stlpy": None)
+    monkeypatch.setattr(peers, "solve_with_stlpy",
+                        lambda mission: peers.PeerResult("stlpy", "ok", 1.0, 0.01, 0.01, None, None))
+    out = tmp_path / "rows.json"
+    assert bench.main(["--random", "1", "--seed", "3", "--family", "multitarget", "--scenario",
+                       "stlpy_reach_avoid", "--spline", "catmull_rom", "--peer", "stlpy",
+                       "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert [r["scenario"].split(":")[0] for r in rows] == ["stlpy_reach_avoid", "multitarget"]
+    printed = capsys.readouterr().out
+    assert "scenarios: ours satisfied 1/1" in printed and "multitarget: ours satisfied 1/1" in printed
+    assert "all: ours satisfied 2/2, stlpy 2/2; over the 2 missions both satisfy" in printed
+
+
+def test_shipped_scenarios_with_a_batch_need_a_peer(capsys):
+    with pytest.raises(SystemExit) as exited:
+        bench.main(["--random", "1", "--suite", "stlpy"])
+    assert exited.value.code == 2
+    assert "--random with --suite or --scenario needs --peer" in capsys.readouterr().err

@@ -53,6 +53,11 @@ README_TOPICS = {
 }
 SETUP_S = 300          # the session fixture (CLI install ~50 s, colcon build) counts in the first test's timeout
 EXIT_S = 30            # a node (or ros2 launch) must be gone this long after its SIGINT
+# a process of a group still running this long after the group's SIGINT has its native stacks
+# taken (gdb, where installed) for the failure report: after run_node's own teardown report
+# (3 s, Python frames only), before ros2 launch escalates to SIGTERM (5 s). The teardown hang
+# seen in CI stopped below Python, where faulthandler cannot see (README, "Ctrl-C")
+STACKS_AFTER_S = 3.5
 
 
 def domain(offset: int) -> int:
@@ -246,6 +251,7 @@ class Group:
                                          stdin=self._pty[1] if tty else subprocess.DEVNULL,
                                          env=ws.environ(domain_id), cwd=ws.outside, start_new_session=True)
         self.interrupted_at = None
+        self.stacks = ""            # native stacks of the processes still running after the SIGINT
 
     def output(self) -> str:
         return self.log.read_text(errors="replace")
@@ -258,11 +264,20 @@ class Group:
         self.interrupted_at = time.monotonic()
         os.killpg(self.proc.pid, signal.SIGINT)
 
-    def wait(self, timeout: float = EXIT_S) -> int:
+    def wait(self, timeout: float = EXIT_S, stacks_after: float | None = None) -> int:
+        """The exit status; stacks_after: if still running this long after the call, first take
+        the native stacks of every process of the group (self.stacks)."""
+        if stacks_after is not None:
+            try:
+                return self.proc.wait(timeout=stacks_after)
+            except subprocess.TimeoutExpired:
+                self.stacks = native_stacks([pid for pid in group_members(self.proc.pid) if pid != self.proc.pid])
+            timeout -= stacks_after
         try:
             return self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            raise AssertionError(f"{self.name} still running {timeout} s after SIGINT:\n{self.output()[-4000:]}")
+            raise AssertionError(f"{self.name} still running {timeout} s after SIGINT:\n"
+                                 f"{(self.output() + self.stacks)[-8000:]}")
 
     def child(self) -> int:
         """The pid of the command's child (`ros2 run`: the node)."""
@@ -282,6 +297,38 @@ class Group:
             for fd in self._pty:
                 os.close(fd)
             self._pty = None
+
+
+def group_members(pgid: int) -> list:
+    """The pids of process group `pgid` (the command and whatever it started in its group)."""
+    members = []
+    for entry in Path("/proc").iterdir():
+        try:
+            # (the command name, in parentheses, may hold spaces: the fields after it)
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):       # not a process, or one that just ended
+            continue
+        if fields[2] == str(pgid):
+            members.append(int(entry.name))
+    return sorted(members)
+
+
+def native_stacks(pids: list) -> str:
+    """Every thread's native stack of each process (gdb), or why there are none."""
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        return "\n[native stacks: gdb is not installed]\n"
+    out = []
+    for pid in pids:
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            taken = subprocess.run([gdb, "-p", str(pid), "-batch", "-ex", "thread apply all bt"],
+                                   capture_output=True, text=True, timeout=60)
+            out.append(f"\n--- native stacks of {pid} ({cmdline[:160]}), {STACKS_AFTER_S} s after the SIGINT:\n"
+                       f"{taken.stdout[-6000:]}")
+        except (OSError, subprocess.TimeoutExpired) as err:      # it ended meanwhile, or gdb hung
+            out.append(f"\n--- no native stacks of {pid}: {err}\n")
+    return "".join(out)
 
 
 def wait_for(predicate, timeout: float, what: str, groups=()):
@@ -304,7 +351,7 @@ def judge(results: list):
     handler taking the signal. Neither can happen now: ros_common.interrupts.)"""
     for n, rc, out, bad in results:
         if bad:
-            raise AssertionError(f"{n} exited with {rc} after SIGINT:\n{out[-6000:]}")
+            raise AssertionError(f"{n} exited with {rc} after SIGINT:\n{out[-12000:]}")
 
 
 def ros2_run_failed(rc: int, out: str) -> bool:
@@ -359,9 +406,10 @@ def _fly_then_interrupt(launch, watch) -> str:
     process must end cleanly. Returns the launch's output."""
     wait_for(lambda: watch.plans >= 1 and watch.commands >= 10, 90, "a plan and MPC commands", [launch])
     launch.interrupt()
-    rc = launch.wait()
+    rc = launch.wait(stacks_after=STACKS_AFTER_S)
     out = launch.output()
-    judge([("ros2 launch", rc, out, rc != 0 or "Traceback" in out or "process has died" in out)])
+    failed = rc != 0 or "Traceback" in out or "process has died" in out
+    judge([("ros2 launch", rc, out[-6000:] + launch.stacks, failed)])
     return out
 
 
@@ -566,3 +614,23 @@ def test_ros2_param_describe_shows_ranges_and_a_read_only_set_is_refused(ws):
         assert_clean_exit(g, g.wait())
     finally:
         g.kill()
+
+
+@pytest.mark.timeout(120)
+def test_the_stacks_of_a_hung_group_are_taken_before_it_is_killed():
+    """The failure report's tool: a group still running after its SIGINT gets every member's
+    native stacks (the teardown hang seen in CI sat below Python, where only gdb sees)."""
+    proc = subprocess.Popen(["sh", "-c", "trap '' INT; sleep 60 & trap '' INT; wait"], start_new_session=True)
+    try:
+        wait_for(lambda: len(group_members(proc.pid)) == 2, 10, "the shell and its sleep")
+        os.killpg(proc.pid, signal.SIGINT)
+        stacks = native_stacks(group_members(proc.pid))
+        if shutil.which("gdb") is None:
+            assert stacks == "\n[native stacks: gdb is not installed]\n"
+        else:
+            assert stacks.count("--- native stacks of") == 2 and "sleep 60" in stacks
+            assert "#0 " in stacks, stacks            # a frame of each: gdb attached and read them
+        assert proc.poll() is None                    # still running: the stacks did not end it
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
