@@ -14,8 +14,9 @@ SIGINT (`hold_sigint`) before they import anything that starts a thread: every t
 the blocked mask, no handler ever runs, and the signal waits in the process's pending set until
 a loop takes it between callbacks (`take_held_sigint`: run_node's spin loop; `InterruptFlag`:
 stl-mission's flight).
-This module imports nothing but `signal`, so that holding it comes first."""
+This module imports nothing but `signal` and `time`, so that holding it comes first."""
 import signal
+import time
 
 EXIT_INTERRUPTED = 130    # 128 + SIGINT: a program a Ctrl-C ended exits with it, as a shell reports it
 
@@ -56,11 +57,22 @@ class InterruptFlag:
     def __init__(self):
         self._set = False
         self._held = sigint_held()
+        self._next_look = -float("inf")
 
     def set(self, *_signal_handler_arguments) -> None:
         self._set = True
 
-    def is_set(self) -> bool:
-        if not self._set and self._held and take_held_sigint():
-            self._set = True
+    def is_set(self, at_most_every: float = 0.0) -> bool:
+        """at_most_every: look at the pending set only if this long [s] has passed since the last
+        such look (0: look now), for a loop that asks at every event. The lockstep flight's did,
+        twice per event: 94,000 events of a 3-vehicle fleet's flight at 1.3 us a look, 0.24 s of
+        its 19 s (25 December; a throttled ask costs 0.2 us)."""
+        if self._set or not self._held:
+            return self._set
+        if at_most_every > 0.0:
+            now = time.monotonic()
+            if now < self._next_look:
+                return False
+            self._next_look = now + at_most_every
+        self._set = take_held_sigint()
         return self._set

@@ -308,6 +308,9 @@ def start_when_recorded(executor, recorder, latched: list, sims: list, stop: Int
             sim.start()
 
 
+INTERRUPT_POLL_S = 0.01   # wall seconds between the flight loop's looks for a held Ctrl-C
+
+
 def fly_until_covered(executor, recorder, planners: dict, stop: InterruptFlag, wall_timeout: float | None,
                       keep_going=None) -> tuple[float, float | None]:
     """Spin the flight until the recorded poses of every vehicle (planners: namespace -> its
@@ -318,13 +321,13 @@ def fly_until_covered(executor, recorder, planners: dict, stop: InterruptFlag, w
     earliest mission start [ROS s], None if no mission started)."""
     wall_start = time.monotonic()
     first_start = None
-    while not stop.is_set():
+    while not stop.is_set(at_most_every=INTERRUPT_POLL_S):
         try:
             executor.spin_once(timeout_sec=0.1)
         except KeyboardInterrupt:         # an interrupt raised from inside a callback
             stop.set()
             break
-        if stop.is_set() or (keep_going is not None and not keep_going()):
+        if keep_going is not None and not keep_going():
             break
         if wall_timeout is not None and time.monotonic() - wall_start > wall_timeout:
             raise TimeoutError(f"the mission did not finish within {wall_timeout:g} s of wall time")

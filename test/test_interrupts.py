@@ -191,6 +191,32 @@ def test_polling_for_a_held_sigint_takes_no_gil_releasing_wait_while_none_is_pen
     assert done.stdout.strip() == "polls=False waits=1 taken=True again=False", done.stdout
 
 
+THROTTLED_FLAG = textwrap.dedent("""
+    import signal
+    from ros_common.interrupts import InterruptFlag, hold_sigint, sigint_pending
+    hold_sigint()
+    flag = InterruptFlag()
+    nothing_yet = flag.is_set(at_most_every=60.0)          # looks: nothing pending
+    signal.raise_signal(signal.SIGINT)                      # held: pending, no handler runs
+    throttled = flag.is_set(at_most_every=60.0)            # within 60 s of its last look
+    still_pending = sigint_pending()
+    seen = flag.is_set()                                    # unthrottled: always looks
+    print(f"nothing_yet={nothing_yet} throttled={throttled} pending={still_pending} seen={seen} "
+          f"taken={not sigint_pending()}")
+""")
+
+
+@pytest.mark.timeout(60)
+def test_a_throttled_flag_looks_at_most_that_often_and_an_unthrottled_one_always():
+    """The flight loop asked for a held Ctrl-C at every event (sigpending: 5 % of a fleet's
+    flight); it now looks at most every INTERRUPT_POLL_S, and the run's last word on whether it
+    was interrupted (unthrottled) still sees a SIGINT that came in between."""
+    done = subprocess.run([sys.executable, "-c", THROTTLED_FLAG], cwd=ROOT, env=_env(8),
+                          capture_output=True, text=True, timeout=50)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "nothing_yet=False throttled=False pending=True seen=True taken=True", done.stdout
+
+
 @pytest.mark.timeout(120)
 def test_osqp_cannot_take_a_held_sigint():
     """The real solver: a SIGINT sent while OSQP's handler is installed stays pending for the
