@@ -4,6 +4,7 @@
     python -m stl_planner.bench_loop many_target_3d two_target_25 --repeat 5 --json bench.json
     python -m stl_planner.bench_loop --fleet config/fleets/three_many_target.yaml
     python -m stl_planner.bench_loop --executor single        # stl-mission --executor single
+    python -m stl_planner.bench_loop timed_delivery --copies 3 --repeat 1 --against /tmp/old
 
 For each mission (and each `--fleet FILE`), `--repeat` times: `stl-mission MISSION --lockstep
 --bag ... --report ...` (`stl-mission --fleet FILE ...`) in a process of its own (simulators,
@@ -13,7 +14,10 @@ of the flight, from the report: recording included, start-up and discovery not),
 (the slow end: the 5th percentile of the factor), the process's whole wall time, the bag's size
 and stl-analyze's wall time (median, p95), for a fleet also the smallest distance between two
 vehicles over the runs; and once, the simulator core alone beside it
-(crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS).
+(crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS). `--copies N` flies each mission
+as a fleet of N copies (`stl-mission MISSION --fleet N`, starts spread) and prints its least
+robust vehicle; `--against TREE` flies every run from that checkout of another commit too
+(`git worktree add /tmp/old COMMIT`), alternating run for run, so that both see the same machine.
 The figures are this machine's at the time (`uptime`'s load is printed with them); nothing
 asserts on them.
 
@@ -24,8 +28,8 @@ MPC reads of it (cubic Hermite between the points) is from the plan, and a linea
 
     python -m stl_planner.bench_loop --analyze runs/mt2d --repeat 7 [--against /tmp/old]
 
-instead times stl-analyze of the given bags (median, p95 and every run), with `--against` a
-checkout of another commit alternating run for run (`git worktree add /tmp/old COMMIT`).
+instead times stl-analyze of the given bags (median, p95 and every run), with `--against` that
+checkout's stl-analyze alternating run for run.
 """
 from __future__ import annotations
 
@@ -49,9 +53,13 @@ def _domain() -> int:
     return 1 + (base + os.getpid()) % 100
 
 
-def _env() -> dict:
+def _env(tree: Path | None = None) -> dict:
+    """The environment of a flight or an analysis: a domain of its own; with `tree` (another
+    checkout), its stl_planner first on the path."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(_domain()))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
     return env
 
 
@@ -59,14 +67,23 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
-def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = None) -> dict:
-    """One lockstep flight of `mission` (or of the fleet file `fleet`) and one stl-analyze of its
-    bag (processes of their own)."""
+def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = None,
+             copies: int | None = None, tree: Path | None = None) -> dict:
+    """One lockstep flight of `mission` (of `copies` of it, stl-mission MISSION --fleet COPIES;
+    or of the fleet file `fleet`) and one stl-analyze of its bag (processes of their own); with
+    `tree`, that checkout's stl-mission, started in it."""
     bag, report, figures = workdir / "bag", workdir / "report.json", workdir / "analysis"
-    what = [mission] if fleet is None else ["--fleet", fleet]
+
+    def here(name: str) -> str:       # (a file of this tree's, for a run started in another)
+        return str(Path(name).resolve()) if tree is not None and Path(name).is_file() else name
+
+    if fleet is not None:
+        what = ["--fleet", here(fleet)]
+    else:
+        what = [here(mission), *(("--fleet", str(copies)) if copies else ())]
     start = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "stl_planner.executables", "stl-mission", *what, "--lockstep",
-                          "--bag", str(bag), "--report", str(report), *extra], env=_env(),
+                          "--bag", str(bag), "--report", str(report), *extra], env=_env(tree), cwd=tree,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
     process_wall = time.perf_counter() - start
     if not report.is_file():
@@ -74,18 +91,20 @@ def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = N
         raise RuntimeError(f"stl-mission {' '.join(what)} gave no report: {tail[0]}")
     r = json.loads(report.read_text())
     analyze_wall = analyze_once(bag, figures)
+    vehicles = r.get("vehicles") or []
     return {"verdict": r["verdict"], "flight_time_s": r["flight_time_s"], "wall_time_s": r["wall_time_s"],
             "real_time_factor": r["real_time_factor"], "process_wall_s": process_wall,
             "analyze_wall_s": analyze_wall, "bag_bytes": _size(bag), "replans": r["replans"],
-            "mpc_solve_time_median_s": r["mpc_solve_time_median_s"], "min_separation_m": r.get("min_separation_m")}
+            "dropped_replans": r.get("dropped_replans"),
+            "mpc_solve_time_median_s": r["mpc_solve_time_median_s"], "min_separation_m": r.get("min_separation_m"),
+            "least_robustness": min((v["robustness"] for v in vehicles if v.get("robustness") is not None),
+                                    default=r.get("robustness"))}
 
 
 def analyze_once(bag: Path, figures: Path, tree: Path | None = None) -> float:
     """The wall time of one `stl-analyze BAG` in a process of its own (with `tree`: that
     checkout's stl_planner, on this interpreter)."""
-    env = _env()
-    if tree is not None:
-        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    env = _env(tree)
     start = time.perf_counter()
     analysis = subprocess.run([sys.executable, "-m", "stl_planner.analyze", str(bag), "--out", str(figures)],
                               env=env, cwd=tree or None, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -171,13 +190,17 @@ def _med_p95(values, slow_is_low: bool = False):
 
 
 def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=(),
-          executor: str | None = None) -> dict:
-    """missions: mission files or shipped names; fleets: fleet files (stl-mission --fleet);
-    executor: stl-mission --executor (None: its default)."""
+          executor: str | None = None, copies: int | None = None, against: Path | None = None) -> dict:
+    """missions: mission files or shipped names, each flown alone or as a fleet of `copies`;
+    fleets: fleet files (stl-mission --fleet); executor: stl-mission --executor (None: its
+    default); against: another checkout whose stl-mission flies each run too, alternating run
+    for run with this one's, so that both see the same machine."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     extra = [*extra, *(("--executor", executor) if executor else ())]
-    print(f"bench_loop: {repeat} lockstep run(s) per mission on {os.cpu_count()} cores ({executor or 'the default, auto: events'} executor), "
+    trees = {"this tree": None} | ({f"{against}": Path(against)} if against else {})
+    print(f"bench_loop: {repeat} lockstep run(s) per mission{' and tree' if against else ''} on "
+          f"{os.cpu_count()} cores ({executor or 'the default, auto: events'} executor), "
           f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
     c_med, c_p95 = _med_p95(core, slow_is_low=True)
@@ -186,33 +209,45 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     results = {"load_average": load, "cores": os.cpu_count(), "simulator_core_rtf": core, "missions": {},
                "fleets": {}}
     for mission, fleet in [(m, None) for m in missions] + [(None, f) for f in fleets]:
-        runs = []
+        runs = {label: [] for label in trees}
         for _ in range(repeat):
-            workdir = Path(tempfile.mkdtemp(prefix="bench_loop_"))
-            try:
-                runs.append(fly_once(mission, workdir, extra, fleet))
-            finally:
-                shutil.rmtree(workdir, ignore_errors=True)
-        rtf = [r["real_time_factor"] for r in runs]
-        r_med, r_p95 = _med_p95(rtf, slow_is_low=True)
-        w_med, w_p95 = _med_p95([r["wall_time_s"] for r in runs])
-        p_med, _ = _med_p95([r["process_wall_s"] for r in runs])
-        a_med, a_p95 = _med_p95([r["analyze_wall_s"] for r in runs])
-        mb = np.median([r["bag_bytes"] for r in runs]) / 1e6
-        flown = runs[0]["flight_time_s"]
-        verdicts = ", ".join(sorted({r["verdict"] for r in runs}))
-        separations = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
-        label = mission if fleet is None else f"fleet {fleet}"
-        print(f"{label}: {flown:.1f} s flown ({verdicts})"
-              + (f", min separation {min(separations):.3f} m" if separations else "") + "\n"
-              f"  whole loop ({'simulator + MPC + planner' if fleet is None else 'simulators + MPCs + planners'} "
-              f"+ recorder): real-time factor median {r_med:.1f}x, "
-              f"p95 {r_p95:.1f}x (flight wall median {w_med:.2f} s, p95 {w_p95:.2f} s; whole process "
-              f"median {p_med:.1f} s)\n"
-              f"  stl-analyze of its bag ({mb:.1f} MB): median {a_med:.2f} s, p95 {a_p95:.2f} s",
-              file=out, flush=True)
-        results["missions" if fleet is None else "fleets"][mission if fleet is None else fleet] = runs
+            for label, tree in trees.items():
+                workdir = Path(tempfile.mkdtemp(prefix="bench_loop_"))
+                try:
+                    runs[label].append(fly_once(mission, workdir, extra, fleet, copies, tree))
+                finally:
+                    shutil.rmtree(workdir, ignore_errors=True)
+        many = fleet is not None or bool(copies)
+        name = fleet if fleet is not None else mission if not copies else f"{mission} x{copies}"
+        for label, tree_runs in runs.items():
+            results["fleets" if many else "missions"][f"{name} ({label})" if against else name] = tree_runs
+            print(_summary(f"fleet {name}" if fleet is not None else name, tree_runs, many,
+                           label if against else None), file=out, flush=True)
     return results
+
+
+def _summary(label: str, runs: list[dict], many: bool, tree: str | None = None) -> str:
+    """The lines printed for one mission's (or fleet's) runs (from `tree`, with --against)."""
+    rtf = [r["real_time_factor"] for r in runs]
+    r_med, r_p95 = _med_p95(rtf, slow_is_low=True)
+    w_med, w_p95 = _med_p95([r["wall_time_s"] for r in runs])
+    p_med, _ = _med_p95([r["process_wall_s"] for r in runs])
+    a_med, a_p95 = _med_p95([r["analyze_wall_s"] for r in runs])
+    mb = np.median([r["bag_bytes"] for r in runs]) / 1e6
+    flown = runs[0]["flight_time_s"]
+    verdicts = ", ".join(sorted({r["verdict"] for r in runs}))
+    separations = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
+    least = [r["least_robustness"] for r in runs if r.get("least_robustness") is not None]
+    return (f"{label}{f', {tree}' if tree else ''}: {flown:.1f} s flown ({verdicts})"
+            + (f", min separation {min(separations):.3f} m" if separations else "")
+            + (f", {'least robust vehicle' if many else 'robustness'} {' '.join(f'{v:.3f}' for v in least)} m"
+               if least else "")
+            + f", replans {' '.join(str(r['replans']) for r in runs)}\n"
+            f"  whole loop ({'simulators + MPCs + planners' if many else 'simulator + MPC + planner'} "
+            f"+ recorder): real-time factor median {r_med:.1f}x, "
+            f"p95 {r_p95:.1f}x (flight wall median {w_med:.2f} s, p95 {w_p95:.2f} s; whole process "
+            f"median {p_med:.1f} s)\n"
+            f"  stl-analyze of its bag ({mb:.1f} MB): median {a_med:.2f} s, p95 {a_p95:.2f} s")
 
 
 def main(argv=None) -> int:
@@ -240,9 +275,11 @@ def main(argv=None) -> int:
                     help="with --spacing: the planner's spline")
     ap.add_argument("--analyze", nargs="+", metavar="BAG",
                     help="instead: time stl-analyze of these bags (--repeat runs each)")
+    ap.add_argument("--copies", type=int, metavar="N",
+                    help="fly each mission as a fleet of N copies (stl-mission MISSION --fleet N)")
     ap.add_argument("--against", metavar="TREE",
-                    help="with --analyze: alternate each run with stl-analyze from this checkout "
-                         "(e.g. a git worktree of another commit)")
+                    help="alternate each run (flight, or with --analyze stl-analyze) with one from this "
+                         "checkout (e.g. a git worktree of another commit)")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
@@ -250,10 +287,12 @@ def main(argv=None) -> int:
         ap.error("--spacing: expected positive seconds")
     extra = [a for p in args.planner_param for a in ("--planner-param", p)]
     extra += [a for p in args.sim_param for a in ("--sim-param", p)]
-    if args.against and not args.analyze:
-        ap.error("--against goes with --analyze")
+    if args.against and args.spacing:
+        ap.error("--against goes with flights or --analyze, not --spacing")
     if args.against and not (Path(args.against) / "stl_planner" / "analyze.py").is_file():
         ap.error(f"--against {args.against}: no stl_planner/analyze.py there")
+    if args.copies is not None and (args.copies < 2 or args.analyze or args.spacing):
+        ap.error("--copies: at least 2, and only for flights")
     if args.analyze and (missing := [b for b in args.analyze if not Path(b).exists()]):
         ap.error(f"--analyze: no such bag: {', '.join(missing)}")
     try:
@@ -265,7 +304,8 @@ def main(argv=None) -> int:
         else:
             missions = args.missions or ([] if args.fleet else ["many_target_2d"])
             results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet,
-                            executor=args.executor)
+                            executor=args.executor, copies=args.copies,
+                            against=Path(args.against).resolve() if args.against else None)
     except RuntimeError as err:
         print(f"bench_loop: {err}", file=sys.stderr)
         return 2

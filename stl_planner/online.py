@@ -244,12 +244,12 @@ class OnlineReplanner:
             return ReplanResult(False, f"missed the {self.deadline * 1e3:.0f} ms deadline", plan,
                                 solve_time, -math.inf, self.remaining(), verdicts)
         rho = self.predicted_robustness(plan, now)
-        # with peers, any satisfying replan is taken: it also answers their newest plans, which
-        # the predicted robustness does not weigh (with the tolerance, the 3-vehicle
-        # many_target_2d fleet settled at 27-47 s instead of 24-28 s, its least robust vehicle
-        # 0.152 instead of 0.209 m)
-        satisfying_will_do = bool(self.peers) and rho > 0
-        if self.current is not None and not satisfying_will_do:
+        # with peers too, the rule of a single vehicle (below). Any satisfying replan was taken
+        # with peers, as it also answers their newest plans: with the separation rows of 25
+        # December, the least robust vehicles of two_target_25 and _50 x2, timed_delivery x3 and
+        # persistent_surveillance x2 flew 0.002-0.150 m so, and 0.294-0.295 m with this rule
+        # (measured once; README "Fleets")
+        if self.current is not None:
             # the current plan, flown on from here, is the alternative: a replan is taken only if
             # it is predicted about as robust (ACCEPT_TOLERANCE_M)
             self.current_robustness = self.predicted_robustness(self.current, now)
@@ -264,13 +264,13 @@ class OnlineReplanner:
                     fresh_rho = self.predicted_robustness(fresh, now)
                     if fresh_rho > rho:
                         plan, rho = fresh, fresh_rho
-        if (self.current is not None and not satisfying_will_do and rho < self.current_robustness
+        if (self.current is not None and rho < self.current_robustness
                 and self._crowded(self.current, now)):
             # the current plan comes too close to a peer's newest plan: a separated plan, even a
             # less robust one, beats it (two vehicles each keeping a plan that the other's new
             # plan has made unsafe held each other up until their deadlines passed)
             self.current_robustness = -math.inf
-        at_least_as_robust = self.current is None or satisfying_will_do or rho >= self.current_robustness
+        at_least_as_robust = self.current is None or rho >= self.current_robustness
         given_up = 0.0 if at_least_as_robust else self.current_robustness - rho
         if at_least_as_robust or self.tolerance_spent + given_up <= ACCEPT_TOLERANCE_M:
             self.tolerance_spent = 0.0 if at_least_as_robust else self.tolerance_spent + given_up

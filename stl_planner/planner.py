@@ -37,7 +37,7 @@ from .initial_guess import GuessBuilder
 from .mission import Mission
 from .robustness import DEFAULT_DT, robustness, robustness_ceiling
 from .separation import (DEFAULT_SEPARATION_M, SAMPLE_FRACTIONS, SEPARATION_TOLERANCE_M, linearised_peers,
-                         spline_distance)
+                         peer_columns, spline_distance)
 from .splines import DEFAULT_DELTA, make_spline
 from .timing import (MIN_DURATION_S, TIMINGS, CentripetalTiming, FreeTiming, HermiteTiming,
                      RestToRestTiming, Timing)
@@ -355,7 +355,8 @@ class SplinePlanner:
                 lbg.append(max(term.hi, 0.0) + opt.safety_margin)
                 ubg.append(ca.inf)
             clearance_terms += terms
-        crowd, sample_times = self._build_separation(q, t, durations, v0, g, lbg, ubg)
+        crowd, sample_times, sample_spacings = self._build_separation(q, t, durations, v0, g, lbg,
+                                                                      ubg)
         rho = enc.smin(parts + (clearance_terms if timing.tight_hulls else []))
         self.epsilon = max(abs(rho.lo), abs(rho.hi))
         if opt.mode == "boolean":
@@ -407,8 +408,10 @@ class SplinePlanner:
         self._rho = ca.Function("rho", [x, p], [rho.expr])
         self._g = ca.Function("g", [x, p], [nlp["g"]])
         self._times = ca.Function("times", [x, p], [ca.vertcat(*t)])
-        self._sample_times = (ca.Function("sample_times", [x, p], [ca.vertcat(*sample_times)])
-                              if sample_times else None)
+        # (the samples' times and spacings at a primal point: where _with_peers linearises)
+        self._samples = (ca.Function("samples", [x, p],
+                                     [ca.vertcat(*sample_times), ca.vertcat(*sample_spacings)])
+                         if sample_times else None)
         # bounds: control points in the workspace, aux windows, durations
         ws = m.workspace
         lbx = [np.tile(ws.lo, N - 1)]
@@ -484,33 +487,40 @@ class SplinePlanner:
         to each peer at the same moment, plus one shared elastic slack, must be at least
         sqrt(separation^2 + (w Delta/2)^2): two vehicles passing each other at relative speed w
         between samples Delta apart come closest between them, by sqrt(d^2 - (w Delta/2)^2) on
-        straight lines (w: the largest relative speed the limits allow). Where a peer is at a
-        sample's time t is a parameter per sample, the peer's plan linearised about the time
-        t^ the sample has in the solve's start: p + v (t - t^) (a lookup in the peer's plan
-        inside the NLP made each IPOPT iteration 25x dearer). Returns the slack and the samples'
-        times (empty without peers); the exact check in _plan_from judges."""
+        straight lines. w is this vehicle's top speed (the limits; zero while it hovers at its
+        last point) plus the peer's: the peak speed of its plan about the sample (a
+        parameter). The peer's worst case instead, the limits' top speed, asked a vehicle
+        hovering beside a peer at rest to keep 1.4-6 m away over the coarse samples of a long
+        hover: the 3-vehicle fleet's plans stretched to 38-42 s to shorten it, where alone they
+        end at 16 s. Where a peer is at a sample's time t is a parameter per sample, the
+        peer's plan linearised about the time t^ the sample has in the solve's start:
+        p + v (t - t^) (a lookup in the peer's plan inside the NLP made each IPOPT iteration 25x
+        dearer). Returns the slack, the samples' times and their spacings (empty without
+        peers); the exact check in _plan_from judges."""
         opt, d = self.opt, self.d
         self._separation_rows = []
         if not opt.max_peers:
             self._peer_values = ca.SX.sym("peers", 0)
-            return ca.SX.sym("crowd", 0), []
+            return ca.SX.sym("crowd", 0), [], []
         crowd = ca.SX.sym("crowd")
         fractions = SAMPLE_FRACTIONS
-        w = 2.0 * self.mission.limits.velocity * math.sqrt(d)
-        samples = [(when, where, durations[k // len(fractions)] / len(fractions))
+        top_speed = self.mission.limits.velocity * math.sqrt(d)    # (the limits are per axis)
+        samples = [(when, where, durations[k // len(fractions)] / len(fractions), top_speed)
                    for k, (when, where) in enumerate(self.timing.positions(q, t, durations, v0, fractions))]
         H = self.mission.horizon
         hover = (H - t[-1]) / 4
-        samples += [(t[-1] + s * (H - t[-1]), q[-1], hover) for s in (0.0, 0.25, 0.5, 0.75, 1.0)]
-        # per peer and sample: t^, position, velocity
-        self._peer_values = ca.SX.sym("peers", opt.max_peers * len(samples) * (2 * d + 1))
-        values = ca.reshape(self._peer_values, 2 * d + 1, opt.max_peers * len(samples))
+        samples += [(t[-1] + s * (H - t[-1]), q[-1], hover, 0.0) for s in (0.0, 0.25, 0.5, 0.75, 1.0)]
+        # per peer and sample: t^, position, velocity, peak speed
+        columns = peer_columns(d)
+        self._peer_values = ca.SX.sym("peers", opt.max_peers * len(samples) * columns)
+        values = ca.reshape(self._peer_values, columns, opt.max_peers * len(samples))
         per_row = len(SAMPLE_FRACTIONS)
         for j in range(opt.max_peers):
             margins = []
-            for k, (when, where, spacing) in enumerate(samples):
+            for k, (when, where, spacing, own_speed) in enumerate(samples):
                 column = values[:, j * len(samples) + k]
-                other = column[1:1 + d] + column[1 + d:] * (when - column[0])
+                other = column[1:1 + d] + column[1 + d:1 + 2 * d] * (when - column[0])
+                w = own_speed + column[1 + 2 * d]
                 margins.append(ca.sqrt(ca.sumsqr(where - other) + 1e-6)
                                - ca.sqrt(opt.separation_m ** 2 + (w * spacing / 2) ** 2))
             # one row per segment (and one for the hover): the smooth min of its samples' margins,
@@ -521,7 +531,7 @@ class SplinePlanner:
                 g.append(-logsumexp(-opt.k * group) / opt.k + crowd)
                 lbg.append(0.0)
                 ubg.append(ca.inf)
-        return crowd, [when for when, _, _ in samples]
+        return crowd, [when for when, _, _, _ in samples], [spacing for _, _, spacing, _ in samples]
 
     # ------------------------------------------------------------------ guesses
     def _params(self, start, t0: float, done=None, first_duration: float | None = None,
@@ -539,9 +549,10 @@ class SplinePlanner:
         if not self.opt.max_peers:
             return p
         p = p.copy()
-        times = np.asarray(self._sample_times(x, p)).ravel()
+        times, spacings = (np.asarray(v, float).ravel() for v in self._samples(x, p))
+        # (the peer's peak speed within a whole spacing of each sample: the solve may move it)
         p[len(p) - self._peer_values.numel():] = linearised_peers(self._peers, times, self.d,
-                                                                   self.opt.max_peers)
+                                                                   self.opt.max_peers, spacings)
         return p
 
     def _unsafe_index(self) -> int:

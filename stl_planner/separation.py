@@ -53,6 +53,22 @@ class PeerPlan:
         return np.stack([np.interp(t, self.times, self.positions[:, j])
                          for j in range(self.positions.shape[1])], axis=1)
 
+    def peak_speed(self, t, half_width, dim: int | None = None) -> np.ndarray:
+        """The fastest the plan moves (in its first `dim` dimensions; None: all) within
+        half_width[k] of each time t[k] (K,): the steepest of the segments that window meets."""
+        t = np.atleast_1d(np.asarray(t, float))
+        half_width = np.broadcast_to(np.asarray(half_width, float), t.shape)
+        out = np.zeros(t.size)
+        if self.times.size < 2:
+            return out
+        speeds = np.linalg.norm(np.diff(self.positions[:, :dim], axis=0), axis=1) / np.diff(self.times)
+        first = np.searchsorted(self.times, t - half_width, side="right") - 1
+        last = np.searchsorted(self.times, t + half_width, side="left")
+        for k, (i, j) in enumerate(zip(np.maximum(first, 0), np.minimum(last, speeds.size))):
+            if j > i:
+                out[k] = speeds[i:j].max()
+        return out
+
 
 def min_distance(times: np.ndarray, positions: np.ndarray, peers) -> float:
     """The smallest distance between a trajectory (positions (K, dim) at `times`) and the peers'
@@ -82,19 +98,27 @@ SAMPLE_FRACTIONS = tuple(np.arange(8) / 8)   # where the planner checks each seg
 FAR_M = 1.0e3                                # an empty peer slot sits this far away, at rest
 
 
-def linearised_peers(peers, times, dim: int, slots: int) -> np.ndarray:
+def peer_columns(dim: int) -> int:
+    """Parameters per peer and sample in the planner's NLP (linearised_peers)."""
+    return 2 * dim + 2
+
+
+def linearised_peers(peers, times, dim: int, slots: int, half_widths=0.0) -> np.ndarray:
     """The planner's peer parameters: for each of `slots` peers and each sample time t^ in
-    `times`, (t^, position, velocity) of the peer's plan there (columns of 2 dim + 1); the
-    planner takes the peer at p + v (t - t^). Empty slots FAR_M away, at rest."""
+    `times`, (t^, position, velocity, peak speed) of the peer's plan there (columns of
+    2 dim + 2): the planner takes the peer at p + v (t - t^), moving at most at the peak speed
+    (PeerPlan.peak_speed within half_widths of t^) between samples. Empty slots FAR_M away,
+    at rest."""
     peers = list(peers)
     if len(peers) > slots:
         raise ValueError(f"{len(peers)} peers, but the planner was built for at most {slots}")
-    out = np.zeros((slots, len(times), 2 * dim + 1))
+    out = np.zeros((slots, len(times), peer_columns(dim)))
     out[:, :, 0] = times
     out[:, :, 1:1 + dim] = FAR_M
     for j, peer in enumerate(peers):
         if peer.positions.shape[1] < dim:
             raise ValueError(f"peer {peer.name}: {peer.positions.shape[1]}D plan beside a {dim}D one")
         out[j, :, 1:1 + dim] = peer.position_at(times)[:, :dim]
-        out[j, :, 1 + dim:] = peer.velocity_at(times)[:, :dim]
+        out[j, :, 1 + dim:1 + 2 * dim] = peer.velocity_at(times)[:, :dim]
+        out[j, :, 1 + 2 * dim] = peer.peak_speed(times, half_widths, dim)
     return out.reshape(-1)

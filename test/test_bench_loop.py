@@ -16,9 +16,11 @@ def fake_runs(monkeypatch, commands: list):
             import pathlib
             pathlib.Path(bag).mkdir(parents=True)
             fleet = "--fleet" in cmd
+            vehicles = [{"robustness": 0.2}, {"robustness": 0.1}] if fleet else []
             pathlib.Path(report).write_text(json.dumps({
                 "verdict": "satisfied", "flight_time_s": 50.0, "wall_time_s": 10.0, "real_time_factor": 5.0,
-                "replans": 3, "mpc_solve_time_median_s": 0.001, **({"min_separation_m": 0.45} if fleet else {})}))
+                "replans": 3, "mpc_solve_time_median_s": 0.001, "robustness": 0.1,
+                **({"min_separation_m": 0.45, "vehicles": vehicles} if fleet else {})}))
         return subprocess.CompletedProcess(cmd, 0, "", "")
 
     monkeypatch.setattr(bench_loop.subprocess, "run", run)
@@ -34,7 +36,8 @@ def test_a_fleet_is_flown_with_stl_mission_fleet(monkeypatch, capsys):
                                      and "--lockstep" in c for c in flights)
     assert not any("many_target_2d" in c for c in flights)           # no mission unless given
     out = capsys.readouterr().out
-    assert "fleet config/fleets/three_many_target.yaml: 50.0 s flown (satisfied), min separation 0.450 m" in out
+    assert ("fleet config/fleets/three_many_target.yaml: 50.0 s flown (satisfied), min separation 0.450 m, "
+            "least robust vehicle 0.100 0.100 m") in out
     assert "real-time factor median 5.0x" in out
 
 
@@ -45,7 +48,36 @@ def test_without_arguments_the_one_mission_as_before(monkeypatch, capsys):
     flights = [c for c in commands if "stl-mission" in c]
     assert len(flights) == 1 and "many_target_2d" in flights[0] and "--fleet" not in flights[0]
     out = capsys.readouterr().out
-    assert "many_target_2d: 50.0 s flown (satisfied)\n  whole loop (simulator + MPC + planner + recorder)" in out
+    assert "many_target_2d: 50.0 s flown (satisfied), robustness 0.100 m, replans 3\n  whole loop (simulator + MPC + planner + recorder)" in out
+
+
+def test_copies_against_a_tree_alternate_the_two_trees_run_for_run(monkeypatch, tmp_path, capsys):
+    """--copies N --against TREE: each mission flown as stl-mission MISSION --fleet N, by this
+    tree and by the other (its stl_planner first on the path, started in it) in turn, each
+    tree's runs summed up apart."""
+    commands = []
+    fake_runs(monkeypatch, commands)
+    other = tmp_path / "old"
+    (other / "stl_planner").mkdir(parents=True)
+    (other / "stl_planner" / "analyze.py").write_text("")
+    seen = []
+    fake = bench_loop.subprocess.run
+
+    def run(cmd, **kwargs):
+        if "stl-mission" in cmd:
+            seen.append((kwargs.get("cwd"), kwargs["env"].get("PYTHONPATH", "").split(":")[0]))
+        return fake(cmd, **kwargs)
+
+    monkeypatch.setattr(bench_loop.subprocess, "run", run)
+    assert bench_loop.main(["timed_delivery", "--copies", "3", "--against", str(other), "--repeat", "2"]) == 0
+    flights = [c for c in commands if "stl-mission" in c]
+    assert len(flights) == 4 and all(c[c.index("timed_delivery") + 1:c.index("timed_delivery") + 3]
+                                     == ["--fleet", "3"] for c in flights)
+    assert [cwd for cwd, _ in seen] == [None, other, None, other]
+    assert [path == str(other) for _, path in seen] == [False, True, False, True]
+    out = capsys.readouterr().out
+    assert "timed_delivery x3, this tree: 50.0 s flown (satisfied), min separation 0.450 m, least robust vehicle" in out
+    assert f"timed_delivery x3, {other}: 50.0 s flown" in out
 
 
 def test_a_repeated_list_option_adds_to_the_list(monkeypatch):
@@ -100,13 +132,16 @@ def test_analyze_alternates_this_tree_and_the_other_run_for_run(monkeypatch, tmp
     assert f"{bag.resolve()} (0.0 MB), this tree: stl-analyze median" in out and f"{other}: stl-analyze" in out
 
 
-def test_against_needs_analyze_and_a_checkout(tmp_path, capsys):
+def test_against_needs_a_checkout_and_copies_a_fleet_of_flights(tmp_path, capsys):
     import pytest
 
-    for argv in (["--against", str(tmp_path)], ["--analyze", str(tmp_path), "--against", str(tmp_path)],
-                 ["--analyze", str(tmp_path / "missing")]):
+    for argv in (["--spacing", "0.1", "--against", str(tmp_path)],
+                 ["--analyze", str(tmp_path), "--against", str(tmp_path)],
+                 ["--analyze", str(tmp_path / "missing")], ["--copies", "1"],
+                 ["--analyze", str(tmp_path), "--copies", "2"]):
         with pytest.raises(SystemExit) as stop:
             bench_loop.main(argv)
         assert stop.value.code == 2
     err = capsys.readouterr().err
-    assert "--against goes with --analyze" in err and "no stl_planner/analyze.py" in err and "no such bag" in err
+    assert "--against goes with flights or --analyze" in err and "no stl_planner/analyze.py" in err
+    assert "no such bag" in err and err.count("--copies: at least 2, and only for flights") == 2

@@ -49,11 +49,19 @@ def test_peer_plan_velocity_is_its_segment_slope_and_zero_outside():
     np.testing.assert_allclose(peer.velocity_at([0.0, 2.0, 3.5, 9.0]), [[0, 0], [1, 2], [0, 0], [0, 0]])
 
 
+def test_peak_speed_is_the_steepest_segment_the_window_meets():
+    peer = PeerPlan("cf2", [0.0, 1.0, 2.0, 4.0], [[0, 0, 5], [1, 0, 5], [1, 0, 9], [1, 1, 9]])
+    # in the plane: 1 m/s, at rest, 0.5 m/s; nothing before 0 or after 4 s
+    times, half_widths = [0.5, 1.5, 1.5, 3.0, 5.0, -1.0], [0.1, 0.1, 0.6, 0.1, 0.5, 0.5]
+    np.testing.assert_allclose(peer.peak_speed(times, half_widths, dim=2), [1.0, 0.0, 1.0, 0.5, 0.0, 0.0])
+    np.testing.assert_allclose(peer.peak_speed([1.5], 0.1), [4.0])      # every dimension: the climb
+
+
 def test_linearised_peers_refuse_more_peers_than_slots_and_fewer_dimensions():
     peer = PeerPlan("cf2", [0.0, 1.0], [[0, 0, 1], [1, 1, 1]])
-    values = linearised_peers([peer], [0.5], 3, 2).reshape(2, 1, 7)
-    np.testing.assert_allclose(values[0, 0], [0.5, 0.5, 0.5, 1.0, 1.0, 1.0, 0.0])
-    np.testing.assert_allclose(values[1, 0], [0.5, FAR_M, FAR_M, FAR_M, 0.0, 0.0, 0.0])   # empty slot
+    values = linearised_peers([peer], [0.5], 3, 2).reshape(2, 1, 8)
+    np.testing.assert_allclose(values[0, 0], [0.5, 0.5, 0.5, 1.0, 1.0, 1.0, 0.0, np.sqrt(2.0)])
+    np.testing.assert_allclose(values[1, 0], [0.5, FAR_M, FAR_M, FAR_M, 0.0, 0.0, 0.0, 0.0])   # empty slot
     with pytest.raises(ValueError, match="at most 2"):
         linearised_peers([peer, peer, peer], [0.5], 3, 2)
     with pytest.raises(ValueError, match="2D plan beside a 3D"):
@@ -94,6 +102,32 @@ def test_a_refined_plan_keeps_the_separation_from_the_peers_of_its_solve(monkeyp
     assert dense_distance(plan, [peer]) >= 0.3 - 1e-3
 
 
+def test_a_plan_ending_beside_a_peer_at_rest_is_not_stretched():
+    """The separation rows took every peer at the limits' top speed, and the final hover's
+    samples are far apart: beside a peer at rest 0.75 m from its goal, a vehicle had to keep
+    1.6 m from it there, and its replans stretched the plan (11.3 s to the goal against 7.7 s
+    alone) to shorten the hover; the 3-vehicle fleet's plans ended at 38-42 s instead of 16 s.
+    A hovering vehicle does not move, and a peer moves at its plan's own speed."""
+    mission = mission_from_yaml(SWAP)
+
+    def fly(peers):
+        online = OnlineReplanner(mission, PlannerOptions(max_peers=1), solve_deadline_s=10.0)
+        online.set_peers(peers)
+        position, plan = mission.start, None
+        for t in 0.2 * np.arange(6):        # tracked exactly, replanned every 0.2 s
+            if plan is not None:
+                position = plan.make_spline()(np.array([t]))[0]
+            result = online.replan(t, position)
+            plan = result.plan if result.accepted else plan
+        return plan
+
+    alone = fly([])
+    beside = fly([PeerPlan("cf2", [0.0, 15.0], [[1.0, 0.75], [1.0, 0.75]])])
+    assert beside.ok and beside.peer_distance >= 0.3
+    assert beside.times[-1] <= alone.times[-1] + 1.0
+    assert beside.robustness >= alone.robustness - 1e-3
+
+
 def test_plan_closer_than_the_separation_is_never_ok():
     mission = mission_from_yaml(SWAP)
     planner = SplinePlanner(mission, PlannerOptions(max_peers=1, separation_m=0.3))
@@ -115,6 +149,23 @@ def test_online_replans_keep_the_separation_and_refuse_extra_peers():
     assert first.accepted and first.plan.peer_distance >= 0.3
     with pytest.raises(ValueError, match="at most 1"):
         online.set_peers([peer, peer])
+
+
+def test_with_peers_a_satisfying_but_less_robust_replan_is_dropped(monkeypatch):
+    """With peers any satisfying replan was taken, however much less robust than the current
+    plan: four fleets' least robust vehicles flew 0.002-0.150 m where the single-vehicle rule
+    flies them 0.294-0.295 (online.py). A crowded current plan still loses to a separated one
+    (below)."""
+    mission = mission_from_yaml(SWAP)
+    online = OnlineReplanner(mission, PlannerOptions(max_peers=1), solve_deadline_s=10.0)
+    online.set_peers([PeerPlan("cf2", [0.0, 15.0], [[5.0, 5.0], [5.0, 5.0]])])    # far away
+    first = online.replan(0.0, mission.start)
+    assert first.accepted
+    monkeypatch.setattr(online, "predicted_robustness",                           # new plans worse
+                        lambda plan, now: 0.2 if plan is first.plan else 0.05)
+    second = online.replan(0.2, mission.start)
+    assert not second.accepted and second.reason.startswith("worse than the current plan (0.050 < 0.200)")
+    assert online.current is first.plan
 
 
 def test_a_separated_plan_replaces_a_current_plan_that_a_peer_has_made_unsafe(monkeypatch):
