@@ -116,13 +116,18 @@ def analyze_once(bag: Path, figures: Path, tree: Path | None = None) -> float:
     return wall
 
 
+def _trees(against: Path | None) -> dict:
+    """label -> checkout (None: this one) of the trees a benchmark alternates, this one first."""
+    return {"this tree": None} | ({f"{against}": Path(against)} if against else {})
+
+
 def analyze_bench(bags, repeat: int, against: Path | None = None, out=None) -> dict:
     """stl-analyze of each bag `repeat` times, a process each; with `against` (another checkout
     of this repository, e.g. a git worktree of an older commit) that tree's too, run for run
     alternating with this one's, so that both see the same machine."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    trees = {"this tree": None} | ({f"{against}": Path(against)} if against else {})
+    trees = _trees(against)
     print(f"bench_loop: stl-analyze {repeat} time(s) per bag{' and tree' if against else ''} on "
           f"{os.cpu_count()} cores, load average {load:.2f} at the start", file=out)
     results = {"load_average": load, "cores": os.cpu_count(), "bags": {}}
@@ -198,7 +203,7 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     extra = [*extra, *(("--executor", executor) if executor else ())]
-    trees = {"this tree": None} | ({f"{against}": Path(against)} if against else {})
+    trees = _trees(against)
     print(f"bench_loop: {repeat} lockstep run(s) per mission{' and tree' if against else ''} on "
           f"{os.cpu_count()} cores ({executor or 'the default, auto: events'} executor), "
           f"load average {load:.2f} at the start", file=out)

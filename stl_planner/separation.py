@@ -58,16 +58,16 @@ class PeerPlan:
         half_width[k] of each time t[k] (K,): the steepest of the segments that window meets."""
         t = np.atleast_1d(np.asarray(t, float))
         half_width = np.broadcast_to(np.asarray(half_width, float), t.shape)
-        out = np.zeros(t.size)
         if self.times.size < 2:
-            return out
+            return np.zeros(t.size)
         speeds = np.linalg.norm(np.diff(self.positions[:, :dim], axis=0), axis=1) / np.diff(self.times)
-        first = np.searchsorted(self.times, t - half_width, side="right") - 1
+        first = np.searchsorted(self.times, t - half_width, side="right") - 1    # (K,)
         last = np.searchsorted(self.times, t + half_width, side="left")
-        for k, (i, j) in enumerate(zip(np.maximum(first, 0), np.minimum(last, speeds.size))):
-            if j > i:
-                out[k] = speeds[i:j].max()
-        return out
+        segment = np.arange(speeds.size)
+        # (one mask over every window and segment: a loop over the windows was 0.2 ms a peer,
+        # at each relinearisation of every replan)
+        meets = (segment >= first[:, None]) & (segment < last[:, None])
+        return np.where(meets, speeds, 0.0).max(axis=1)
 
 
 def min_distance(times: np.ndarray, positions: np.ndarray, peers) -> float:

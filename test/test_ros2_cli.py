@@ -267,14 +267,15 @@ class Group:
     def wait(self, timeout: float = EXIT_S, stacks_after: float | None = None) -> int:
         """The exit status; stacks_after: if still running this long after the call, first take
         the native stacks of every process of the group (self.stacks)."""
+        left = timeout
         if stacks_after is not None:
             try:
                 return self.proc.wait(timeout=stacks_after)
             except subprocess.TimeoutExpired:
                 self.stacks = native_stacks([pid for pid in group_members(self.proc.pid) if pid != self.proc.pid])
-            timeout -= stacks_after
+            left -= stacks_after
         try:
-            return self.proc.wait(timeout=timeout)
+            return self.proc.wait(timeout=left)
         except subprocess.TimeoutExpired:
             raise AssertionError(f"{self.name} still running {timeout} s after SIGINT:\n"
                                  f"{(self.output() + self.stacks)[-8000:]}")
