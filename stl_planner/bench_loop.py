@@ -194,17 +194,31 @@ def _med_p95(values, slow_is_low: bool = False):
     return float(np.median(v)), float(np.percentile(v, 5 if slow_is_low else 95))
 
 
+def _variants(against: Path | None, planner_executors=()) -> dict:
+    """label -> (checkout, stl-mission arguments) of what a flight benchmark alternates: each
+    tree (_trees) with each planner executor given (stl-mission --planner-executor), in turn."""
+    modes = list(planner_executors) or [None]
+    variants = {}
+    for label, tree in _trees(against).items():
+        for mode in modes:
+            parts = ([label] if against else []) + ([f"planner executor {mode}"] if len(modes) > 1 else [])
+            variants[", ".join(parts) or label] = (tree, ("--planner-executor", mode) if mode else ())
+    return variants
+
+
 def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=None, fleets=(),
-          executor: str | None = None, copies: int | None = None, against: Path | None = None) -> dict:
+          executor: str | None = None, copies: int | None = None, against: Path | None = None,
+          planner_executors=()) -> dict:
     """missions: mission files or shipped names, each flown alone or as a fleet of `copies`;
     fleets: fleet files (stl-mission --fleet); executor: stl-mission --executor (None: its
     default); against: another checkout whose stl-mission flies each run too, alternating run
-    for run with this one's, so that both see the same machine."""
+    for run with this one's, so that both see the same machine; planner_executors: stl-mission
+    --planner-executor for every run, or several, alternating run for run as well."""
     out = out or sys.stdout
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     extra = [*extra, *(("--executor", executor) if executor else ())]
-    trees = _trees(against)
-    print(f"bench_loop: {repeat} lockstep run(s) per mission{' and tree' if against else ''} on "
+    variants = _variants(against, planner_executors)
+    print(f"bench_loop: {repeat} lockstep run(s) per mission{' and variant' if len(variants) > 1 else ''} on "
           f"{os.cpu_count()} cores ({executor or 'the default, auto: events'} executor), "
           f"load average {load:.2f} at the start", file=out)
     core = [core_rtf(core_seconds, 1000.0) for _ in range(max(1, repeat))]
@@ -214,20 +228,21 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     results = {"load_average": load, "cores": os.cpu_count(), "simulator_core_rtf": core, "missions": {},
                "fleets": {}}
     for mission, fleet in [(m, None) for m in missions] + [(None, f) for f in fleets]:
-        runs = {label: [] for label in trees}
+        runs = {label: [] for label in variants}
         for _ in range(repeat):
-            for label, tree in trees.items():
+            for label, (tree, more) in variants.items():
                 workdir = Path(tempfile.mkdtemp(prefix="bench_loop_"))
                 try:
-                    runs[label].append(fly_once(mission, workdir, extra, fleet, copies, tree))
+                    runs[label].append(fly_once(mission, workdir, [*extra, *more], fleet, copies, tree))
                 finally:
                     shutil.rmtree(workdir, ignore_errors=True)
         many = fleet is not None or bool(copies)
         name = fleet if fleet is not None else mission if not copies else f"{mission} x{copies}"
-        for label, tree_runs in runs.items():
-            results["fleets" if many else "missions"][f"{name} ({label})" if against else name] = tree_runs
-            print(_summary(f"fleet {name}" if fleet is not None else name, tree_runs, many,
-                           label if against else None), file=out, flush=True)
+        for label, variant_runs in runs.items():
+            several = len(variants) > 1
+            results["fleets" if many else "missions"][f"{name} ({label})" if several else name] = variant_runs
+            print(_summary(f"fleet {name}" if fleet is not None else name, variant_runs, many,
+                           label if several else None), file=out, flush=True)
     return results
 
 
@@ -256,7 +271,7 @@ def _summary(label: str, runs: list[dict], many: bool, tree: str | None = None) 
 
 
 def main(argv=None) -> int:
-    from .mission_runner import FLIGHT_EXECUTORS
+    from .mission_runner import FLIGHT_EXECUTORS, PLANNER_EXECUTORS
 
     ap = argparse.ArgumentParser(prog="python -m stl_planner.bench_loop", description=__doc__.split("\n\n")[0])
     ap.add_argument("missions", nargs="*",
@@ -272,6 +287,11 @@ def main(argv=None) -> int:
                     help="passed on to stl-mission (repeatable)")
     ap.add_argument("--executor", choices=FLIGHT_EXECUTORS,
                     help="stl-mission --executor: the flights' executor (default: stl-mission's)")
+    ap.add_argument("--planner-executor", nargs="+", default=[], metavar="MODE",
+                    choices=PLANNER_EXECUTORS[1:],
+                    help="stl-mission --planner-executor of every flight; several: each in turn, run for "
+                         "run (e.g. shared vehicle: a fleet's nodes on one executor against each vehicle in "
+                         "a process of its own)")
     ap.add_argument("--json", metavar="FILE", help="also write every run's figures here")
     ap.add_argument("--spacing", type=float, nargs="+", action="extend", metavar="S",
                     help="instead: send each mission's first plan with points every S seconds and print "
@@ -296,6 +316,8 @@ def main(argv=None) -> int:
         ap.error("--against goes with flights or --analyze, not --spacing")
     if args.against and not (Path(args.against) / "stl_planner" / "analyze.py").is_file():
         ap.error(f"--against {args.against}: no stl_planner/analyze.py there")
+    if args.planner_executor and (args.analyze or args.spacing):
+        ap.error("--planner-executor goes with flights")
     if args.copies is not None and (args.copies < 2 or args.analyze or args.spacing):
         ap.error("--copies: at least 2, and only for flights")
     if args.analyze and (missing := [b for b in args.analyze if not Path(b).exists()]):
@@ -310,7 +332,8 @@ def main(argv=None) -> int:
             missions = args.missions or ([] if args.fleet else ["many_target_2d"])
             results = bench(missions, args.repeat, args.core_seconds, extra, fleets=args.fleet,
                             executor=args.executor, copies=args.copies,
-                            against=Path(args.against).resolve() if args.against else None)
+                            against=Path(args.against).resolve() if args.against else None,
+                            planner_executors=args.planner_executor)
     except RuntimeError as err:
         print(f"bench_loop: {err}", file=sys.stderr)
         return 2

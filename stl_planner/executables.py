@@ -31,6 +31,13 @@ def planner_node():
     main()
 
 
+def fleet_vehicle():
+    """A fleet vehicle's nodes in a process of their own (stl_planner/fleet_vehicle.py)."""
+    hold_sigint()
+    from stl_planner.fleet_vehicle import main
+    return main()
+
+
 def stl_mission():
     hold_sigint()
     from stl_planner.mission_runner import main
@@ -80,7 +87,7 @@ def stl_certify():
 
 PROGRAMS = {"sim_node": sim_node, "mpc_node": mpc_node, "planner_node": planner_node,
             "stl-mission": stl_mission, "stl-bench": stl_bench, "stl-analyze": stl_analyze,
-            "stl-replay": stl_replay, "stl-certify": stl_certify}
+            "stl-replay": stl_replay, "stl-certify": stl_certify, "fleet_vehicle": fleet_vehicle}
 
 if __name__ == "__main__":
     if len(sys.argv) < 2 or sys.argv[1] not in PROGRAMS:

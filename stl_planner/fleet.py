@@ -23,10 +23,20 @@ stay inside the workspace (spread_starts).
 Each vehicle gets its own sim_node, mpc_node and planner_node in its namespace (the planner's
 `peers` are the other namespaces, `separation_m` the fleet's; the k-th simulator (from 0) the
 sim_node parameters given with seed + k, so that disturbances differ between vehicles and still
-repeat), all recorded to one bag. In lockstep every node spins on one executor; in real time
-each planner_node is a process of its own (`--planner-executor process`, as a single vehicle's
-in real time), so that no replan holds up an MPC tick: on one executor the shipped fleet's ticks
-came up to 0.7-1.1 s apart in real time. Threads are not offered for fleets.
+repeat), all recorded to one bag. Where they spin (`--planner-executor`):
+* shared (the default in lockstep): every node on one executor, the same flight every run;
+* process (the default in real time): each planner_node a process of its own, as a single
+  vehicle's in real time, so that no replan holds up an MPC tick: on one executor the shipped
+  fleet's ticks came up to 0.7-1.1 s apart in real time;
+* vehicle (lockstep only): each vehicle's three nodes a process of their own (stl_planner/fleet_vehicle.py),
+  the recorder and FleetClock in stl-mission's: the vehicles' loops and replans run on every
+  core, the barrier below still holds them in lockstep, and the shipped fleet flies faster
+  (README, "Fleets"). The MPC and the planner of such a vehicle take their time from its own
+  simulator's clock (in lockstep never more than the round in progress ahead of /clock), and
+  the recorder logs its topics at that time. A peer's plan reaches a planner over DDS from
+  another process, a round sooner or later by how the processes were scheduled, so two runs
+  can differ in a replan or two (each judged by the same exact monitor).
+Threads are not offered for fleets.
 
 One /clock (FleetClock): every sim_node publishes its clock on /<ns>/sim_clock instead (a
 remapping: no sim_node publishes a competing /clock), and FleetClock publishes /clock as the
@@ -53,8 +63,15 @@ recorded poses, every pair at the same moments) with `min_separation_pair`/`_tim
 """
 from __future__ import annotations
 
+import json
 import math
+import os
 import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -62,6 +79,7 @@ import numpy as np
 import yaml
 
 from geometry_msgs.msg import Twist
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -71,8 +89,9 @@ from ros_common.params import ParameterError, Spec, declare
 from . import spec as stl
 from .analysis import read_bag
 from .fleet_analysis import FLEET_INFO_TOPIC, fleet_metrics, fleet_topics, print_fleet_summary
+from .fleet_vehicle import START_LINE
 from .mission import Mission, MissionError, UniqueKeyLoader, load_mission, resolve_mission
-from .recorder import Recorder
+from .recorder import Recorder, leading_time
 from .separation import DEFAULT_SEPARATION_M
 
 FLEET_FIELDS = ("vehicles", "separation_m")
@@ -81,7 +100,9 @@ NAMESPACE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 MAX_VEHICLES = 16
 # where the planners run (stl-mission --planner-executor); not in threads: each would still share
 # this process's interpreter with every MPC and simulator
-FLEET_PLANNER_EXECUTORS = ("auto", "shared", "process")
+FLEET_PLANNER_EXECUTORS = ("auto", "shared", "process", "vehicle")
+VEHICLE_IN_REAL_TIME = ("planner executor vehicle is for lockstep: in real time a vehicle's replans would hold up its "
+                        "own MPC (ticks up to 1.9 s apart in a run of the shipped fleet); real time takes process")
 SIM_CLOCK = "sim_clock"                       # /<ns>/sim_clock: a fleet sim_node's own clock
 GATED_COMMAND = "fleet/cmd_vel_legacy"        # /<ns>/fleet/cmd_vel_legacy: lockstep commands let through
 
@@ -308,9 +329,11 @@ class FleetClock(NodeWithoutPublisherEvents):
         self.times: dict = {ns: None for ns in namespaces}
         self.now_ns = -1
         self.steps = 0
+        # both taken and passed on serialised (raw): no message made or converted in Python, on
+        # the path of every lockstep round
         for ns in namespaces:
             self.create_subscription(Clock, f"/{ns}/{SIM_CLOCK}",
-                                     lambda msg, ns=ns: self.on_clock(ns, msg), qos)
+                                     lambda raw, ns=ns: self.on_clock(ns, raw), qos, raw=True)
         self.lockstep = lockstep
         self.released = False       # real time: the first round went through, the rest passes
         self.gated: dict = {}
@@ -318,10 +341,12 @@ class FleetClock(NodeWithoutPublisherEvents):
         for ns in namespaces:
             self.gated[ns] = self.create_publisher(Twist, f"/{ns}/{GATED_COMMAND}", qos)
             self.create_subscription(Twist, f"/{ns}/cmd_vel_legacy",
-                                     lambda msg, ns=ns: self.on_command(ns, msg), qos)
+                                     lambda raw, ns=ns: self.on_command(ns, raw), qos, raw=True)
 
-    def on_clock(self, ns: str, msg):
-        self.times[ns] = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    def on_clock(self, ns: str, raw: bytes):
+        """raw: a serialised rosgraph_msgs/Clock of vehicle `ns`."""
+        sec, nanosec = leading_time(raw)
+        self.times[ns] = sec * 1_000_000_000 + nanosec
         if any(t is None for t in self.times.values()):
             return
         earliest = min(self.times.values())
@@ -331,7 +356,8 @@ class FleetClock(NodeWithoutPublisherEvents):
             out.clock.sec, out.clock.nanosec = divmod(earliest, 1_000_000_000)
             self.clock_pub.publish(out)
 
-    def on_command(self, ns: str, msg):
+    def on_command(self, ns: str, msg: bytes):
+        """msg: a serialised geometry_msgs/Twist of vehicle `ns`, passed on as it is."""
         if self.released:
             self.gated[ns].publish(msg)
             return
@@ -345,81 +371,202 @@ class FleetClock(NodeWithoutPublisherEvents):
         self.released = not self.lockstep
 
 
+def vehicle_parameters(fleet: Fleet, k: int, lockstep: bool, realtime_factor: float, spline: str, N: int,
+                       altitude_2d: float, planner_params=None, sim_params=None) -> dict:
+    """The k-th vehicle's node parameters, {"sim": ..., "mpc": ..., "planner": ...}, each
+    name -> value (the same whether its nodes spin here or in a process of their own)."""
+    from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
+
+    from .mission_runner import mpc_overrides, planner_parameters, sim_overrides, world_start
+
+    v, namespaces = fleet.vehicles[k], fleet.namespaces
+    # the k-th vehicle's disturbances from seed + k: its own gusts and noise, still repeatable
+    seeded = {**(sim_params or {}), "seed": (sim_params or {}).get("seed", SIM_PARAMETERS["seed"].default) + k}
+    if lockstep:    # a round waits for every planner's replan
+        seeded.setdefault("lockstep_timeout_s", SIM_PARAMETERS["lockstep_timeout_s"].default * len(namespaces))
+    sim = sim_overrides(lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded)
+    return {"sim": {p.name: p.value for p in sim},
+            "mpc": {p.name: p.value for p in mpc_overrides(lockstep, v.mission_path)},
+            "planner": {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
+                        "peers": ",".join(p for p in namespaces if p != v.namespace),
+                        "separation_m": fleet.separation_m}}
+
+
+def vehicle_nodes(ctx, ns: str, values: dict, with_planner: bool = True, own_clock: bool = False) -> list:
+    """[sim_node, mpc_node(, planner_node)] of vehicle `ns`, with `values` (vehicle_parameters):
+    the simulator's clock on /<ns>/sim_clock and its commands from FleetClock (the module
+    docstring). own_clock: the MPC and the planner take their time from /<ns>/sim_clock too, not
+    from FleetClock's /clock (a vehicle in a process of its own: in lockstep the two differ by at
+    most the round in progress, and the fleet's /clock need not cross to every process)."""
+    from rclpy.parameter import Parameter
+
+    from crazyflie_sim.sim_node import SimNode
+    from mpc_tracker.mpc_node import MPCNode
+
+    from .planner_node import PlannerNode
+
+    def overrides(which):
+        return [Parameter(k, value=val) for k, val in values[which].items()]
+
+    scope = ["--ros-args", "-r", f"__ns:=/{ns}"]
+    remaps = ["-r", f"/clock:=/{ns}/{SIM_CLOCK}", "-r", f"/{ns}/cmd_vel_legacy:=/{ns}/{GATED_COMMAND}"]
+    nodes = [SimNode(context=ctx, cli_args=scope + remaps, parameter_overrides=overrides("sim"))]
+    clocked = scope + (remaps[:2] if own_clock else [])
+    nodes.append(MPCNode(context=ctx, cli_args=clocked, parameter_overrides=overrides("mpc")))
+    if with_planner:
+        nodes.append(PlannerNode(context=ctx, cli_args=clocked, parameter_overrides=overrides("planner")))
+    return nodes
+
+
+class VehicleProcess:
+    """A vehicle's three nodes in a process of their own (stl_planner/fleet_vehicle.py, which
+    says how the two talk); stop_processes ends it as it ends a PlannerProcess."""
+
+    def __init__(self, ns: str, values: dict, domain_id: int, executor_kind: str, peers: list):
+        self.namespace = ns
+        self.workdir = Path(tempfile.mkdtemp(prefix="stl_planner_vehicle_"))
+        config = self.workdir / "vehicle.json"
+        expect = {f"/{ns}/{GATED_COMMAND}": 1, **{f"/{p}/reference_trajectory": 1 for p in peers}}
+        config.write_text(json.dumps({"namespace": ns, "domain_id": domain_id, "executor": executor_kind,
+                                      "expect": expect, **values}))
+        self.proc = subprocess.Popen([sys.executable, "-m", "stl_planner.executables", "fleet_vehicle", str(config)],
+                                     env=dict(os.environ, ROS_DOMAIN_ID=str(domain_id)), text=True,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.ready: dict | None = None        # the child's ready line, once it came
+        self._reader = threading.Thread(target=self._read, name=f"{ns}_ready", daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            if line.startswith("{"):
+                self.ready = json.loads(line)
+
+    def check(self):
+        code = self.proc.poll()
+        if code is not None:
+            raise RuntimeError(f"vehicle {self.namespace} (process {self.proc.pid}) exited with status {code}")
+
+    def start(self):
+        """Tell the child to start its simulator."""
+        try:
+            self.proc.stdin.write(START_LINE + "\n")
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            raise RuntimeError(f"vehicle {self.namespace} (process {self.proc.pid}) ended before its start "
+                               f"(status {self.proc.wait()})") from None
+
+
+def _wait_for_vehicles(executor, nodes, children: dict, stop):
+    """Until every vehicle process is ready (fleet_vehicle: its subscriptions hear FleetClock
+    and its peers) and each of our subscriptions (the recorder's) is matched to every publisher
+    it has over there, each of our publishers (FleetClock's) to every subscription."""
+    from .mission_runner import PROCESS_START_TIMEOUT_S
+
+    deadline = time.monotonic() + PROCESS_START_TIMEOUT_S
+    subs = [s for node in nodes for s in node.subscriptions]
+    pubs = [p for node in nodes for p in node.publishers]
+
+    def local(entities, topic):
+        return sum(1 for e in entities if e.topic_name == topic)
+
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if stop.is_set():
+            return
+        for child in children.values():
+            child.check()
+        if any(child.ready is None for child in children.values()):
+            continue
+        remote_pubs, remote_subs = {}, {}
+        for child in children.values():
+            for topic, n in child.ready["publishers"].items():
+                remote_pubs[topic] = remote_pubs.get(topic, 0) + n
+            for topic, n in child.ready["subscriptions"].items():
+                remote_subs[topic] = remote_subs.get(topic, 0) + n
+        if (all(s.get_publisher_count() >= local(pubs, s.topic_name) + remote_pubs[s.topic_name]
+                for s in subs if s.topic_name in remote_pubs)
+                and all(p.get_subscription_count() >= local(subs, p.topic_name) + remote_subs[p.topic_name]
+                        for p in pubs if p.topic_name in remote_subs)):
+            return
+    raise RuntimeError(f"the vehicle processes were not ready after {PROCESS_START_TIMEOUT_S:g} s")
+
+
 def _fly_fleet(ctx, fleet: Fleet, bag_dir, lockstep, realtime_factor, spline, N, altitude_2d,
                wall_timeout, planner_params, stop, sim_params=None, planner_executor: str = "shared",
                domain_id: int = 0, *, executor_kind: str) -> dict:
-    from rclpy.parameter import Parameter
-
-    from crazyflie_sim.sim_node import PARAMETERS as SIM_PARAMETERS
-    from crazyflie_sim.sim_node import SimNode
-    from mpc_tracker.mpc_node import MPCNode
     from ros_common.node import shutdown
 
     from .analysis import RUN_INFO_TOPIC
     from .mission_runner import (PlannerProcess, PlannerWatch, _drain, _wait_for_discovery, _wait_for_processes,
-                                 flight_executor, fly_until_covered, mpc_overrides, planner_parameters,
-                                 release_nodes, sim_overrides, start_when_recorded, stop_processes, world_start,
-                                 write_run_info)
-    from .planner_node import PlannerNode
+                                 flight_executor, fly_until_covered, release_nodes, start_when_recorded,
+                                 stop_processes, write_run_info)
 
     namespaces = fleet.namespaces
     mode = "lockstep" if lockstep else f"real time x{realtime_factor:g}"
-    nodes, recorder, sims, planners, children, executor = [], None, {}, {}, {}, None
+    nodes, recorder, sims, planners, children, vehicles, executor = [], None, {}, {}, {}, {}, None
     try:
-        recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx)
+        recorder = Recorder(bag_dir, robot_name=namespaces, context=ctx,
+                            vehicle_time=planner_executor == "vehicle" and executor_kind == "events")
         clock = FleetClock(context=ctx, parameter_overrides=[
             Parameter("namespaces", value=",".join(namespaces)), Parameter("lockstep", value=lockstep)])
         nodes = [recorder, clock]
         for k, v in enumerate(fleet.vehicles):
             ns = v.namespace
-            # the k-th vehicle's disturbances from seed + k: its own gusts and noise, still repeatable
-            seeded = {**(sim_params or {}), "seed": (sim_params or {}).get("seed", SIM_PARAMETERS["seed"].default) + k}
-            if lockstep:    # a round waits for every planner's replan on the one executor
-                seeded.setdefault("lockstep_timeout_s", SIM_PARAMETERS["lockstep_timeout_s"].default * len(namespaces))
+            values = vehicle_parameters(fleet, k, lockstep, realtime_factor, spline, N, altitude_2d,
+                                        planner_params, sim_params)
             scope = ["--ros-args", "-r", f"__ns:=/{ns}"]
-            remaps = ["-r", f"/clock:=/{ns}/{SIM_CLOCK}", "-r", f"/{ns}/cmd_vel_legacy:=/{ns}/{GATED_COMMAND}"]
-            sims[ns] = SimNode(context=ctx, cli_args=scope + remaps, parameter_overrides=sim_overrides(
-                lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded))
-            nodes.append(sims[ns])
-            nodes.append(MPCNode(context=ctx, cli_args=scope, parameter_overrides=mpc_overrides(lockstep, v.mission_path)))
-            values = {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
-                      "peers": ",".join(p for p in namespaces if p != ns), "separation_m": fleet.separation_m}
-            if planner_executor == "process":
-                children[ns] = PlannerProcess(values, domain_id, namespace=ns)
+            if planner_executor == "vehicle":
+                vehicles[ns] = VehicleProcess(ns, values, domain_id, executor_kind,
+                                              [p for p in namespaces if p != ns])
                 planners[ns] = PlannerWatch(v.mission, robot=ns, context=ctx, cli_args=scope)
+                nodes.append(planners[ns])
+                continue
+            made = vehicle_nodes(ctx, ns, values, with_planner=planner_executor != "process")
+            sims[ns] = made[0]
+            nodes.extend(made)
+            if planner_executor == "process":
+                children[ns] = PlannerProcess(values["planner"], domain_id, namespace=ns)
+                planners[ns] = PlannerWatch(v.mission, robot=ns, context=ctx, cli_args=scope)
+                nodes.append(planners[ns])
             else:
-                planners[ns] = PlannerNode(context=ctx, cli_args=scope, parameter_overrides=[
-                    Parameter(k, value=val) for k, val in values.items()])
-            nodes.append(planners[ns])
+                planners[ns] = made[2]
         executor = flight_executor(executor_kind, ctx)
         for node in nodes:
             executor.add_node(node)
         _wait_for_discovery(executor, nodes, stop=stop)
+        if vehicles:
+            _wait_for_vehicles(executor, nodes, vehicles, stop)
         if children:
             _wait_for_processes(executor, recorder, nodes, children, stop)
         start_when_recorded(executor, recorder, [f"/{ns}/stl_plan/mission_active" for ns in namespaces],
-                            list(sims.values()), stop)
+                            list(sims.values()) + list(vehicles.values()), stop)
 
-        def planners_alive() -> bool:         # each raises if its process exited
-            for child in children.values():
-                child.check()
+        looked = [-math.inf]
+
+        def processes_alive() -> bool:         # each raises if its process exited (a look every 0.1 s)
+            if time.monotonic() - looked[0] > 0.1:
+                looked[0] = time.monotonic()
+                for child in [*children.values(), *vehicles.values()]:
+                    child.check()
             return True
 
-        wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout, planners_alive)
-        stop_processes(list(children.values()), grace=2.0 if stop.is_set() else 0.0)
+        wall, first_start = fly_until_covered(executor, recorder, planners, stop, wall_timeout, processes_alive)
+        stop_processes([*children.values(), *vehicles.values()], grace=2.0 if stop.is_set() else 0.0)
         _drain(executor, recorder, [n for n in nodes if n is not recorder], timeout=2.0)
-        now = min(s.sim.time for s in sims.values())
+        now = max(clock.now_ns, 0) * 1e-9
         flown = now - (first_start if first_start is not None else now)
         for ns in namespaces:
+            disturbances = (sims[ns].sim.config.disturbances.active() if ns in sims
+                            else (vehicles[ns].ready or {}).get("disturbances", []))
             info = {"wall_time_s": wall, "real_time_factor": flown / wall if wall > 0 and flown > 0 else None,
                     "time_mode": mode, "planner_executor": planner_executor, "executor": executor_kind,
-                    "disturbances": sims[ns].sim.config.disturbances.active()}
+                    "disturbances": disturbances}
             write_run_info(recorder, RUN_INFO_TOPIC.format(name=ns), info)
         write_run_info(recorder, FLEET_INFO_TOPIC, {"name": fleet.name, "namespaces": namespaces,
                                                     "separation_m": fleet.separation_m,
                                                     "lockstep_steps": clock.steps})
     finally:
-        stop_processes(list(children.values()))     # (those stopped already: at once)
+        stop_processes([*children.values(), *vehicles.values()])     # (those stopped already: at once)
         if recorder is not None:
             recorder.close()
         release_nodes(executor)
@@ -447,6 +594,8 @@ def run_fleet(fleet: Fleet, bag=None, lockstep: bool = True, realtime_factor: fl
     if planner_executor not in FLEET_PLANNER_EXECUTORS:
         raise ValueError(f"planner_executor must be one of {', '.join(FLEET_PLANNER_EXECUTORS)} for a fleet, "
                          f"got {planner_executor!r}")
+    if planner_executor == "vehicle" and not lockstep:
+        raise ValueError(VEHICLE_IN_REAL_TIME)
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"
 

@@ -46,7 +46,6 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -59,6 +58,7 @@ from mpc_tracker.mpc_node import MPCNode
 
 from .analysis import RUN_INFO_TOPIC, STAMP_TOLERANCE_S, BagError, flight_metrics, metric_topics, read_bag
 from .analyze import verdict_line
+from .boundary import Rejected, mission_digest, parse_start_record
 from .mission import MissionError, load_mission, mission_from_yaml, resolve_mission
 from .planner_node import PARAMETERS as PLANNER_PARAMETERS
 from .planner_node import PlannerNode
@@ -69,7 +69,7 @@ from ros_common.node import NodeWithoutPublisherEvents, shutdown, stderr_is_a_fi
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
-PLANNER_EXECUTORS = ("auto", "shared", "thread", "process")
+PLANNER_EXECUTORS = ("auto", "shared", "thread", "process", "vehicle")   # vehicle: fleets only
 PROCESS_START_TIMEOUT_S = 60.0   # process: its interpreter, CasADi and the NLP build
 EXIT_ERROR = 2
 EPILOG = """exit status (the verdict of the report):
@@ -191,37 +191,47 @@ class PlannerThread:
 
 class PlannerWatch(NodeWithoutPublisherEvents):
     """What the runner needs to know of a planner_node in another process: the mission it flies
-    (the latched mission_active) and its mission time 0 (its diagnostics' mission_start_s)."""
+    (the latched mission_active) and that mission's time 0 (the latched mission_start record).
+    Not its /diagnostics: every node's status goes there (a fleet's MPCs at 50 Hz each), and
+    every watch made a Python message of each one."""
 
     def __init__(self, mission, robot: str = DEFAULT_ROBOT_NAME, **kwargs):
         super().__init__("planner_watch", **kwargs)
         self.mission = mission
-        self.seq, self.starts = 0, {}
+        self.announced, self.digest, self.records = 0, None, {}
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, f"/{robot}/stl_plan/mission_active", self._on_mission, latched)
-        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
-        self._status = f"{robot}/planner_node"
+        self.create_subscription(String, f"/{robot}/stl_plan/mission_start", self._on_start, latched)
 
     def _on_mission(self, msg: String):
         try:
             self.mission = mission_from_yaml(msg.data, "/stl_plan/mission_active")
         except MissionError as err:     # the planner accepted it, so this is not expected
             self.get_logger().error(f"cannot read the planner's mission: {err}")
+            return
+        self.announced += 1
+        self.digest = mission_digest(msg.data)
 
-    def _on_diagnostics(self, msg: DiagnosticArray):
-        for status in msg.status:
-            if status.name != self._status:
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            if values.get("mission_seq", "").isdigit():
-                self.seq = max(self.seq, int(values["mission_seq"]))
-                if values.get("mission_start_s"):
-                    self.starts.setdefault(int(values["mission_seq"]), float(values["mission_start_s"]))
+    def _on_start(self, msg: String):
+        try:
+            record = parse_start_record(msg.data)
+        except Rejected as err:          # the planner wrote it, so this is not expected
+            self.get_logger().error(f"cannot read the planner's mission start: {err}")
+            return
+        self.records[record["seq"]] = record     # (mpc_node latches the last record too)
 
     @property
     def mission_start(self) -> float | None:
-        return self.starts.get(self.seq)
+        """The time 0 of the mission announced last, once its start is recorded: the latest
+        record, if it is of that text and no older than the announcements heard (the planner
+        numbers its missions 1, 2, ...; the same text sent again waits for its own start)."""
+        if not self.records:
+            return None
+        latest = self.records[max(self.records)]
+        if latest["mission_sha256"] != self.digest or latest["seq"] < self.announced:
+            return None
+        return latest["start_s"]
 
 
 class PlannerProcess:
@@ -401,8 +411,9 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     single; FLIGHT_EXECUTORS).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
     `interrupted` true."""
-    if planner_executor not in PLANNER_EXECUTORS:
-        raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS)}, got {planner_executor!r}")
+    if planner_executor not in PLANNER_EXECUTORS or planner_executor == "vehicle":
+        raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS[:-1])}, got {planner_executor!r}"
+                         + (" (vehicle: for fleets)" if planner_executor == "vehicle" else ""))
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"
     executor = checked_executor(executor, lockstep)
@@ -635,6 +646,8 @@ def main(argv=None) -> int:
         ap.error(f"--jobs {args.jobs}: parallel jobs are for --batch (one mission flies in one process)")
     if args.fleet is not None:
         return _main_fleet(ap, args, overrides, sim_overrides)
+    if args.planner_executor == "vehicle":
+        ap.error("--planner-executor vehicle: each vehicle of a fleet in a process of its own (give --fleet)")
     try:
         result = run_mission(args.mission, args.bag, lockstep=args.realtime is None,
                              realtime_factor=args.realtime or 1.0, report=args.report, spline=args.spline,
@@ -649,11 +662,13 @@ def main(argv=None) -> int:
 
 def _main_fleet(ap, args, planner_params: dict, sim_params: dict) -> int:
     """stl-mission --fleet N|FILE (stl_planner/fleet.py): the fleet's verdict as the exit status."""
-    from .fleet import FLEET_PLANNER_EXECUTORS, FleetError, fleet_argument, run_fleet
+    from .fleet import FLEET_PLANNER_EXECUTORS, VEHICLE_IN_REAL_TIME, FleetError, fleet_argument, run_fleet
 
     if args.planner_executor not in FLEET_PLANNER_EXECUTORS:
         ap.error(f"--fleet: --planner-executor {args.planner_executor} is not offered for fleets "
                  f"(one of {', '.join(FLEET_PLANNER_EXECUTORS)})")
+    if args.planner_executor == "vehicle" and args.realtime is not None:
+        ap.error(f"--realtime: {VEHICLE_IN_REAL_TIME}")
     try:
         fleet = fleet_argument(args.fleet, args.mission, args.altitude)
     except (FleetError, MissionError) as err:

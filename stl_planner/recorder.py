@@ -92,9 +92,17 @@ class Recorder(NodeWithoutPublisherEvents):
     (a runner ends a flight once the recorded poses cover the mission). `now_ns` is the log time
     of the next message: the last recorded /clock (see the module docstring)."""
 
-    def __init__(self, bag: Path, robot_name=DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",), **kwargs):
+    def __init__(self, bag: Path, robot_name=DEFAULT_ROBOT_NAME, track_stamps=("/{name}/pose",),
+                 vehicle_time: bool = False, **kwargs):
         """robot_name: one vehicle's name, or several (a fleet: every vehicle's topics, /clock
-        and /diagnostics once, in one bag)."""
+        and /diagnostics once, in one bag). vehicle_time: a fleet whose vehicles run in
+        processes of their own, each a round of the lockstep barrier ahead of the fleet's
+        /clock (the earliest of them) at times: a vehicle's topics are logged at that vehicle's
+        own time, the stamp of its last recorded pose, if that is later (its sim_node publishes
+        the pose before anything of that step is computed from it), so that its commands are
+        logged one control period apart as they were sent. That needs the messages written in
+        the order they came: a callback then writes its own message only, not whatever else is
+        queued on its topic (on an EventsExecutor each message is an event of its own)."""
         kwargs.setdefault("start_parameter_services", False)
         kwargs["parameter_overrides"] = list(kwargs.get("parameter_overrides") or []) + [
             Parameter("start_type_description_service", value=False)]
@@ -111,6 +119,10 @@ class Recorder(NodeWithoutPublisherEvents):
         self.now_ns = 0
         self.closed = False
         self._subscriptions_by_topic: dict = {}
+        # topic -> its vehicle's pose topic, and each pose topic's last stamp [ns] (vehicle_time)
+        self._pose_of = {pattern.format(name=name): f"/{name}/pose" for pattern in RECORDED_TOPICS
+                         for name in names if "{name}" in pattern} if vehicle_time else {}
+        self._vehicle_ns: dict[str, int] = {}
         for pattern, msgtype in RECORDED_TOPICS.items():
             for topic in dict.fromkeys(pattern.format(name=name) for name in names):
                 self._record(pattern, msgtype, topic)
@@ -131,6 +143,8 @@ class Recorder(NodeWithoutPublisherEvents):
         subscription = self._subscriptions_by_topic[topic]
         while data is not None and not self.closed:
             self._write(conn, topic, data)
+            if self._pose_of:          # vehicle_time: in the order they came (see __init__)
+                return
             with subscription.handle:
                 taken = subscription.handle.take_message(subscription.msg_type, True)
             data = None if taken is None else taken[0]
@@ -139,7 +153,14 @@ class Recorder(NodeWithoutPublisherEvents):
         if topic == CLOCK_TOPIC:
             sec, nanosec = leading_time(data)
             self.now_ns = sec * 1_000_000_000 + nanosec
-        self.writer.write(conn, self.now_ns, data)
+        log_ns = self.now_ns
+        pose = self._pose_of.get(topic)
+        if pose is not None:
+            if topic == pose:
+                sec, nanosec = leading_time(data)
+                self._vehicle_ns[pose] = sec * 1_000_000_000 + nanosec
+            log_ns = max(log_ns, self._vehicle_ns.get(pose, 0))
+        self.writer.write(conn, log_ns, data)
         self.counts[topic] += 1
         if topic in self._stamped:
             self.last_stamp[topic] = header_stamp(data)

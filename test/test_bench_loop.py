@@ -145,3 +145,22 @@ def test_against_needs_a_checkout_and_copies_a_fleet_of_flights(tmp_path, capsys
     err = capsys.readouterr().err
     assert "--against goes with flights or --analyze" in err and "no stl_planner/analyze.py" in err
     assert "no such bag" in err and err.count("--copies: at least 2, and only for flights") == 2
+
+
+def test_several_planner_executors_alternate_run_for_run(monkeypatch, capsys):
+    """--planner-executor shared vehicle: the fleet flown each way in turn, in the same run,
+    each way's runs summed up apart; one mode is passed to every flight."""
+    commands = []
+    fake_runs(monkeypatch, commands)
+    fleet = "config/fleets/three_many_target.yaml"
+    assert bench_loop.main(["--fleet", fleet, "--planner-executor", "shared", "vehicle", "--repeat", "2"]) == 0
+    modes = [c[c.index("--planner-executor") + 1] for c in commands if "stl-mission" in c]
+    assert modes == ["shared", "vehicle", "shared", "vehicle"]
+    out = capsys.readouterr().out
+    assert f"fleet {fleet}, planner executor shared: 50.0 s flown" in out
+    assert f"fleet {fleet}, planner executor vehicle: 50.0 s flown" in out
+    commands.clear()
+    assert bench_loop.main(["--fleet", fleet, "--planner-executor", "vehicle", "--repeat", "1"]) == 0
+    flights = [c for c in commands if "stl-mission" in c]
+    assert len(flights) == 1 and flights[0][flights[0].index("--planner-executor") + 1] == "vehicle"
+    assert f"fleet {fleet}: 50.0 s flown" in capsys.readouterr().out

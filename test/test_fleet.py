@@ -2,6 +2,7 @@
 boundary, and two vehicles in lockstep swapping places without coming closer than the
 separation (judged on the bag's recorded poses, not on the plans)."""
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +103,25 @@ def test_stl_mission_exits_2_on_a_bad_fleet(tmp_path, capsys):
 
 
 @pytest.mark.timeout(60)
+def test_vehicle_processes_are_for_lockstep_and_for_fleets(capsys):
+    """--planner-executor vehicle: refused in real time (a vehicle's replans would hold up its
+    own MPC) and for a single vehicle, with the reason and exit status 2 (argparse)."""
+    from stl_planner.fleet import copies, run_fleet
+    from stl_planner.mission_runner import main, run_mission
+
+    for argv, why in ((["many_target_2d", "--fleet", "2", "--realtime", "1", "--planner-executor", "vehicle"],
+                       "planner executor vehicle is for lockstep"),
+                      (["many_target_2d", "--planner-executor", "vehicle"], "give --fleet")):
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == 2 and why in capsys.readouterr().err
+    with pytest.raises(ValueError, match="is for lockstep"):
+        run_fleet(copies("many_target_2d", 2), lockstep=False, planner_executor="vehicle")
+    with pytest.raises(ValueError, match="vehicle: for fleets"):
+        run_mission("many_target_2d", planner_executor="vehicle")
+
+
+@pytest.mark.timeout(60)
 def test_shipped_fleet_and_spread_copies():
     fleet = load_fleet(CONFIG / "fleets" / "three_many_target.yaml")
     assert fleet.namespaces == ["cf1", "cf2", "cf3"] and fleet.separation_m == 0.3
@@ -185,7 +205,10 @@ def test_peer_plans_are_read_checked_and_put_in_mission_time():
 
 # ---------------------------------------------------------------------------- two vehicles, ROS
 @pytest.mark.timeout(240)
-def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, capsys):
+@pytest.mark.parametrize("planner_executor", ["shared", "vehicle"])
+def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, capsys, planner_executor):
+    """Both ways of spinning a lockstep fleet: every node on one executor, and each vehicle's
+    nodes in a process of their own (the recorder and the fleet's clock in this one)."""
     from rosutil import domain_id
     from stl_planner.analysis import read_bag
     from stl_planner.analyze import main as analyze_main
@@ -197,8 +220,13 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     # in lockstep simulated time waits for every solve: a longer deadline than the default 0.1 s
     # (a peer's separation makes the first solves slower) costs wall time only, not the flight
     result = run_fleet(fleet, bag=bag, report=tmp_path / "report.json", domain_id=domain_id(),
-                       wall_timeout=150, quiet=True, planner_params={"solve_deadline_s": 0.3})
+                       wall_timeout=150, quiet=True, planner_params={"solve_deadline_s": 0.3},
+                       planner_executor=planner_executor)
     assert [v["namespace"] for v in result["vehicles"]] == ["cf1", "cf2"]
+    assert result["planner_executor"] == planner_executor
+    # each vehicle's commands logged one control period apart, as they were sent (with the
+    # vehicles in processes of their own: at the vehicle's time, not the fleet's earliest)
+    assert all(v["mpc_tick_interval_max_s"] == pytest.approx(0.02) for v in result["vehicles"])
     assert [v["mission"] for v in result["vehicles"]] == ["swap_east", "swap_west"]
     assert all(v["satisfied"] for v in result["vehicles"]), [v["verdict"] for v in result["vehicles"]]
     assert result["satisfied"] and result["verdict"] == "satisfied" and result["separation_m"] == 0.3
@@ -234,6 +262,134 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     import json
     analysed = json.loads((tmp_path / "analysis" / "metrics.json").read_text())
     assert analysed == {k: v for k, v in result.items() if k not in ("bag", "interrupted")}
+
+
+def _vehicle_processes(monkeypatch) -> list:
+    """Every VehicleProcess a flight makes, as it makes them."""
+    from stl_planner import fleet as fleet_module
+
+    made, init = [], fleet_module.VehicleProcess.__init__
+
+    def kept(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(fleet_module.VehicleProcess, "__init__", kept)
+    return made
+
+
+@pytest.mark.timeout(240)
+def test_a_vehicle_process_that_dies_ends_the_flight_naming_it_with_the_bag_closed(tmp_path, monkeypatch):
+    """A vehicle's process killed as its simulator starts: the flight ends at once with the
+    vehicle's name and how its process ended, the other vehicle's process is stopped, and what
+    was recorded is a bag that reads."""
+    from rosutil import domain_id
+    from stl_planner import fleet as fleet_module
+    from stl_planner.analysis import read_bag
+    from stl_planner.fleet import run_fleet
+
+    made = _vehicle_processes(monkeypatch)
+    start = fleet_module.VehicleProcess.start
+
+    def start_then_die(self):
+        start(self)
+        if self.namespace == "cf2":
+            self.proc.kill()
+
+    monkeypatch.setattr(fleet_module.VehicleProcess, "start", start_then_die)
+    bag = tmp_path / "bag"
+    with pytest.raises(RuntimeError, match=r"vehicle cf2 \(process \d+\) exited with status -9"):
+        run_fleet(load_fleet(write_swap(tmp_path)), bag=bag, domain_id=domain_id(), wall_timeout=150,
+                  quiet=True, planner_executor="vehicle")
+    assert [v.namespace for v in made] == ["cf1", "cf2"] and all(v.proc.poll() is not None for v in made)
+    data = read_bag(bag, {"/cf1/stl_plan/mission_active", "/cf2/stl_plan/mission_active"})
+    assert data.get("/cf1/stl_plan/mission_active") and data.get("/cf2/stl_plan/mission_active")
+
+
+@pytest.mark.timeout(120)
+def test_a_vehicle_process_refusing_its_parameters_ends_the_run_with_the_reason(tmp_path, capfd):
+    """A parameter a vehicle's node refuses (here run_fleet's planner_params, which no command
+    line checked): its process says why in one line and exits 2, and the run ends naming it."""
+    from rosutil import domain_id
+    from stl_planner.fleet import run_fleet
+
+    with pytest.raises(RuntimeError, match=r"vehicle cf[12] \(process \d+\) exited with status 2"):
+        run_fleet(load_fleet(write_swap(tmp_path)), domain_id=domain_id(), wall_timeout=60, quiet=True,
+                  planner_executor="vehicle", planner_params={"N": -5})
+    err = capfd.readouterr().err
+    assert re.search(r"fleet_vehicle cf[12]: parameter N", err) and "Traceback" not in err, err
+
+
+@pytest.mark.timeout(240)
+def test_an_interrupt_ends_a_fleet_of_vehicle_processes_with_bag_report_and_no_process_left(tmp_path, monkeypatch):
+    """SIGINT to stl-mission alone (kill -INT), once both vehicles fly: it stops its vehicles'
+    processes, and the run ends as any interrupted one does: the report undecided and
+    interrupted, the bag with both vehicles' flights."""
+    import signal
+
+    from rosutil import domain_id
+    from stl_planner import mission_runner
+    from stl_planner.analysis import read_bag
+    from stl_planner.fleet import run_fleet
+
+    made = _vehicle_processes(monkeypatch)
+    fly, sent = mission_runner.fly_until_covered, []
+
+    def fly_then_interrupt(executor, recorder, planners, stop, wall_timeout, keep_going=None):
+        def keep() -> bool:
+            if not sent and all(p.mission_start is not None for p in planners.values()):
+                sent.append(True)
+                signal.raise_signal(signal.SIGINT)
+            return keep_going()
+        return fly(executor, recorder, planners, stop, wall_timeout, keep)
+
+    monkeypatch.setattr(mission_runner, "fly_until_covered", fly_then_interrupt)
+    bag = tmp_path / "bag"
+    result = run_fleet(load_fleet(write_swap(tmp_path)), bag=bag, domain_id=domain_id(), wall_timeout=150,
+                       quiet=True, planner_executor="vehicle")
+    assert sent and result["interrupted"] and result["verdict"] == "undecided" and not result["satisfied"]
+    assert all(v.proc.poll() == 0 for v in made), [v.proc.returncode for v in made]
+    data = read_bag(bag, {"/cf1/pose", "/cf2/pose"})
+    assert data.get("/cf1/pose") and data.get("/cf2/pose")
+
+
+@pytest.mark.timeout(60)
+def test_a_planner_watch_takes_the_start_of_the_mission_announced_last():
+    """PlannerWatch (a planner in another process) reads the latched mission_active and
+    mission_start: a mission's time 0 is its own record's, never an earlier mission's, even of
+    the same text sent again; a record written twice (mpc_node latches it too) counts once."""
+    from std_msgs.msg import String
+
+    from rosutil import ros_context
+    from stl_planner.boundary import mission_digest, start_record
+    from stl_planner.mission_runner import PlannerWatch
+
+    first = Path(resolve_mission("many_target_2d")).read_text()
+    second = (Path(__file__).parent / "data" / "short_mission.yaml").read_text()
+    with ros_context() as ctx:
+        watch = PlannerWatch(load_mission(resolve_mission("many_target_2d")), robot="cf2", context=ctx)
+        try:
+            def record(text, seq, start):
+                watch._on_start(String(data=start_record("m", mission_digest(text), seq, start)))
+
+            assert watch.mission_start is None
+            watch._on_mission(String(data=first))
+            assert watch.mission_start is None and watch.mission.name == "many_target_2d"
+            record(first, 1, 1.5)
+            record(first, 1, 1.5)
+            assert watch.mission_start == 1.5
+            watch._on_mission(String(data=second))       # a new mission: not started yet
+            assert watch.mission_start is None and watch.mission.horizon != 50.0
+            record(second, 2, 9.0)
+            assert watch.mission_start == 9.0
+            watch._on_mission(String(data=second))       # the same text again
+            assert watch.mission_start is None
+            record(second, 3, 20.0)
+            assert watch.mission_start == 20.0
+            watch._on_start(String(data="not json"))     # refused, logged; nothing changes
+            assert watch.mission_start == 20.0
+        finally:
+            watch.destroy_node()
 
 
 @pytest.mark.timeout(60)
@@ -284,6 +440,7 @@ def test_fleet_vehicles_make_their_first_plans_in_turn_by_name():
 def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_round(lockstep):
     from geometry_msgs.msg import Twist
     from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from rosutil import ros_context
     from stl_planner.fleet import FleetClock
@@ -298,7 +455,10 @@ def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_roun
     def clock(t):
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = int(t), int(round((t - int(t)) * 1e9))
-        return msg
+        return serialize_message(msg)
+
+    def twist():
+        return serialize_message(Twist())
 
     with ros_context() as ctx:
         node = FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value="cf1,cf2,cf3"),
@@ -316,13 +476,13 @@ def test_fleet_clock_publishes_the_earliest_time_and_holds_commands_for_the_roun
         times = [m.clock.sec + m.clock.nanosec * 1e-9 for m in node.clock_pub.sent]
         assert times == pytest.approx([0.0, 0.02])
 
-        node.on_command("cf1", Twist())
-        node.on_command("cf1", Twist())                      # a second one: the newer counts
-        node.on_command("cf2", Twist())
+        node.on_command("cf1", twist())
+        node.on_command("cf1", twist())                      # a second one: the newer counts
+        node.on_command("cf2", twist())
         assert all(not s.sent for s in node.gated.values())  # held until cf3 has sent its own
-        node.on_command("cf3", Twist())
+        node.on_command("cf3", twist())
         assert [len(s.sent) for s in node.gated.values()] == [1, 1, 1] and node.steps == 1
-        node.on_command("cf2", Twist())
+        node.on_command("cf2", twist())
         # lockstep: every round is held; real time: only the first one
         assert [len(s.sent) for s in node.gated.values()] == ([1, 1, 1] if lockstep else [1, 2, 1])
         node.destroy_node()
