@@ -246,8 +246,9 @@ def bench(missions, repeat: int = 3, core_seconds: float = 10.0, extra=(), out=N
     return results
 
 
-def _summary(label: str, runs: list[dict], many: bool, tree: str | None = None) -> str:
-    """The lines printed for one mission's (or fleet's) runs (from `tree`, with --against)."""
+def _summary(label: str, runs: list[dict], many: bool, variant: str | None = None) -> str:
+    """The lines printed for one mission's (or fleet's) runs (of `variant`, where bench
+    alternates several: trees, planner executors)."""
     rtf = [r["real_time_factor"] for r in runs]
     r_med, r_p95 = _med_p95(rtf, slow_is_low=True)
     w_med, w_p95 = _med_p95([r["wall_time_s"] for r in runs])
@@ -258,7 +259,7 @@ def _summary(label: str, runs: list[dict], many: bool, tree: str | None = None) 
     verdicts = ", ".join(sorted({r["verdict"] for r in runs}))
     separations = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
     least = [r["least_robustness"] for r in runs if r.get("least_robustness") is not None]
-    return (f"{label}{f', {tree}' if tree else ''}: {flown:.1f} s flown ({verdicts})"
+    return (f"{label}{f', {variant}' if variant else ''}: {flown:.1f} s flown ({verdicts})"
             + (f", min separation {min(separations):.3f} m" if separations else "")
             + (f", {'least robust vehicle' if many else 'robustness'} {' '.join(f'{v:.3f}' for v in least)} m"
                if least else "")
@@ -288,7 +289,7 @@ def main(argv=None) -> int:
     ap.add_argument("--executor", choices=FLIGHT_EXECUTORS,
                     help="stl-mission --executor: the flights' executor (default: stl-mission's)")
     ap.add_argument("--planner-executor", nargs="+", default=[], metavar="MODE",
-                    choices=PLANNER_EXECUTORS[1:],
+                    choices=PLANNER_EXECUTORS,
                     help="stl-mission --planner-executor of every flight; several: each in turn, run for "
                          "run (e.g. shared vehicle: a fleet's nodes on one executor against each vehicle in "
                          "a process of its own)")

@@ -69,7 +69,8 @@ from ros_common.node import NodeWithoutPublisherEvents, shutdown, stderr_is_a_fi
 from ros_common.params import ParameterError, coerce
 
 EXIT_CODES = {"satisfied": 0, "violated": 1, "undecided": 3}
-PLANNER_EXECUTORS = ("auto", "shared", "thread", "process", "vehicle")   # vehicle: fleets only
+VEHICLE_PLANNER_EXECUTORS = ("auto", "shared", "thread", "process")   # one vehicle's (run_mission)
+PLANNER_EXECUTORS = VEHICLE_PLANNER_EXECUTORS + ("vehicle",)           # vehicle: fleets only (fleet.py)
 PROCESS_START_TIMEOUT_S = 60.0   # process: its interpreter, CasADi and the NLP build
 EXIT_ERROR = 2
 EPILOG = """exit status (the verdict of the report):
@@ -411,8 +412,8 @@ def run_mission(mission_file, bag=None, lockstep: bool = True, realtime_factor: 
     single; FLIGHT_EXECUTORS).
     SIGINT while this runs ends the flight (see the module docstring); the report then has
     `interrupted` true."""
-    if planner_executor not in PLANNER_EXECUTORS or planner_executor == "vehicle":
-        raise ValueError(f"planner_executor must be one of {', '.join(PLANNER_EXECUTORS[:-1])}, got {planner_executor!r}"
+    if planner_executor not in VEHICLE_PLANNER_EXECUTORS:
+        raise ValueError(f"planner_executor must be one of {', '.join(VEHICLE_PLANNER_EXECUTORS)}, got {planner_executor!r}"
                          + (" (vehicle: for fleets)" if planner_executor == "vehicle" else ""))
     if planner_executor == "auto":
         planner_executor = "shared" if lockstep else "process"

@@ -3,7 +3,8 @@
 Messages are taken raw (already CDR-serialised by rclpy) and written as they are. Each one's log
 time is the simulated time: the stamp of the last /clock the recorder recorded (0 before the
 first), which is what the node's clock said under use_sim_time, without a second /clock
-subscription for that clock. `ros2 bag info/play` and Foxglove open it.
+subscription for that clock (a fleet of vehicle processes: each vehicle's own time, Recorder's
+vehicle_time). `ros2 bag info/play` and Foxglove open it.
 
 The recorder spins beside the flight's nodes (stl-mission: on the same executor), and every
 entity of every node is waited on at every spin, so it has only what it needs: its
