@@ -11,7 +11,8 @@ For each mission (and each `--fleet FILE`), `--repeat` times: `stl-mission MISSI
 MPCs, planners and recorder, as a user runs it), then `stl-analyze` of its bag in another.
 Printed per mission (and fleet): the loop's real-time factor (simulated time flown / wall time
 of the flight, from the report: recording included, start-up and discovery not), median and p95
-(the slow end: the 5th percentile of the factor), the process's whole wall time, the bag's size
+(the slow end: the 5th percentile of the factor), the process's whole wall time and CPU time
+(start-up and report included, with its children's: a fleet's vehicle processes), the bag's size
 and stl-analyze's wall time (median, p95), for a fleet also the smallest distance between two
 vehicles over the runs; and once, the simulator core alone beside it
 (crazyflie_sim.bench.core_rtf: rigid body + onboard PID, no ROS). `--copies N` flies each mission
@@ -36,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -81,11 +83,11 @@ def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = N
         what = ["--fleet", here(fleet)]
     else:
         what = [here(mission), *(("--fleet", str(copies)) if copies else ())]
-    start = time.perf_counter()
+    start, cpu_before = time.perf_counter(), _children_cpu_s()
     run = subprocess.run([sys.executable, "-m", "stl_planner.executables", "stl-mission", *what, "--lockstep",
                           "--bag", str(bag), "--report", str(report), *extra], env=_env(tree), cwd=tree,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=False)
-    process_wall = time.perf_counter() - start
+    process_wall, process_cpu = time.perf_counter() - start, _children_cpu_s() - cpu_before
     if not report.is_file():
         tail = run.stderr.strip().splitlines()[-1:] or [f"exit status {run.returncode}"]
         raise RuntimeError(f"stl-mission {' '.join(what)} gave no report: {tail[0]}")
@@ -94,11 +96,19 @@ def fly_once(mission: str | None, workdir: Path, extra=(), fleet: str | None = N
     vehicles = r.get("vehicles") or []
     return {"verdict": r["verdict"], "flight_time_s": r["flight_time_s"], "wall_time_s": r["wall_time_s"],
             "real_time_factor": r["real_time_factor"], "process_wall_s": process_wall,
+            "process_cpu_s": process_cpu,
             "analyze_wall_s": analyze_wall, "bag_bytes": _size(bag), "replans": r["replans"],
             "dropped_replans": r.get("dropped_replans"),
             "mpc_solve_time_median_s": r["mpc_solve_time_median_s"], "min_separation_m": r.get("min_separation_m"),
             "least_robustness": min((v["robustness"] for v in vehicles if v.get("robustness") is not None),
                                     default=r.get("robustness"))}
+
+
+def _children_cpu_s() -> float:
+    """User + system CPU seconds of every child process waited for so far, with the children
+    they waited for (a fleet's vehicle processes are stl-mission's)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def analyze_once(bag: Path, figures: Path, tree: Path | None = None) -> float:
@@ -253,6 +263,8 @@ def _summary(label: str, runs: list[dict], many: bool, variant: str | None = Non
     r_med, r_p95 = _med_p95(rtf, slow_is_low=True)
     w_med, w_p95 = _med_p95([r["wall_time_s"] for r in runs])
     p_med, _ = _med_p95([r["process_wall_s"] for r in runs])
+    cpu_med, _ = _med_p95([r["process_cpu_s"] for r in runs])
+    cores = np.median([r["process_cpu_s"] / r["process_wall_s"] for r in runs if r["process_wall_s"] > 0] or [0.0])
     a_med, a_p95 = _med_p95([r["analyze_wall_s"] for r in runs])
     mb = np.median([r["bag_bytes"] for r in runs]) / 1e6
     flown = runs[0]["flight_time_s"]
@@ -267,7 +279,7 @@ def _summary(label: str, runs: list[dict], many: bool, variant: str | None = Non
             f"  whole loop ({'simulators + MPCs + planners' if many else 'simulator + MPC + planner'} "
             f"+ recorder): real-time factor median {r_med:.1f}x, "
             f"p95 {r_p95:.1f}x (flight wall median {w_med:.2f} s, p95 {w_p95:.2f} s; whole process "
-            f"median {p_med:.1f} s)\n"
+            f"median {p_med:.1f} s, its CPU {cpu_med:.1f} s: {cores:.1f} cores busy)\n"
             f"  stl-analyze of its bag ({mb:.1f} MB): median {a_med:.2f} s, p95 {a_p95:.2f} s")
 
 

@@ -460,15 +460,9 @@ def _wait_for_vehicles(executor, nodes, children: dict, stop):
     """Until every vehicle process is ready (fleet_vehicle: its subscriptions hear FleetClock
     and its peers) and each of our subscriptions (the recorder's) is matched to every publisher
     it has over there, each of our publishers (FleetClock's) to every subscription."""
-    from .mission_runner import PROCESS_START_TIMEOUT_S
+    from .mission_runner import PROCESS_START_TIMEOUT_S, unmatched_topics
 
     deadline = time.monotonic() + PROCESS_START_TIMEOUT_S
-    subs = [s for node in nodes for s in node.subscriptions]
-    pubs = [p for node in nodes for p in node.publishers]
-
-    def local(entities, topic):
-        return sum(1 for e in entities if e.topic_name == topic)
-
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
         if stop.is_set():
@@ -483,10 +477,7 @@ def _wait_for_vehicles(executor, nodes, children: dict, stop):
                 remote_pubs[topic] = remote_pubs.get(topic, 0) + n
             for topic, n in child.ready["subscriptions"].items():
                 remote_subs[topic] = remote_subs.get(topic, 0) + n
-        if (all(s.get_publisher_count() >= local(pubs, s.topic_name) + remote_pubs[s.topic_name]
-                for s in subs if s.topic_name in remote_pubs)
-                and all(p.get_subscription_count() >= local(subs, p.topic_name) + remote_subs[p.topic_name]
-                        for p in pubs if p.topic_name in remote_subs)):
+        if not unmatched_topics(nodes, remote_pubs, remote_subs):
             return
     raise RuntimeError(f"the vehicle processes were not ready after {PROCESS_START_TIMEOUT_S:g} s")
 

@@ -29,24 +29,19 @@ from pathlib import Path
 START_LINE = "start"
 
 
-def _counts(entities) -> dict:
-    out: dict = {}
-    for e in entities:
-        out[e.topic_name] = out.get(e.topic_name, 0) + 1
-    return out
-
-
 def _wait_for_remote(executor, nodes, expect: dict, stop, timeout: float) -> None:
     """Until each subscription of ours on a topic of `expect` is matched to that many
-    publishers (or an interrupt); TimeoutError after `timeout` s."""
-    subs = [s for node in nodes for s in node.subscriptions if s.topic_name in expect]
+    publishers in other processes, and ours to each other (or an interrupt); TimeoutError
+    after `timeout` s."""
+    from .mission_runner import unmatched_topics
+
     deadline = time.monotonic() + timeout
-    while not all(s.get_publisher_count() >= expect[s.topic_name] for s in subs):
+    while unmatched_topics(nodes, remote_publishers=expect):
         if stop.is_set():
             return
         if time.monotonic() > deadline:
-            missing = sorted({s.topic_name for s in subs if s.get_publisher_count() < expect[s.topic_name]})
-            raise TimeoutError(f"DDS discovery incomplete after {timeout:g} s: {', '.join(missing)}")
+            raise TimeoutError(f"DDS discovery incomplete after {timeout:g} s: "
+                               f"{', '.join(unmatched_topics(nodes, remote_publishers=expect))}")
         executor.spin_once(timeout_sec=0.01)
 
 
@@ -59,7 +54,7 @@ def main(argv=None) -> int:
 
     from .fleet import vehicle_nodes
     from .mission import MissionError
-    from .mission_runner import PROCESS_START_TIMEOUT_S, flight_executor, release_nodes
+    from .mission_runner import PROCESS_START_TIMEOUT_S, _counts, flight_executor, release_nodes
 
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:

@@ -90,23 +90,42 @@ plus `vehicles` (each vehicle's report, with its `namespace`), `separation_m` an
 `min_separation_m` (from the recorded poses); see stl_planner/fleet.py."""
 
 
+def _counts(entities) -> dict:
+    """topic -> how many of `entities` (publishers or subscriptions) are on it."""
+    out: dict = {}
+    for entity in entities:
+        out[entity.topic_name] = out.get(entity.topic_name, 0) + 1
+    return out
+
+
+def unmatched_topics(nodes, remote_publishers: dict | None = None, remote_subscriptions: dict | None = None) -> list:
+    """The topics on which an entity of `nodes` is not yet matched to every peer it will have,
+    sorted: each of their publishers to every subscription of `nodes` on its topic plus
+    remote_subscriptions[topic] in other processes, and each subscription on a topic of
+    remote_publishers to every publisher of `nodes` on it plus that many elsewhere. The one
+    count of every wait for discovery: within a flight's process, for planner processes, for
+    vehicle processes, and in a vehicle's process for the rest of its fleet."""
+    remote_publishers, remote_subscriptions = remote_publishers or {}, remote_subscriptions or {}
+    pubs = [p for node in nodes for p in node.publishers]
+    subs = [s for node in nodes for s in node.subscriptions]
+    local_pubs, local_subs = _counts(pubs), _counts(subs)
+    missing = {p.topic_name for p in pubs if p.topic_name in local_subs or p.topic_name in remote_subscriptions
+               if p.get_subscription_count() < local_subs.get(p.topic_name, 0)
+               + remote_subscriptions.get(p.topic_name, 0)}
+    missing |= {s.topic_name for s in subs if s.topic_name in remote_publishers
+                if s.get_publisher_count() < local_pubs.get(s.topic_name, 0) + remote_publishers[s.topic_name]}
+    return sorted(missing)
+
+
 def _wait_for_discovery(executor, nodes, timeout: float = 20.0, stop: InterruptFlag | None = None):
     """Until every publisher of ours is matched by every subscription of ours on its topic
     (or an interrupt arrives)."""
-    wanted = {}
-    for node in nodes:
-        for sub in node.subscriptions:
-            wanted[sub.topic_name] = wanted.get(sub.topic_name, 0) + 1
-    pubs = [p for node in nodes for p in node.publishers if p.topic_name in wanted]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if all(p.get_subscription_count() >= wanted[p.topic_name] for p in pubs):
-            return
-        if stop is not None and stop.is_set():
+        if not unmatched_topics(nodes) or (stop is not None and stop.is_set()):
             return
         executor.spin_once(timeout_sec=0.01)
-    missing = [p.topic_name for p in pubs if p.get_subscription_count() < wanted[p.topic_name]]
-    raise RuntimeError(f"DDS discovery incomplete after {timeout:g} s: {', '.join(sorted(set(missing)))}")
+    raise RuntimeError(f"DDS discovery incomplete after {timeout:g} s: {', '.join(unmatched_topics(nodes))}")
 
 
 # The flight's executor (stl-mission --executor): "single", rclpy's SingleThreadedExecutor, which
@@ -291,9 +310,6 @@ def _wait_for_processes(executor, recorder, nodes, children: dict, stop: Interru
     mission and hears its odometry and the clock: each of our publishers (`nodes`: this
     process's) on /<namespace>/odom has a subscription more than ours, on /clock one per process."""
     listeners = {"/clock": len(children), **{f"/{ns}/odom": 1 for ns in children}}
-    local = {topic: sum(1 for node in nodes for sub in node.subscriptions if sub.topic_name == topic)
-             for topic in listeners}
-    pubs = [p for node in nodes for p in node.publishers if p.topic_name in listeners]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -302,7 +318,7 @@ def _wait_for_processes(executor, recorder, nodes, children: dict, stop: Interru
         for child in children.values():
             child.check()
         if (all(recorder.counts[f"/{ns}/stl_plan/mission_active"] > 0 for ns in children)
-                and all(p.get_subscription_count() >= local[p.topic_name] + listeners[p.topic_name] for p in pubs)):
+                and not unmatched_topics(nodes, remote_subscriptions=listeners)):
             return
     raise RuntimeError(f"the planner process{'es were' if len(children) > 1 else ' was'} not ready "
                        f"after {timeout:g} s")

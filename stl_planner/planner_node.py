@@ -78,7 +78,8 @@ from .mission import Mission, MissionError, mission_from_yaml
 from .online import OnlineReplanner, ReplanResult
 from .planner import MODES, SPLINE_KINDS, PlannerOptions, options_for
 from .timing import TIMINGS
-from .ros_messages import REFERENCE_SPACING_S, markers_msg, path_msg, read_trajectory, reference_msg
+from .ros_messages import (REFERENCE_SPACING_S, markers_msg, path_msg, read_trajectory, reference_msg,
+                           region_markers)
 from .separation import DEFAULT_SEPARATION_M, PeerPlan
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -171,6 +172,7 @@ class ActiveMission:
     resumed: bool = False         # start taken from a recorded start (a restarted planner)
     first: ReplanResult | None = None   # the first plan, solved, waiting for mission time 0
     peers_awaited_since: float | None = None   # ROS time it began to wait for the peers' first plans
+    region_markers: tuple = ()    # its regions for RViz (ros_messages.region_markers), made once
 
 
 class PlannerNode(NodeWithoutPublisherEvents):
@@ -275,7 +277,9 @@ class PlannerNode(NodeWithoutPublisherEvents):
             return self._reject_mission(f"{source}: the planner cannot be built for it: {err}")
         with self._lock:
             self._seq += 1
-            self._active = ActiveMission(mission, online, self._seq, digest=mission_digest(text))
+            self._active = ActiveMission(mission, online, self._seq, digest=mission_digest(text),
+                                         region_markers=tuple(region_markers(mission, self.frame,
+                                                                             self.p["altitude_2d"])))
         self.mission_pub.publish(String(data=text))
         self.get_logger().info(f"mission '{mission.name}' ({mission.dim}D, T = {mission.horizon:g} s): "
                                f"{mission.spec_text}  [NLP built in {online.build_time * 1e3:.0f} ms]")
@@ -482,7 +486,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
             plan = result.plan
             self.ref_pub.publish(reference_msg(plan, t, stamp, self.frame, altitude, self.p["sample_period_s"]))
             self.path_pub.publish(path_msg(plan, t, active.start, self.frame, altitude))
-            self.marker_pub.publish(markers_msg(active.mission, plan, self.frame, altitude))
+            self.marker_pub.publish(markers_msg(active.mission, plan, self.frame, altitude,
+                                                list(active.region_markers)))
         else:
             self.dropped += 1
             self.get_logger().warn(f"replan at t = {t:.2f} s dropped: {result.reason}",

@@ -112,14 +112,10 @@ def _point(xyz) -> Point:
     return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
 
 
-def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
-    """A DELETEALL first (so a mission switch, or a plan with fewer segments, leaves nothing old
-    in RViz), then regions coloured by role (obstacles red, one colour per target group),
-    control points, and the hull bound (4.1)/(2.48) of each spline segment."""
-    out = MarkerArray()
-    clear = Marker(action=Marker.DELETEALL)
-    clear.header.frame_id = frame
-    out.markers.append(clear)
+def region_markers(mission, frame: str, altitude: float) -> list:
+    """The mission's regions as markers, coloured by role (obstacles red, one colour per target
+    group): the same for every plan of the mission, so a planner builds them once."""
+    markers = []
     roles = mission.region_roles()
     groups = max([g for role, g in roles.values() if role == "target"] + [0]) + 1
     for i, (name, box) in enumerate(mission.regions.items()):
@@ -137,7 +133,20 @@ def markers_msg(mission, plan, frame: str, altitude: float) -> MarkerArray:
         else:
             m.color = _colour(0.6, 0.6, 0.6, 0.3)
         m.text = name
-        out.markers.append(m)
+        markers.append(m)
+    return markers
+
+
+def markers_msg(mission, plan, frame: str, altitude: float, regions: list | None = None) -> MarkerArray:
+    """A DELETEALL first (so a mission switch, or a plan with fewer segments, leaves nothing old
+    in RViz), then the regions (`regions`: region_markers' for this mission, frame and
+    altitude, made once; None: made here), control points, and the hull bound (4.1)/(2.48) of
+    each spline segment."""
+    out = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.frame_id = frame
+    out.markers.append(clear)
+    out.markers.extend(region_markers(mission, frame, altitude) if regions is None else regions)
     pts = lift(plan.control_points, altitude)
     cp = Marker(ns="control_points", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
     cp.header.frame_id = frame
@@ -177,7 +186,7 @@ def _hull_marker(i, points, h, frame, altitude) -> Marker:
         m.type = Marker.LINE_STRIP
         m.scale.x = 0.01
         ring = list(hull.vertices) + [hull.vertices[0]]
-        m.points = [_point(lift(corners[k], altitude)[0]) for k in ring]
+        m.points = [_point(p) for p in lift(corners[ring], altitude)]
     else:
         m.type = Marker.TRIANGLE_LIST
         m.scale.x = m.scale.y = m.scale.z = 1.0

@@ -164,3 +164,21 @@ def test_several_planner_executors_alternate_run_for_run(monkeypatch, capsys):
     flights = [c for c in commands if "stl-mission" in c]
     assert len(flights) == 1 and flights[0][flights[0].index("--planner-executor") + 1] == "vehicle"
     assert f"fleet {fleet}: 50.0 s flown" in capsys.readouterr().out
+
+
+def test_a_flight_s_cpu_time_is_its_process_tree_s(monkeypatch, capsys):
+    """The CPU time printed is what the flight's process (and the processes it waited for)
+    spent, from getrusage(RUSAGE_CHILDREN) before and after it, and the cores it kept busy."""
+    commands = []
+    fake_runs(monkeypatch, commands)
+    spent = iter([(1.0, 0.5), (12.0, 1.5), (12.0, 1.5), (12.0, 1.5)])   # before, after the flight; stl-analyze
+
+    class Usage:
+        def __init__(self, user, system):
+            self.ru_utime, self.ru_stime = user, system
+
+    monkeypatch.setattr(bench_loop.resource, "getrusage", lambda who: Usage(*next(spent)))
+    clock = iter([100.0, 106.0, 200.0, 201.0])       # the flight's process 6 s, stl-analyze 1 s
+    monkeypatch.setattr(bench_loop.time, "perf_counter", lambda: next(clock))
+    assert bench_loop.main(["--repeat", "1", "--core-seconds", "1"]) == 0
+    assert "whole process median 6.0 s, its CPU 12.0 s: 2.0 cores busy" in capsys.readouterr().out

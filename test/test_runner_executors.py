@@ -288,3 +288,38 @@ def test_the_events_executor_is_made_where_stderr_is_no_file(monkeypatch):
     finally:
         rclpy.try_shutdown(context=context)
     assert sys.stderr.getvalue() == ""
+
+
+class _Entity:
+    def __init__(self, topic, matched):
+        self.topic_name, self._matched = topic, matched
+
+    def get_subscription_count(self):
+        return self._matched
+
+    get_publisher_count = get_subscription_count
+
+
+class _Node:
+    def __init__(self, publishers=(), subscriptions=()):
+        self.publishers, self.subscriptions = list(publishers), list(subscriptions)
+
+
+def test_a_topic_is_unmatched_until_every_local_and_remote_peer_is():
+    """unmatched_topics, the one count of every wait for discovery: a publisher must see every
+    subscription of ours on its topic plus the remote ones; a subscription on a topic with
+    remote publishers must see those plus ours; a topic nobody else is on is never waited for."""
+    from stl_planner.mission_runner import unmatched_topics
+
+    sim = _Node(publishers=[_Entity("/cf1/odom", 1), _Entity("/clock", 2), _Entity("/cf1/diag", 0)])
+    mpc = _Node(subscriptions=[_Entity("/cf1/odom", 1), _Entity("/clock", 1)])
+    recorder = _Node(subscriptions=[_Entity("/clock", 1), _Entity("/cf2/pose", 0)])
+    nodes = [sim, mpc, recorder]
+    assert unmatched_topics(nodes) == []               # /cf1/diag: nobody of ours listens
+    assert unmatched_topics(nodes, remote_subscriptions={"/cf1/odom": 1, "/cf1/diag": 1}) == ["/cf1/diag",
+                                                                                                "/cf1/odom"]
+    assert unmatched_topics(nodes, remote_publishers={"/cf2/pose": 1}) == ["/cf2/pose"]
+    assert unmatched_topics(nodes, remote_publishers={"/clock": 0}) == []     # each sees our one publisher
+    assert unmatched_topics(nodes, remote_publishers={"/clock": 1}) == ["/clock"]
+    sim.publishers[1] = _Entity("/clock", 1)                                  # one of our two listeners missing
+    assert unmatched_topics(nodes) == ["/clock"]
