@@ -314,7 +314,9 @@ def main(argv=None) -> int:
     ap.add_argument("--analyze", nargs="+", metavar="BAG",
                     help="instead: time stl-analyze of these bags (--repeat runs each)")
     ap.add_argument("--copies", type=int, metavar="N",
-                    help="fly each mission as a fleet of N copies (stl-mission MISSION --fleet N)")
+                    help="fly each mission as a fleet of N copies (stl-mission MISSION --fleet N; 1: one "
+                         "vehicle flown as a fleet, e.g. with --planner-executor shared vehicle, what a "
+                         "vehicle's process of its own costs without peers)")
     ap.add_argument("--against", metavar="TREE",
                     help="alternate each run (flight, or with --analyze stl-analyze) with one from this "
                          "checkout (e.g. a git worktree of another commit)")
@@ -331,8 +333,8 @@ def main(argv=None) -> int:
         ap.error(f"--against {args.against}: no stl_planner/analyze.py there")
     if args.planner_executor and (args.analyze or args.spacing):
         ap.error("--planner-executor goes with flights")
-    if args.copies is not None and (args.copies < 2 or args.analyze or args.spacing):
-        ap.error("--copies: at least 2, and only for flights")
+    if args.copies is not None and (args.copies < 1 or args.analyze or args.spacing):
+        ap.error("--copies: at least 1, and only for flights")
     if args.analyze and (missing := [b for b in args.analyze if not Path(b).exists()]):
         ap.error(f"--analyze: no such bag: {', '.join(missing)}")
     try:

@@ -137,14 +137,14 @@ def test_against_needs_a_checkout_and_copies_a_fleet_of_flights(tmp_path, capsys
 
     for argv in (["--spacing", "0.1", "--against", str(tmp_path)],
                  ["--analyze", str(tmp_path), "--against", str(tmp_path)],
-                 ["--analyze", str(tmp_path / "missing")], ["--copies", "1"],
+                 ["--analyze", str(tmp_path / "missing")], ["--copies", "0"],
                  ["--analyze", str(tmp_path), "--copies", "2"]):
         with pytest.raises(SystemExit) as stop:
             bench_loop.main(argv)
         assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "--against goes with flights or --analyze" in err and "no stl_planner/analyze.py" in err
-    assert "no such bag" in err and err.count("--copies: at least 2, and only for flights") == 2
+    assert "no such bag" in err and err.count("--copies: at least 1, and only for flights") == 2
 
 
 def test_several_planner_executors_alternate_run_for_run(monkeypatch, capsys):
