@@ -54,7 +54,7 @@ def main(argv=None) -> int:
 
     from .fleet import vehicle_nodes
     from .mission import MissionError
-    from .mission_runner import PROCESS_START_TIMEOUT_S, _counts, flight_executor, release_nodes
+    from .mission_runner import PROCESS_START_TIMEOUT_S, flight_executor, release_nodes, topic_counts
 
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
@@ -85,8 +85,8 @@ def main(argv=None) -> int:
             print(f"fleet_vehicle {config['namespace']}: {err}", file=sys.stderr)
             return 2
         print(json.dumps({"ready": config["namespace"],
-                          "publishers": _counts(p for n in nodes for p in n.publishers),
-                          "subscriptions": _counts(s for n in nodes for s in n.subscriptions),
+                          "publishers": topic_counts(p for n in nodes for p in n.publishers),
+                          "subscriptions": topic_counts(s for n in nodes for s in n.subscriptions),
                           "disturbances": sim.sim.config.disturbances.active()}), flush=True)
         reader.start()
         while not stop.is_set(at_most_every=0.01):

@@ -90,7 +90,7 @@ plus `vehicles` (each vehicle's report, with its `namespace`), `separation_m` an
 `min_separation_m` (from the recorded poses); see stl_planner/fleet.py."""
 
 
-def _counts(entities) -> dict:
+def topic_counts(entities) -> dict:
     """topic -> how many of `entities` (publishers or subscriptions) are on it."""
     out: dict = {}
     for entity in entities:
@@ -108,7 +108,7 @@ def unmatched_topics(nodes, remote_publishers: dict | None = None, remote_subscr
     remote_publishers, remote_subscriptions = remote_publishers or {}, remote_subscriptions or {}
     pubs = [p for node in nodes for p in node.publishers]
     subs = [s for node in nodes for s in node.subscriptions]
-    local_pubs, local_subs = _counts(pubs), _counts(subs)
+    local_pubs, local_subs = topic_counts(pubs), topic_counts(subs)
     missing = {p.topic_name for p in pubs if p.topic_name in local_subs or p.topic_name in remote_subscriptions
                if p.get_subscription_count() < local_subs.get(p.topic_name, 0)
                + remote_subscriptions.get(p.topic_name, 0)}

@@ -171,14 +171,14 @@ def test_a_flight_s_cpu_time_is_its_process_tree_s(monkeypatch, capsys):
     spent, from getrusage(RUSAGE_CHILDREN) before and after it, and the cores it kept busy."""
     commands = []
     fake_runs(monkeypatch, commands)
-    spent = iter([(1.0, 0.5), (12.0, 1.5), (12.0, 1.5), (12.0, 1.5)])   # before, after the flight; stl-analyze
+    spent = iter([(1.0, 0.5), (12.0, 1.5)])          # before and after the flight
 
     class Usage:
         def __init__(self, user, system):
             self.ru_utime, self.ru_stime = user, system
 
-    monkeypatch.setattr(bench_loop.resource, "getrusage", lambda who: Usage(*next(spent)))
-    clock = iter([100.0, 106.0, 200.0, 201.0])       # the flight's process 6 s, stl-analyze 1 s
-    monkeypatch.setattr(bench_loop.time, "perf_counter", lambda: next(clock))
+    monkeypatch.setattr(bench_loop.resource, "getrusage", lambda who: Usage(*next(spent, (12.0, 1.5))))
+    clock = iter([100.0, 106.0])                     # the flight's process 6 s
+    monkeypatch.setattr(bench_loop.time, "perf_counter", lambda: next(clock, 300.0))
     assert bench_loop.main(["--repeat", "1", "--core-seconds", "1"]) == 0
     assert "whole process median 6.0 s, its CPU 12.0 s: 2.0 cores busy" in capsys.readouterr().out
