@@ -294,21 +294,35 @@ def figure_robustness(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path
     return _save(fig, out / "robustness.png", left=0.09, right=0.98, bottom=0.12, top=0.92)
 
 
-def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, warn=None) -> dict:
-    """Figures and metrics.json for one bag; returns the metrics. warn(line): told if the bag
-    was cut short (default: printed to stderr)."""
+def analysis_topics(name: str = DEFAULT_ROBOT_NAME) -> set:
+    """What analyze reads of vehicle `name`: flight_metrics' topics with every reference (not
+    only the first), and the markers."""
     from .analysis import metric_topics
 
-    topics, _ = metric_topics(name)       # every reference (not only the first), and the markers
+    return metric_topics(name)[0] | {f"/{name}/stl_plan/markers"}
 
+
+def read_for_analysis(bag, names=(DEFAULT_ROBOT_NAME,)) -> BagData:
+    """The bag's messages analyze reads of the vehicles `names`, read in a forked process beside
+    the matplotlib import (read_beside), with what both of analyze's processes read decoded
+    there: the poses and the planner's statuses."""
     def read_and_decode():
-        data = read_bag(bag, topics | {f"/{name}/stl_plan/markers"})
-        if data.get(f"/{name}/pose"):       # what both processes below read
-            pose_table(data, name)
-        diagnostics(data, "planner_node", name)
+        data = read_bag(bag, set().union(*(analysis_topics(name) for name in names)))
+        for name in names:
+            if data.get(f"/{name}/pose"):
+                pose_table(data, name)
+            diagnostics(data, "planner_node", name)
         return data
 
-    data = read_beside(read_and_decode, meanwhile=_plt)
+    return read_beside(read_and_decode, meanwhile=_plt)
+
+
+def analyze(bag, mission_file=None, out=None, name: str = DEFAULT_ROBOT_NAME, warn=None,
+            data: BagData | None = None) -> dict:
+    """Figures and metrics.json for one bag; returns the metrics. warn(line): told if the bag
+    was cut short (default: printed to stderr). data: the bag already read (read_for_analysis,
+    with `name` among its vehicles: a fleet's bag is read once for all of them)."""
+    data = read_for_analysis(bag, (name,)) if data is None else data
     mission = load_mission(mission_file) if mission_file else mission_from_bag(data, name)
     recorded = data.get(f"/{name}/stl_plan/mission_active")
     if mission_file and recorded:

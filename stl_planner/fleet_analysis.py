@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .analysis import BagData, flight_metrics, metric_topics, read_bag, stamp_s
+from .analysis import BagData, flight_metrics, metric_topics, pose_table, read_bag
 from .separation import DEFAULT_SEPARATION_M
 
 FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
@@ -21,11 +21,9 @@ VERDICT_ORDER = ("satisfied", "undecided", "violated")      # worst last
 
 def vehicle_poses(data: BagData, ns: str) -> tuple[np.ndarray, np.ndarray]:
     """Stamps [s] (increasing) and world positions (K, 3) of /<ns>/pose."""
-    poses = data.get(f"/{ns}/pose")
-    if not poses:
+    if not data.get(f"/{ns}/pose"):
         return np.zeros(0), np.zeros((0, 3))
-    t = np.array([stamp_s(m) for _, m in poses])
-    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in poses])
+    t, p = pose_table(data, ns)           # (decoded once per bag: each vehicle's analysis reads them too)
     order = np.argsort(t, kind="stable")
     return t[order], p[order]
 
@@ -184,17 +182,17 @@ def print_fleet_summary(r: dict, out=None):
 
 def analyze_fleet(bag, out=None, fleet: dict | None = None, stream=None) -> dict:
     """stl-analyze of a fleet bag: each vehicle's figures and metrics.json in <out>/<namespace>,
-    the fleet's metrics.json (fleet_metrics) in <out>; the fleet report. The bag is read once per
-    vehicle (analyze.analyze) and once for the fleet."""
-    from .analyze import analyze
+    the fleet's metrics.json in <out>; the fleet report, fleet_metrics' from the same messages.
+    The bag is read once for every vehicle (analyze.read_for_analysis), and the fleet report
+    combines the reports their analyses computed."""
+    from .analyze import analyze, read_for_analysis
 
     fleet = fleet or recorded_fleet(bag)
+    namespaces = fleet["namespaces"]
     out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
-    for ns in fleet["namespaces"]:
-        analyze(bag, None, out / ns, name=ns)
-    topics, first = fleet_topics(fleet["namespaces"])
-    metrics = fleet_metrics(read_bag(bag, topics, first), fleet["namespaces"], fleet["separation_m"],
-                            fleet.get("name", "fleet"))
+    data = read_for_analysis(bag, namespaces)
+    vehicles = [{"namespace": ns, **analyze(bag, None, out / ns, name=ns, data=data)} for ns in namespaces]
+    metrics = combine(vehicles, fleet.get("name", "fleet"), fleet["separation_m"], min_separation(data, namespaces))
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print_fleet_summary(metrics, stream)

@@ -206,7 +206,8 @@ def test_peer_plans_are_read_checked_and_put_in_mission_time():
 # ---------------------------------------------------------------------------- two vehicles, ROS
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("planner_executor", ["shared", "vehicle"])
-def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, capsys, planner_executor):
+def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, capsys, monkeypatch,
+                                                                      planner_executor):
     """Both ways of spinning a lockstep fleet: every node on one executor, and each vehicle's
     nodes in a process of their own (the recorder and the fleet's clock in this one)."""
     from rosutil import domain_id
@@ -252,9 +253,17 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
         ticks = [int(d["ticks"]) for _, d in diagnostics(data, "mpc_node", ns) if "solve_time_ms" in d]
         assert ticks == list(range(1, len(ticks) + 1)) and len(ticks) == len(data.get(f"/{ns}/cmd_vel_legacy"))
 
-    # stl-analyze of the fleet bag: per vehicle, plus the minimum distance
+    # stl-analyze of the fleet bag: per vehicle, plus the minimum distance; the messages read
+    # once for both vehicles (besides the fleet's run_info, which says it is a fleet's bag)
+    from stl_planner import analyze as analyze_module, fleet_analysis
+    reads = []
+    for module in (analyze_module, fleet_analysis):
+        monkeypatch.setattr(module, "read_bag", lambda path, topics=None, *rest, real=module.read_bag:
+                            reads.append(set(topics or ())) or real(path, topics, *rest))
     capsys.readouterr()
     assert analyze_main([str(bag), "--out", str(tmp_path / "analysis")]) == 0
+    messages = [topics for topics in reads if topics != {FLEET_INFO_TOPIC}]
+    assert len(messages) == 1 and {"/cf1/pose", "/cf2/pose"} <= messages[0], reads
     out = capsys.readouterr().out
     assert "cf1: swap_east: satisfied" in out and "cf2: swap_west: satisfied" in out
     assert f"separation: min {d:.3f} m between cf1 and cf2" in out
