@@ -72,6 +72,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -471,12 +472,8 @@ def _wait_for_vehicles(executor, nodes, children: dict, stop):
             child.check()
         if any(child.ready is None for child in children.values()):
             continue
-        remote_pubs, remote_subs = {}, {}
-        for child in children.values():
-            for topic, n in child.ready["publishers"].items():
-                remote_pubs[topic] = remote_pubs.get(topic, 0) + n
-            for topic, n in child.ready["subscriptions"].items():
-                remote_subs[topic] = remote_subs.get(topic, 0) + n
+        remote_pubs = sum((Counter(child.ready["publishers"]) for child in children.values()), Counter())
+        remote_subs = sum((Counter(child.ready["subscriptions"]) for child in children.values()), Counter())
         if not unmatched_topics(nodes, remote_pubs, remote_subs):
             return
     raise RuntimeError(f"the vehicle processes were not ready after {PROCESS_START_TIMEOUT_S:g} s")
