@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .analysis import BagData, flight_metrics, metric_topics, pose_table, read_bag
+from .analysis import BagData, BagError, flight_metrics, metric_topics, pose_table, read_bag
 from .separation import DEFAULT_SEPARATION_M
 
 FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
@@ -146,11 +146,15 @@ def bag_topics(path) -> set:
 def recorded_fleet(path) -> dict | None:
     """The fleet recorded in a bag ({"name", "namespaces", "separation_m"}), or None for a bag of
     one vehicle: a bag stl-mission --fleet wrote (its FLEET_INFO_TOPIC), or one with the
-    mission_active topic of several namespaces (e.g. ros2 bag record of fleet.launch.py;
-    separation_m is then planner_node's default)."""
+    mission_active topic of several namespaces (e.g. ros2 bag record of fleet.launch.py, or a
+    fleet's bag cut short before its FLEET_INFO_TOPIC, written at the end; separation_m is then
+    planner_node's default)."""
     topics = bag_topics(path)
     if FLEET_INFO_TOPIC in topics:
-        info = read_bag(path, {FLEET_INFO_TOPIC}).get(FLEET_INFO_TOPIC)
+        try:
+            info = read_bag(path, {FLEET_INFO_TOPIC}).get(FLEET_INFO_TOPIC)
+        except BagError:     # cut short before it (it is written at the end): the topics say who flew
+            info = None
         if info:
             return json.loads(info[-1][1].data)
     namespaces = sorted(t.split("/")[1] for t in topics
