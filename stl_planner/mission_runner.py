@@ -602,7 +602,7 @@ def print_summary(r: dict, out=None):
     rtf = r["real_time_factor"]
     wall = r["wall_time_s"]
     print(f"  {r['flight_time_s']:.1f} s flown in {'-' if wall is None else format(wall, '.1f')} s wall "
-          f"({'-' if rtf is None else format(rtf, '.1f')}x, {r['time_mode']}, planner executor "
+          f"({'-' if rtf is None else format(rtf, '.1f')}x, {r['time_mode'] or '-'}, planner executor "
           f"{r.get('planner_executor') or '-'}{', events executor' if r.get('executor') == 'events' else ''})"
           + (f"; bag {r['bag']}" if r.get("bag") else ""), file=out)
     for m in r.get("missions", [])[:-1]:

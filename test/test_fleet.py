@@ -508,3 +508,49 @@ def test_fleet_clock_refuses_bad_namespaces():
         for bad in ("cf1,cf1", "", "cf1,2x"):
             with pytest.raises(ParameterError, match="parameter namespaces"):
                 FleetClock(context=ctx, parameter_overrides=[Parameter("namespaces", value=bad)])
+
+
+def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
+    """A fleet's bag whose end is lost (the recorder killed: its run_info, written last, and the
+    MCAP summary gone; metadata.yaml still names the topics): the vehicles are the namespaces
+    of the recorded missions, not "cannot read the bag" because the run_info is not there."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from stl_planner.analysis import jazzy_typestore
+    from stl_planner.fleet_analysis import FLEET_INFO_TOPIC, recorded_fleet
+    from stl_planner.separation import DEFAULT_SEPARATION_M
+
+    def string(text: str) -> bytes:          # a serialised std_msgs/String
+        data = text.encode() + b"\x00"
+        return b"\x00\x01\x00\x00" + len(data).to_bytes(4, "little") + data
+
+    ts, bag = jazzy_typestore(), tmp_path / "fleet"
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        missions = [w.add_connection(f"/{ns}/stl_plan/mission_active", "std_msgs/msg/String", typestore=ts)
+                    for ns in ("cf1", "cf2")]
+        info = w.add_connection(FLEET_INFO_TOPIC, "std_msgs/msg/String", typestore=ts)
+        for k in range(400):                 # ~4 MB: several chunks of rosbags' 1 MiB
+            w.write(missions[k % 2], k, string("x" * 10_000))
+        w.write(info, 400, string('{"name": "f", "namespaces": ["cf1", "cf2"], "separation_m": 0.5}'))
+    assert recorded_fleet(bag)["separation_m"] == 0.5
+    mcap = next(bag.glob("*.mcap"))
+    with open(mcap, "r+b") as handle:
+        handle.truncate(int(mcap.stat().st_size * 0.6))
+    assert recorded_fleet(bag) == {"name": "fleet", "namespaces": ["cf1", "cf2"], "separation_m": DEFAULT_SEPARATION_M}
+
+
+def test_a_summary_without_the_run_s_record_says_dash_not_none(capsys):
+    """A report from a bag without its run_info (cut short): the summary's line of wall time,
+    factor and time mode prints '-' for each, as for the factor, not 'None'."""
+    from stl_planner.mission_runner import print_summary
+
+    report = {"mission": "m", "verdict": "undecided", "satisfied": False, "robustness": None,
+              "robustness_worst": None, "robustness_best": None, "time_bound_s": 32.0, "flight_time_s": 11.0,
+              "min_obstacle_clearance": None, "planned": True, "replans": 3, "dropped_replans": 0,
+              "planner_solve_time_median_s": None, "planner_solve_time_p95_s": None,
+              "planner_solve_time_max_s": None, "mpc_solve_time_median_s": None, "mpc_solve_time_p95_s": None,
+              "mpc_solve_time_max_s": None, "rms_tracking_error_m": None, "wall_time_s": None,
+              "real_time_factor": None, "time_mode": None, "missions": []}
+    print_summary(report)
+    line = [x for x in capsys.readouterr().out.splitlines() if "flown in" in x]
+    assert line == ["  11.0 s flown in - s wall (-x, -, planner executor -)"], line
