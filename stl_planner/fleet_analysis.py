@@ -117,8 +117,9 @@ def fleet_metrics(data: BagData, namespaces, separation_m: float, name: str = "f
 
 
 def bag_topics(path) -> set:
-    """The topics of a bag, from its metadata.yaml or its MCAP summary, without reading messages
-    (empty if neither is there: a bag cut short)."""
+    """The topics of a bag, from its metadata.yaml or its MCAP summary, without reading messages;
+    if neither is there (the recorder killed before it wrote them, at its close), the topics of
+    the messages that can be read (read_bag's recovery of a cut file); empty if none can."""
     path = Path(path)
     root = path if path.is_dir() else path.parent
     meta = root / "metadata.yaml"
@@ -140,6 +141,11 @@ def bag_topics(path) -> set:
             continue
         if summary is not None:
             topics |= {c.topic for c in summary.channels.values()}
+    if not topics:
+        try:
+            topics = set(read_bag(path).messages)
+        except BagError:
+            pass
     return topics
 
 

@@ -511,9 +511,10 @@ def test_fleet_clock_refuses_bad_namespaces():
 
 
 def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
-    """A fleet's bag whose end is lost (the recorder killed: its run_info, written last, and the
-    MCAP summary gone; metadata.yaml still names the topics): the vehicles are the namespaces
-    of the recorded missions, not "cannot read the bag" because the run_info is not there."""
+    """A fleet's bag whose end is lost (its run_info, written last, and the MCAP summary gone;
+    with metadata.yaml naming the topics, and without it, as a killed recorder leaves it): the
+    vehicles are the namespaces of the recorded missions, not "cannot read the bag" because the
+    run_info is not there, nor one vehicle's bag because no file names the topics."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from stl_planner.analysis import jazzy_typestore
@@ -537,6 +538,9 @@ def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
     with open(mcap, "r+b") as handle:
         handle.truncate(int(mcap.stat().st_size * 0.6))
     assert recorded_fleet(bag) == {"name": "fleet", "namespaces": ["cf1", "cf2"], "separation_m": DEFAULT_SEPARATION_M}
+    (bag / "metadata.yaml").unlink()     # killed before its close wrote metadata.yaml: the readable messages' topics
+    assert recorded_fleet(bag)["namespaces"] == ["cf1", "cf2"]
+    assert recorded_fleet(mcap)["namespaces"] == ["cf1", "cf2"]
 
 
 def test_a_summary_without_the_run_s_record_says_dash_not_none(capsys):
