@@ -57,7 +57,8 @@ The fleet report keeps the single-vehicle fields for the whole run (`satisfied` 
 vehicle's mission is satisfied and no two vehicles came closer than separation_m; `verdict` the
 worst vehicle's, violated as well if the separation was; robustness and clearances the smallest;
 solve-time, tick and tracking figures the worst vehicle's; replans summed) and adds `vehicles`
-(each vehicle's report, with its `namespace`), `separation_m`, `min_separation_m` (from the
+(each vehicle's report, with its `namespace`), `separation_m` with `separation_source`
+(fleet_analysis.recorded_separation), `min_separation_m` (from the
 recorded poses, every pair at the same moments) with `min_separation_pair`/`_time_s`, and
 `separation_ok`.
 """

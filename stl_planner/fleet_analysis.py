@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .analysis import BagData, BagError, flight_metrics, metric_topics, pose_table, read_bag
+from .analysis import BagData, BagError, diagnostics, flight_metrics, metric_topics, pose_table, read_bag
 from .separation import DEFAULT_SEPARATION_M
 
 FLEET_INFO_TOPIC = "/stl_fleet/run_info"      # std_msgs/String JSON: namespaces, separation_m
@@ -70,7 +70,20 @@ def _worst(values, pick=min):
     return pick(values) if values else None
 
 
-def combine(vehicles: list, name: str, separation_m: float, min_sep) -> dict:
+def recorded_separation(data: BagData, namespaces) -> tuple[float, str]:
+    """(the separation a fleet flew with, where it comes from) for a bag without the fleet's
+    run_info (ros2 bag record of fleet.launch.py, or a bag cut short): the largest separation_m
+    its planners report in their diagnostics, else planner_node's default, said as such."""
+    reported = [next((float(d["separation_m"]) for _, d in reversed(diagnostics(data, "planner_node", ns))
+                      if "separation_m" in d), None) for ns in namespaces]
+    reported = [r for r in reported if r is not None]
+    if reported:
+        return max(reported), "planner diagnostics"
+    return DEFAULT_SEPARATION_M, "planner_node default (not recorded)"
+
+
+def combine(vehicles: list, name: str, separation_m: float, min_sep,
+            separation_source: str = "run_info") -> dict:
     """The fleet report from the vehicles' reports (see the module docstring)."""
     d_min, pair, when = min_sep
     separation_ok = None if d_min is None else bool(d_min >= separation_m)
@@ -102,7 +115,8 @@ def combine(vehicles: list, name: str, separation_m: float, min_sep) -> dict:
     notes = [f"{v['namespace']}: {v['note']}" for v in vehicles if v.get("note")]
     if notes:
         report["note"] = "; ".join(notes)
-    report.update({"separation_m": float(separation_m), "min_separation_m": d_min,
+    report.update({"separation_m": float(separation_m), "separation_source": separation_source,
+                   "min_separation_m": d_min,
                    "min_separation_pair": list(pair) if pair else None, "min_separation_time_s": when,
                    "separation_ok": separation_ok, "vehicles": vehicles})
     return report
@@ -154,7 +168,7 @@ def recorded_fleet(path) -> dict | None:
     one vehicle: a bag stl-mission --fleet wrote (its FLEET_INFO_TOPIC), or one with the
     mission_active topic of several namespaces (e.g. ros2 bag record of fleet.launch.py, or a
     fleet's bag cut short before its FLEET_INFO_TOPIC, written at the end; separation_m is then
-    planner_node's default)."""
+    None: the analysis takes it from the planners' diagnostics, recorded_separation)."""
     topics = bag_topics(path)
     if FLEET_INFO_TOPIC in topics:
         try:
@@ -168,7 +182,7 @@ def recorded_fleet(path) -> dict | None:
     if len(namespaces) < 2:
         return None
     root = Path(path) if Path(path).is_dir() else Path(path).parent
-    return {"name": root.name, "namespaces": namespaces, "separation_m": DEFAULT_SEPARATION_M}
+    return {"name": root.name, "namespaces": namespaces, "separation_m": None}    # (recorded_separation)
 
 
 def print_fleet_summary(r: dict, out=None):
@@ -179,15 +193,22 @@ def print_fleet_summary(r: dict, out=None):
     print_summary({**r, "missions": []}, out)
     d = r["min_separation_m"]
     if d is None:
-        print(f"  separation: - (fewer than two vehicles recorded), required {r['separation_m']:g} m", file=out)
+        print(f"  separation: - (fewer than two vehicles recorded), required {r['separation_m']:g} m{_source(r)}",
+              file=out)
     else:
         print(f"  separation: min {d:.3f} m between {' and '.join(r['min_separation_pair'])} at "
-              f"{r['min_separation_time_s']:.2f} s (required {r['separation_m']:g} m: "
+              f"{r['min_separation_time_s']:.2f} s (required {r['separation_m']:g} m{_source(r)}: "
               f"{'ok' if r['separation_ok'] else 'VIOLATED'})", file=out)
     for v in r["vehicles"]:
         print(f"  {v['namespace']}: {verdict_line(v)}; {v['replans']} replans, min obstacle clearance "
               f"{'-' if v['min_obstacle_clearance'] is None else format(v['min_obstacle_clearance'], '.3f') + ' m'}",
               file=out)
+
+
+def _source(r: dict) -> str:
+    """Where a report's required separation came from, unless the run's own record."""
+    source = r.get("separation_source", "run_info")
+    return "" if source == "run_info" else f", {source}"
 
 
 def analyze_fleet(bag, out=None, fleet: dict | None = None, stream=None) -> dict:
@@ -202,7 +223,11 @@ def analyze_fleet(bag, out=None, fleet: dict | None = None, stream=None) -> dict
     out = Path(out) if out else (Path(bag) if Path(bag).is_dir() else Path(bag).parent) / "analysis"
     data = read_for_analysis(bag, namespaces)
     vehicles = [{"namespace": ns, **analyze(bag, None, out / ns, name=ns, data=data)} for ns in namespaces]
-    metrics = combine(vehicles, fleet.get("name", "fleet"), fleet["separation_m"], min_separation(data, namespaces))
+    if fleet.get("separation_m") is not None:
+        separation_m, source = fleet["separation_m"], "run_info"
+    else:
+        separation_m, source = recorded_separation(data, namespaces)
+    metrics = combine(vehicles, fleet.get("name", "fleet"), separation_m, min_separation(data, namespaces), source)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     print_fleet_summary(metrics, stream)

@@ -527,6 +527,8 @@ class PlannerNode(NodeWithoutPublisherEvents):
                   ("last_odometry_rejection", self.odometry_rejections.last),
                   ("peer_plans_rejected", self.peer_rejections.count),
                   ("internal_errors", self.guard.count)]
+        if self.peers:     # what a fleet's bag is judged against when no run_info says (fleet_analysis)
+            values.append(("separation_m", self.p["separation_m"]))
         if result is not None and result.complete:
             values.append(("complete", True))
         elif result is not None:

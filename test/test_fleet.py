@@ -271,6 +271,11 @@ def test_two_vehicles_in_lockstep_swap_places_keeping_the_separation(tmp_path, c
     import json
     analysed = json.loads((tmp_path / "analysis" / "metrics.json").read_text())
     assert analysed == {k: v for k, v in result.items() if k not in ("bag", "interrupted")}
+    assert analysed["separation_source"] == "run_info"
+    # without the run_info (ros2 bag record of fleet.launch.py): the separation the planners flew with
+    from stl_planner.fleet_analysis import analyze_fleet
+    launched = analyze_fleet(bag, tmp_path / "launched", {"namespaces": fleet.namespaces, "separation_m": None})
+    assert (launched["separation_m"], launched["separation_source"]) == (0.3, "planner diagnostics")
 
 
 def _vehicle_processes(monkeypatch) -> list:
@@ -519,7 +524,6 @@ def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
 
     from stl_planner.analysis import jazzy_typestore
     from stl_planner.fleet_analysis import FLEET_INFO_TOPIC, recorded_fleet
-    from stl_planner.separation import DEFAULT_SEPARATION_M
 
     def string(text: str) -> bytes:          # a serialised std_msgs/String
         data = text.encode() + b"\x00"
@@ -537,10 +541,47 @@ def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
     mcap = next(bag.glob("*.mcap"))
     with open(mcap, "r+b") as handle:
         handle.truncate(int(mcap.stat().st_size * 0.6))
-    assert recorded_fleet(bag) == {"name": "fleet", "namespaces": ["cf1", "cf2"], "separation_m": DEFAULT_SEPARATION_M}
+    # (the separation then comes from the planners' diagnostics: recorded_separation)
+    assert recorded_fleet(bag) == {"name": "fleet", "namespaces": ["cf1", "cf2"], "separation_m": None}
     (bag / "metadata.yaml").unlink()     # killed before its close wrote metadata.yaml: the readable messages' topics
     assert recorded_fleet(bag)["namespaces"] == ["cf1", "cf2"]
     assert recorded_fleet(mcap)["namespaces"] == ["cf1", "cf2"]
+
+
+def test_a_fleet_bag_without_run_info_is_judged_against_the_separation_its_planners_flew_with(tmp_path):
+    """ros2 bag record of fleet.launch.py with separation_m 0.5 (or a cut bag) has no fleet
+    run_info: its required separation is the largest one the planners report, not planner_node's
+    default 0.3 m, under which a 0.4 m pass would have been "ok"; a bag that records none says so."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from stl_planner.analysis import jazzy_typestore, read_bag
+    from stl_planner.fleet_analysis import recorded_separation
+    from stl_planner.separation import DEFAULT_SEPARATION_M
+
+    ts = jazzy_typestore()
+    Array, Status, KeyValue = (ts.types[f"diagnostic_msgs/msg/{n}"] for n in ("DiagnosticArray", "DiagnosticStatus",
+                                                                             "KeyValue"))
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+
+    def array(sec: int, ns: str, values: dict) -> bytes:
+        status = Status(level=0, name=f"{ns}/planner_node", message="", hardware_id=ns,
+                        values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        return ts.serialize_cdr(Array(header=Header(stamp=Time(sec=sec, nanosec=0), frame_id=""), status=[status]),
+                                "diagnostic_msgs/msg/DiagnosticArray")
+
+    def bag_of(statuses, name):
+        bag = tmp_path / name
+        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+            diag = w.add_connection("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", typestore=ts)
+            for k, (ns, values) in enumerate(statuses):
+                w.write(diag, k, array(k, ns, values))
+        return read_bag(bag, {"/diagnostics"})
+
+    flown = bag_of([("cf1", {"replans": "1", "separation_m": "0.5"}), ("cf2", {"separation_m": "0.4"}),
+                    ("cf1", {"replans": "2", "separation_m": "0.5"})], "launched")
+    assert recorded_separation(flown, ["cf1", "cf2"]) == (0.5, "planner diagnostics")
+    older = bag_of([("cf1", {"replans": "1"}), ("cf2", {"replans": "1"})], "older")
+    assert recorded_separation(older, ["cf1", "cf2"]) == (DEFAULT_SEPARATION_M, "planner_node default (not recorded)")
 
 
 def test_a_summary_without_the_run_s_record_says_dash_not_none(capsys):
