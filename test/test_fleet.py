@@ -141,6 +141,24 @@ def test_shipped_fleet_and_spread_copies():
     assert three.namespaces == ["cf1", "cf2", "cf3"] and fleet_argument("3", "many_target_2d").namespaces == three.namespaces
 
 
+def test_the_hover_fleet_has_nothing_to_plan_once_it_is_in_the_air():
+    """three_hover.yaml measures the loop's floor (README, "The fleet's bound"): every vehicle
+    starts inside a region of its mission deeper than the replanner's settle depth, so the
+    mission is settled at once, whatever the vehicle does next."""
+    from stl_planner.robustness import robustness_bounds
+
+    fleet = load_fleet(CONFIG / "fleets" / "three_hover.yaml")
+    assert fleet.namespaces == ["cf1", "cf2", "cf3"]
+    for v in fleet.vehicles:
+        m = v.mission
+
+        def hold(times, start=m.start):
+            return np.tile(start, (len(times), 1))
+
+        worst, _ = robustness_bounds(m.formula, hold, m.regions, t_now=0.0)
+        assert worst >= 0.1, (v.namespace, worst)
+
+
 def test_a_negative_vehicle_count_is_a_count_not_a_file_name():
     """`stl-mission many_target_2d --fleet -2` said "a fleet file names every vehicle's mission;
     give no MISSION": -2 was taken for a file name."""
