@@ -35,7 +35,8 @@ repeat), all recorded to one bag. Where they spin (`--planner-executor`):
   simulator's clock (in lockstep never more than the round in progress ahead of /clock), and
   the recorder logs its topics at that time. A peer's plan reaches a planner over DDS from
   another process, a round sooner or later by how the processes were scheduled, so two runs
-  can differ in a replan or two (each judged by the same exact monitor).
+  differ in their replans and what they fly (README, "Fleets"), each judged by the same exact
+  monitor.
 Threads are not offered for fleets.
 
 One /clock (FleetClock): every sim_node publishes its clock on /<ns>/sim_clock instead (a
