@@ -3,6 +3,7 @@
 Subscribes  /<name>/cmd_vel_legacy  geometry_msgs/Twist   linear.y roll [deg], linear.x pitch [deg]
                                                           (+ accelerates toward +x), angular.z yaw
                                                           rate [deg/s], linear.z thrust [PWM 0..60000]
+            /<name>/controller/cmd_vel_legacy  the same, before a fleet's barrier (lockstep_barrier)
 Publishes   /<name>/pose            geometry_msgs/PoseStamped   frame `world`
             /<name>/odom            nav_msgs/Odometry     pose in `world`; twist in the body frame
                                                           (child_frame_id = <name>), as REP-105 says
@@ -15,7 +16,8 @@ Time modes (parameter `lockstep`):
 * lockstep: after each received command the simulator advances one `control_period_s` and
   publishes /clock, pose and odometry once; with no command for `lockstep_timeout_s` of wall
   time it advances anyway (the firmware watchdog then acts), so runs are deterministic and as
-  fast as the nodes compute.
+  fast as the nodes compute. Behind a fleet's barrier (`lockstep_barrier`) it does not while the
+  controller's own command for the step is on its way: another vehicle is still computing.
 With `wait_for_first_command`, time stands still until the first setpoint, so a vehicle that
 starts hovering does not fall while the other nodes come up.
 """
@@ -63,6 +65,10 @@ PARAMETERS = {
                                "every 50 ms at most)", positive=True),
     "wait_for_first_command": Spec(True, "time stands still until the first setpoint (once one came, "
                                    "setting it changes nothing)"),
+    "lockstep_barrier": Spec(False, "lockstep: the commands on cmd_vel_legacy come through a fleet's barrier "
+                             "(fleet_clock), the controller's own on controller/cmd_vel_legacy; a step the "
+                             "controller has commanded does not time out while the barrier holds it",
+                             read_only="the subscriptions are made at start-up"),
     "position_noise": Spec(_SIM.position_noise, "std [m]", low=0.0, read_only=_SEEDED),
     "velocity_noise": Spec(_SIM.velocity_noise, "std [m/s]", low=0.0, read_only=_SEEDED),
     "seed": Spec(_SIM.seed, "seed of the noise and of every disturbance (the same seed repeats a run "
@@ -133,6 +139,13 @@ class SimNode(NodeWithoutPublisherEvents):
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Twist, f"{prefix}cmd_vel_legacy", self.on_command, qos)
+        # behind a fleet's barrier a step waits for the slowest vehicle's command, not for this
+        # controller's: only a controller that has not answered the last step times out
+        # (otherwise every replan longer than the timeout let the other vehicles run ahead)
+        self.commanded = False     # the controller answered the last step; the barrier holds it
+        if self.lockstep and val["lockstep_barrier"]:
+            self.create_subscription(Twist, f"{prefix}controller/cmd_vel_legacy", self.on_controller_command,
+                                     qos, raw=True)
         # the state's messages, made once and refilled for every publication (a lockstep step
         # publishes all three; publish() copies them out)
         self._clock_msg, self._pose_msg, self._odom_msg = Clock(), PoseStamped(), Odometry()
@@ -203,13 +216,19 @@ class SimNode(NodeWithoutPublisherEvents):
                     f"of range (roll {msg.linear.y}, pitch {msg.linear.x}, yaw rate {msg.angular.z}, "
                     f"thrust {msg.linear.z})")
             if self.lockstep:
+                self.commanded = False    # refused: the step waits for the timeout, as with no command
                 return
         self.commands += ok
         if self.lockstep:
             self.step_lockstep()
 
+    def on_controller_command(self, _raw: bytes):
+        """The controller's command on its way through the barrier (lockstep_barrier)."""
+        self.commanded = self.started
+
     # ------------------------------------------------------------------ time
     def step_lockstep(self):
+        self.commanded = False
         self.sim.advance(self.period)
         self.last_step_wall = self.wall_clock()
         self.publish_state()
@@ -223,7 +242,7 @@ class SimNode(NodeWithoutPublisherEvents):
             # run depend on how long a replan took. The timeout counts from here.
             self.last_step_wall = now
         self.last_timeout_check = now
-        if now - self.last_step_wall < self.timeout:
+        if now - self.last_step_wall < self.timeout or self.commanded:
             return
         if self.commands == 0 and self.wait_first:
             self.last_step_wall = now

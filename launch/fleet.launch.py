@@ -13,7 +13,9 @@ each one's is remapped to /<ns>/sim_clock, and fleet_clock (python -m stl_planne
 publishes /clock as the earliest of them; it also lets the MPCs' commands through to the
 simulators (/<ns>/fleet/cmd_vel_legacy) only once every vehicle has sent its own: in lockstep
 every round, so all of them advance together; in real time the first round, so the simulators'
-clocks start together however far apart the nodes came up. lockstep and use_sim_time as in
+clocks start together however far apart the nodes came up. In lockstep each sim_node also hears
+its MPC's own commands (sim_node's lockstep_barrier), so that it does not advance on its
+timeout while the barrier waits for another vehicle. lockstep and use_sim_time as in
 mission.launch.py.
 """
 import os
@@ -37,7 +39,7 @@ def file_parameters(path: str) -> dict:
 
 
 def fleet_nodes(context):
-    from stl_planner.fleet import GATED_COMMAND, SIM_CLOCK, load_fleet
+    from stl_planner.fleet import CONTROLLER_COMMAND, GATED_COMMAND, SIM_CLOCK, load_fleet
     from stl_planner.mission_runner import world_start
     from stl_planner.planner_node import PARAMETERS as PLANNER
 
@@ -53,11 +55,12 @@ def fleet_nodes(context):
     actions = []
     for v in fleet.vehicles:
         ns = v.namespace
-        remaps = [("/clock", f"/{ns}/{SIM_CLOCK}"), (f"/{ns}/cmd_vel_legacy", f"/{ns}/{GATED_COMMAND}")]
+        remaps = [("/clock", f"/{ns}/{SIM_CLOCK}"), (f"/{ns}/cmd_vel_legacy", f"/{ns}/{GATED_COMMAND}"),
+                  (f"/{ns}/{CONTROLLER_COMMAND}", f"/{ns}/cmd_vel_legacy")]
         mission = str(v.mission_path)
         peers = ",".join(p for p in fleet.namespaces if p != ns)
         for executable, overrides, remappings in (
-                ("sim_node", {"lockstep": lockstep,
+                ("sim_node", {"lockstep": lockstep, "lockstep_barrier": lockstep,
                               "initial_position": world_start(v.mission.start, altitude)}, remaps),
                 ("mpc_node", {"use_sim_time": use_sim_time, "run_on_odometry": lockstep, "mission": mission}, []),
                 ("planner_node", {"use_sim_time": use_sim_time, "mission": mission, "peers": peers,

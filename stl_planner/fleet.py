@@ -107,6 +107,7 @@ FLEET_PLANNER_EXECUTORS = ("auto", "shared", "process", "vehicle")
 VEHICLE_IN_REAL_TIME = ("planner executor vehicle is for lockstep: in real time a vehicle's replans would hold up its "
                         "own MPC (ticks up to 1.9 s apart in a run of the shipped fleet); real time takes process")
 SIM_CLOCK = "sim_clock"                       # /<ns>/sim_clock: a fleet sim_node's own clock
+CONTROLLER_COMMAND = "controller/cmd_vel_legacy"   # sim_node's name for its MPC's own commands (lockstep_barrier)
 GATED_COMMAND = "fleet/cmd_vel_legacy"        # /<ns>/fleet/cmd_vel_legacy: lockstep commands let through
 
 
@@ -388,7 +389,8 @@ def vehicle_parameters(fleet: Fleet, k: int, lockstep: bool, realtime_factor: fl
     if lockstep:    # a round waits for every planner's replan
         seeded.setdefault("lockstep_timeout_s", SIM_PARAMETERS["lockstep_timeout_s"].default * len(namespaces))
     sim = sim_overrides(lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded)
-    return {"sim": {p.name: p.value for p in sim},
+    barrier = {"lockstep_barrier": True} if lockstep else {}     # (sim_node: the timeout behind FleetClock)
+    return {"sim": {**{p.name: p.value for p in sim}, **barrier},
             "mpc": {p.name: p.value for p in mpc_overrides(lockstep, v.mission_path)},
             "planner": {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
                         "peers": ",".join(p for p in namespaces if p != v.namespace),
@@ -413,7 +415,9 @@ def vehicle_nodes(ctx, ns: str, values: dict, with_planner: bool = True, own_clo
 
     scope = ["--ros-args", "-r", f"__ns:=/{ns}"]
     remaps = ["-r", f"/clock:=/{ns}/{SIM_CLOCK}", "-r", f"/{ns}/cmd_vel_legacy:=/{ns}/{GATED_COMMAND}"]
-    nodes = [SimNode(context=ctx, cli_args=scope + remaps, parameter_overrides=overrides("sim"))]
+    # (the controller's own commands, before FleetClock: sim_node's lockstep_barrier)
+    controller = ["-r", f"/{ns}/{CONTROLLER_COMMAND}:=/{ns}/cmd_vel_legacy"]
+    nodes = [SimNode(context=ctx, cli_args=scope + remaps + controller, parameter_overrides=overrides("sim"))]
     clocked = scope + (remaps[:2] if own_clock else [])
     nodes.append(MPCNode(context=ctx, cli_args=clocked, parameter_overrides=overrides("mpc")))
     if with_planner:

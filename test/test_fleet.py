@@ -425,6 +425,29 @@ def test_a_planner_watch_takes_the_start_of_the_mission_announced_last():
 
 
 @pytest.mark.timeout(60)
+def test_a_lockstep_fleet_simulator_hears_its_own_mpc_before_the_barrier(tmp_path):
+    """sim_node's lockstep_barrier in a fleet (either executor): its commands from FleetClock, and
+    its MPC's own, before the barrier, so that it does not run ahead on its timeout while another
+    vehicle computes (test_sim_node's barrier test)."""
+    from rosutil import ros_context
+    from stl_planner.fleet import vehicle_nodes, vehicle_parameters
+
+    fleet = load_fleet(write_swap(tmp_path))
+    for lockstep in (True, False):
+        values = vehicle_parameters(fleet, 0, lockstep, 1.0, "catmull_rom", 0, 0.5)
+        with ros_context() as ctx:
+            sim, mpc = vehicle_nodes(ctx, "cf1", values, with_planner=False)
+            try:
+                heard = {s.topic_name for s in sim.subscriptions}
+                assert "/cf1/fleet/cmd_vel_legacy" in heard
+                assert ("/cf1/cmd_vel_legacy" in heard) == lockstep
+                assert mpc.cmd_pub.topic_name == "/cf1/cmd_vel_legacy"
+            finally:
+                sim.destroy_node()
+                mpc.destroy_node()
+
+
+@pytest.mark.timeout(60)
 def test_fleet_vehicles_make_their_first_plans_in_turn_by_name():
     """A vehicle's first plan waits for a plan of every peer whose name sorts before its own
     (peer_wait_s), so that it knows theirs; the first in that order does not wait. Made at the

@@ -124,3 +124,46 @@ def test_a_lockstep_timeout_after_a_busy_executor_waits_for_the_held_up_command(
         assert sim.sim.time == pytest.approx(t0 + sim.period)
         assert 0.5 - 1e-6 <= wall[0] - restarted <= 0.55 + 1e-6
         sim.destroy_node()
+
+
+@pytest.mark.timeout(60)
+def test_behind_a_fleet_barrier_a_commanded_step_waits_for_the_barrier_not_the_timeout():
+    """A fleet's vehicles in processes of their own: while one vehicle's planner replanned for
+    longer than lockstep_timeout_s, the others' simulators, their own commands held at
+    fleet_clock's barrier, advanced on their timeouts without them (40-100 such steps per
+    vehicle in one run of a random sequenced mission flown x3; their clocks 1.1 s apart, peer
+    plans refused as "in the future", the separation broken). With lockstep_barrier a step
+    whose command the controller has sent waits for the barrier; a silent controller still
+    times out, and so does one whose command was refused."""
+    with Spinner() as ros:
+        sim = SimNode(context=ros.context, cli_args=["--ros-args", "-r", "__ns:=/cf1"], parameter_overrides=[
+            Parameter("lockstep", value=True), Parameter("lockstep_timeout_s", value=0.5),
+            Parameter("lockstep_barrier", value=True), Parameter("wait_for_first_command", value=False)])
+        assert "/cf1/controller/cmd_vel_legacy" in {s.topic_name for s in sim.subscriptions}
+        sim.start()
+        wall = [100.0]
+        sim.wall_clock = lambda: wall[0]
+        sim.last_step_wall = sim.last_timeout_check = wall[0]
+
+        def idle(seconds):             # the timer on time, every 50 ms
+            for _ in range(round(seconds / 0.05)):
+                wall[0] += 0.05
+                sim.on_lockstep_timeout()
+
+        t0 = sim.sim.time
+        sim.on_controller_command(b"")        # the MPC answered; the barrier waits for a peer
+        idle(2.0)
+        assert sim.sim.time == t0
+        hover = Twist()
+        hover.linear.z = float(hover_pwm())
+        sim.on_command(hover)                  # the barrier lets the round through
+        assert sim.sim.time == pytest.approx(t0 + sim.period)
+        idle(0.6)                              # and now the controller is silent: a dead MPC
+        assert sim.sim.time == pytest.approx(t0 + 2 * sim.period)
+        sim.on_controller_command(b"")
+        bad = Twist()
+        bad.linear.z = -1.0                    # refused by the firmware: as if none came
+        sim.on_command(bad)
+        idle(0.6)
+        assert sim.sim.time == pytest.approx(t0 + 3 * sim.period)
+        sim.destroy_node()
