@@ -242,12 +242,16 @@ class SimNode(NodeWithoutPublisherEvents):
             # run depend on how long a replan took. The timeout counts from here.
             self.last_step_wall = now
         self.last_timeout_check = now
-        if now - self.last_step_wall < self.timeout or self.commanded:
+        if now - self.last_step_wall < self.timeout:
             return
         if self.commands == 0 and self.wait_first:
+            # nobody is flying yet: say where we are, keep time still (also behind a barrier: a
+            # first command may have gone out before fleet_clock heard the controller)
             self.last_step_wall = now
-            self.publish_state()      # nobody is flying yet: say where we are, keep time still
+            self.publish_state()
             return
+        if self.commanded:
+            return                    # the barrier holds the controller's answer (lockstep_barrier)
         self.step_lockstep()
 
     def on_realtime_tick(self):

@@ -446,6 +446,40 @@ def test_ros2_launch_brings_up_the_mission_and_stops_cleanly_on_sigint(ws, obser
         launch.kill()
 
 
+@pytest.mark.timeout(SETUP_S + 240)
+def test_ros2_launch_of_a_fleet_flies_every_vehicle_through_the_barrier_and_stops_cleanly(ws, observer, tmp_path):
+    """fleet.launch.py of two vehicles in lockstep: each vehicle's nodes in its namespace, the
+    simulators behind fleet_clock's barrier (lockstep_barrier: they hear their MPC's own
+    commands too), a plan and commands of cf1 through the barrier, and Ctrl-C ends all of it."""
+    d = domain(4)
+    watch = observer(d)
+    missions = {"east": "[-1.0, 0.0]", "west": "[1.0, 0.0]"}
+    for name, start in missions.items():
+        (tmp_path / f"{name}.yaml").write_text(
+            f"name: swap_{name}\nhorizon: 12\nstart: {start}\nworkspace: {{min: [-1.5, -1.5], max: [1.5, 1.5]}}\n"
+            "limits: {velocity: 0.5, acceleration: 0.25}\n"
+            "regions:\n  W: {min: [-1.3, -0.3], max: [-0.7, 0.3]}\n  E: {min: [0.7, -0.3], max: [1.3, 0.3]}\n"
+            f"spec: \"F[0,10] {'E' if name == 'east' else 'W'}\"\n")
+    fleet = tmp_path / "swap.yaml"
+    fleet.write_text("vehicles:\n  - {namespace: cf1, mission: east.yaml}\n  - {namespace: cf2, mission: west.yaml}\n")
+    launch = Group(ws, "ros2 launch fleet", ["launch", "stl_planner", "fleet.launch.py", f"fleet:={fleet}"], d,
+                   tty=True)
+    try:
+        names = {f"/{ns}/{n}" for ns in ("cf1", "cf2") for n in NODES} | {"/fleet_clock"}
+        ws.poll(["node", "list", "--no-daemon", "--spin-time", "2"], lambda out: names <= set(out.split()),
+                d, 120, " ".join(sorted(names)))
+        for ns in ("cf1", "cf2"):
+            assert _param(ws, f"/{ns}/sim_node", "lockstep_barrier", d) == "Boolean value is: True"
+            assert _param(ws, f"/{ns}/planner_node", "peers", d) == f"String value is: {'cf2' if ns == 'cf1' else 'cf1'}"
+        out = _fly_then_interrupt(launch, watch)
+        for ns in ("cf1", "cf2"):
+            for node in NODES:
+                assert re.search(rf"\[{node}-\d+\]: process has finished cleanly", out) or \
+                    re.search(rf"\[{ns}\.{node}\S*\]: process has finished cleanly", out), out[-6000:]
+    finally:
+        launch.kill()
+
+
 @pytest.mark.timeout(SETUP_S + 150)
 def test_ros2_launch_in_real_time_keeps_the_nodes_on_the_simulators_clock(ws, observer):
     """lockstep:=false set use_sim_time to false (its default was the value of lockstep): the

@@ -167,3 +167,27 @@ def test_behind_a_fleet_barrier_a_commanded_step_waits_for_the_barrier_not_the_t
         idle(0.6)
         assert sim.sim.time == pytest.approx(t0 + 3 * sim.period)
         sim.destroy_node()
+
+
+@pytest.mark.timeout(60)
+def test_behind_a_barrier_the_state_is_said_again_until_the_first_command_comes_through():
+    """Before the first round, a command may go out before fleet_clock hears the controller (a
+    launch file brings the nodes up in any order) and never come through: the simulator keeps
+    saying where it is on its timeout, time still, so that the controller answers again
+    (fleet.launch.py in lockstep stalled with no odometry for minutes without this)."""
+    with Spinner() as ros:
+        sim = SimNode(context=ros.context, parameter_overrides=[
+            Parameter("lockstep", value=True), Parameter("lockstep_timeout_s", value=0.5),
+            Parameter("lockstep_barrier", value=True)])
+        sim.start()
+        said = []
+        sim.publish_state = lambda: said.append(sim.sim.time)
+        wall = [100.0]
+        sim.wall_clock = lambda: wall[0]
+        sim.last_step_wall = sim.last_timeout_check = wall[0]
+        sim.on_controller_command(b"")        # an answer fleet_clock may never have heard
+        for _ in range(round(1.2 / 0.05)):
+            wall[0] += 0.05
+            sim.on_lockstep_timeout()
+        assert len(said) == 2 and said == [0.0, 0.0]
+        sim.destroy_node()
