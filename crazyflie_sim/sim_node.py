@@ -17,7 +17,8 @@ Time modes (parameter `lockstep`):
   publishes /clock, pose and odometry once; with no command for `lockstep_timeout_s` of wall
   time it advances anyway (the firmware watchdog then acts), so runs are deterministic and as
   fast as the nodes compute. Behind a fleet's barrier (`lockstep_barrier`) it does not while the
-  controller's own command for the step is on its way: another vehicle is still computing.
+  controller's own command for the step is on its way (another vehicle is still computing) and
+  a barrier publishes the commands.
 With `wait_for_first_command`, time stands still until the first setpoint, so a vehicle that
 starts hovering does not fall while the other nodes come up.
 """
@@ -138,7 +139,7 @@ class SimNode(NodeWithoutPublisherEvents):
         self.odom_pub = self.create_publisher(Odometry, f"{prefix}odom", qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Twist, f"{prefix}cmd_vel_legacy", self.on_command, qos)
+        self._commands_in = self.create_subscription(Twist, f"{prefix}cmd_vel_legacy", self.on_command, qos)
         # behind a fleet's barrier a step waits for the slowest vehicle's command, not for this
         # controller's: only a controller that has not answered the last step times out
         # (otherwise every replan longer than the timeout let the other vehicles run ahead)
@@ -250,8 +251,10 @@ class SimNode(NodeWithoutPublisherEvents):
             self.last_step_wall = now
             self.publish_state()
             return
-        if self.commanded:
-            return                    # the barrier holds the controller's answer (lockstep_barrier)
+        if self.commanded and self.count_publishers(self._commands_in.topic_name):
+            # the barrier holds the controller's answer (lockstep_barrier); with no barrier there
+            # (fleet_clock gone) nothing would ever let it through: time goes on as without one
+            return
         self.step_lockstep()
 
     def on_realtime_tick(self):

@@ -134,12 +134,16 @@ def test_behind_a_fleet_barrier_a_commanded_step_waits_for_the_barrier_not_the_t
     vehicle in one run of a random sequenced mission flown x3; their clocks 1.1 s apart, peer
     plans refused as "in the future", the separation broken). With lockstep_barrier a step
     whose command the controller has sent waits for the barrier; a silent controller still
-    times out, and so does one whose command was refused."""
+    times out, and so does one whose command was refused, or held by no barrier at all (its
+    fleet_clock gone: nothing would ever let the command through)."""
     with Spinner() as ros:
         sim = SimNode(context=ros.context, cli_args=["--ros-args", "-r", "__ns:=/cf1"], parameter_overrides=[
             Parameter("lockstep", value=True), Parameter("lockstep_timeout_s", value=0.5),
             Parameter("lockstep_barrier", value=True), Parameter("wait_for_first_command", value=False)])
         assert "/cf1/controller/cmd_vel_legacy" in {s.topic_name for s in sim.subscriptions}
+        barrier = Node("fleet_clock", context=ros.context)
+        gate = barrier.create_publisher(Twist, "/cf1/cmd_vel_legacy", 10)       # (fleet_clock's, here)
+        wait_for(lambda: sim.count_publishers("/cf1/cmd_vel_legacy") == 1, 10, "the barrier's publisher")
         sim.start()
         wall = [100.0]
         sim.wall_clock = lambda: wall[0]
@@ -166,6 +170,12 @@ def test_behind_a_fleet_barrier_a_commanded_step_waits_for_the_barrier_not_the_t
         sim.on_command(bad)
         idle(0.6)
         assert sim.sim.time == pytest.approx(t0 + 3 * sim.period)
+        barrier.destroy_publisher(gate)        # fleet_clock gone: a held answer cannot come through
+        wait_for(lambda: sim.count_publishers("/cf1/cmd_vel_legacy") == 0, 10, "the barrier gone")
+        sim.on_controller_command(b"")
+        idle(0.6)
+        assert sim.sim.time == pytest.approx(t0 + 4 * sim.period)
+        barrier.destroy_node()
         sim.destroy_node()
 
 
