@@ -390,7 +390,7 @@ def vehicle_parameters(fleet: Fleet, k: int, lockstep: bool, realtime_factor: fl
         seeded.setdefault("lockstep_timeout_s", SIM_PARAMETERS["lockstep_timeout_s"].default * len(namespaces))
     sim = sim_overrides(lockstep, realtime_factor, world_start(v.mission.start, altitude_2d), seeded)
     barrier = {"lockstep_barrier": True} if lockstep else {}     # (sim_node: the timeout behind FleetClock)
-    return {"sim": {**{p.name: p.value for p in sim}, **barrier},
+    return {"sim": {**barrier, **{p.name: p.value for p in sim}},     # (a --sim-param of the same name wins)
             "mpc": {p.name: p.value for p in mpc_overrides(lockstep, v.mission_path)},
             "planner": {**planner_parameters(v.mission_path, spline, N, altitude_2d, planner_params, lockstep),
                         "peers": ",".join(p for p in namespaces if p != v.namespace),
