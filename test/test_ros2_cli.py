@@ -472,10 +472,9 @@ def test_ros2_launch_of_a_fleet_flies_every_vehicle_through_the_barrier_and_stop
             assert _param(ws, f"/{ns}/sim_node", "lockstep_barrier", d) == "Boolean value is: True"
             assert _param(ws, f"/{ns}/planner_node", "peers", d) == f"String value is: {'cf2' if ns == 'cf1' else 'cf1'}"
         out = _fly_then_interrupt(launch, watch)
-        for ns in ("cf1", "cf2"):
-            for node in NODES:
-                assert re.search(rf"\[{node}-\d+\]: process has finished cleanly", out) or \
-                    re.search(rf"\[{ns}\.{node}\S*\]: process has finished cleanly", out), out[-6000:]
+        for process, count in [(node, 2) for node in NODES] + [("fleet_clock", 1)]:    # one per vehicle
+            finished = re.findall(rf"\[{process}-\d+\]: process has finished cleanly", out)
+            assert len(finished) == count, (process, out[-6000:])
     finally:
         launch.kill()
 
