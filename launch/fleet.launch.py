@@ -39,7 +39,7 @@ def file_parameters(path: str) -> dict:
 
 
 def fleet_nodes(context):
-    from stl_planner.fleet import CONTROLLER_COMMAND, GATED_COMMAND, SIM_CLOCK, load_fleet
+    from stl_planner.fleet import load_fleet, sim_remappings
     from stl_planner.mission_runner import world_start
     from stl_planner.planner_node import PARAMETERS as PLANNER
 
@@ -55,8 +55,7 @@ def fleet_nodes(context):
     actions = []
     for v in fleet.vehicles:
         ns = v.namespace
-        remaps = [("/clock", f"/{ns}/{SIM_CLOCK}"), (f"/{ns}/cmd_vel_legacy", f"/{ns}/{GATED_COMMAND}"),
-                  (f"/{ns}/{CONTROLLER_COMMAND}", f"/{ns}/cmd_vel_legacy")]
+        remaps = sim_remappings(ns)
         mission = str(v.mission_path)
         peers = ",".join(p for p in fleet.namespaces if p != ns)
         for executable, overrides, remappings in (

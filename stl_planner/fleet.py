@@ -397,6 +397,15 @@ def vehicle_parameters(fleet: Fleet, k: int, lockstep: bool, realtime_factor: fl
                         "separation_m": fleet.separation_m}}
 
 
+def sim_remappings(ns: str) -> list:
+    """(from, to) topic remappings of a fleet vehicle's sim_node (stl-mission and fleet.launch.py):
+    its clock on /<ns>/sim_clock, its commands from FleetClock, and its MPC's own commands, before
+    FleetClock, as controller/cmd_vel_legacy (sim_node's lockstep_barrier). The first is also an
+    MPC's and a planner's that take their time from their own simulator."""
+    return [("/clock", f"/{ns}/{SIM_CLOCK}"), (f"/{ns}/cmd_vel_legacy", f"/{ns}/{GATED_COMMAND}"),
+            (f"/{ns}/{CONTROLLER_COMMAND}", f"/{ns}/cmd_vel_legacy")]
+
+
 def vehicle_nodes(ctx, ns: str, values: dict, with_planner: bool = True, own_clock: bool = False) -> list:
     """[sim_node, mpc_node(, planner_node)] of vehicle `ns`, with `values` (vehicle_parameters):
     the simulator's clock on /<ns>/sim_clock and its commands from FleetClock (the module
@@ -413,12 +422,13 @@ def vehicle_nodes(ctx, ns: str, values: dict, with_planner: bool = True, own_clo
     def overrides(which):
         return [Parameter(k, value=val) for k, val in values[which].items()]
 
+    def rules(remappings):
+        return [arg for source, target in remappings for arg in ("-r", f"{source}:={target}")]
+
     scope = ["--ros-args", "-r", f"__ns:=/{ns}"]
-    remaps = ["-r", f"/clock:=/{ns}/{SIM_CLOCK}", "-r", f"/{ns}/cmd_vel_legacy:=/{ns}/{GATED_COMMAND}"]
-    # (the controller's own commands, before FleetClock: sim_node's lockstep_barrier)
-    controller = ["-r", f"/{ns}/{CONTROLLER_COMMAND}:=/{ns}/cmd_vel_legacy"]
-    nodes = [SimNode(context=ctx, cli_args=scope + remaps + controller, parameter_overrides=overrides("sim"))]
-    clocked = scope + (remaps[:2] if own_clock else [])
+    remaps = sim_remappings(ns)
+    nodes = [SimNode(context=ctx, cli_args=scope + rules(remaps), parameter_overrides=overrides("sim"))]
+    clocked = scope + (rules(remaps[:1]) if own_clock else [])       # (its /clock: /<ns>/sim_clock)
     nodes.append(MPCNode(context=ctx, cli_args=clocked, parameter_overrides=overrides("mpc")))
     if with_planner:
         nodes.append(PlannerNode(context=ctx, cli_args=clocked, parameter_overrides=overrides("planner")))

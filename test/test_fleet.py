@@ -142,7 +142,7 @@ def test_shipped_fleet_and_spread_copies():
 
 
 def test_the_hover_fleet_has_nothing_to_plan_once_it_is_in_the_air():
-    """three_hover.yaml measures the loop's floor (README, "The fleet's bound"): every vehicle
+    """three_hover.yaml measures the loop's floor (README, "The fleet's floor"): every vehicle
     starts inside a region of its mission deeper than the replanner's settle depth, so the
     mission is settled at once, whatever the vehicle does next."""
     from stl_planner.robustness import robustness_bounds
@@ -566,11 +566,11 @@ def test_a_fleet_bag_cut_short_before_its_run_info_is_still_a_fleet_s(tmp_path):
     from stl_planner.analysis import jazzy_typestore
     from stl_planner.fleet_analysis import FLEET_INFO_TOPIC, recorded_fleet
 
-    def string(text: str) -> bytes:          # a serialised std_msgs/String
-        data = text.encode() + b"\x00"
-        return b"\x00\x01\x00\x00" + len(data).to_bytes(4, "little") + data
-
     ts, bag = jazzy_typestore(), tmp_path / "fleet"
+
+    def string(text: str) -> bytes:          # a serialised std_msgs/String
+        return ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=text), "std_msgs/msg/String")
+
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         missions = [w.add_connection(f"/{ns}/stl_plan/mission_active", "std_msgs/msg/String", typestore=ts)
                     for ns in ("cf1", "cf2")]

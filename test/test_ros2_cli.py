@@ -451,17 +451,11 @@ def test_ros2_launch_of_a_fleet_flies_every_vehicle_through_the_barrier_and_stop
     """fleet.launch.py of two vehicles in lockstep: each vehicle's nodes in its namespace, the
     simulators behind fleet_clock's barrier (lockstep_barrier: they hear their MPC's own
     commands too), a plan and commands of cf1 through the barrier, and Ctrl-C ends all of it."""
+    from test_fleet import write_swap
+
     d = domain(4)
     watch = observer(d)
-    missions = {"east": "[-1.0, 0.0]", "west": "[1.0, 0.0]"}
-    for name, start in missions.items():
-        (tmp_path / f"{name}.yaml").write_text(
-            f"name: swap_{name}\nhorizon: 12\nstart: {start}\nworkspace: {{min: [-1.5, -1.5], max: [1.5, 1.5]}}\n"
-            "limits: {velocity: 0.5, acceleration: 0.25}\n"
-            "regions:\n  W: {min: [-1.3, -0.3], max: [-0.7, 0.3]}\n  E: {min: [0.7, -0.3], max: [1.3, 0.3]}\n"
-            f"spec: \"F[0,10] {'E' if name == 'east' else 'W'}\"\n")
-    fleet = tmp_path / "swap.yaml"
-    fleet.write_text("vehicles:\n  - {namespace: cf1, mission: east.yaml}\n  - {namespace: cf2, mission: west.yaml}\n")
+    fleet = write_swap(tmp_path)
     launch = Group(ws, "ros2 launch fleet", ["launch", "stl_planner", "fleet.launch.py", f"fleet:={fleet}"], d,
                    tty=True)
     try:
