@@ -369,9 +369,26 @@ def _parsed_mission(data: BagData, text: str, source: str) -> Mission:
     return data.cache[key]
 
 
-def diagnostics(data: BagData, node: str, name: str = DEFAULT_ROBOT_NAME) -> list[tuple[float, dict]]:
-    """(stamp, key-value dict) of one node's DiagnosticStatus entries, in order (read once per
-    bag: every metric and figure asks again)."""
+class StatusValues(dict):
+    """One recorded DiagnosticStatus's values, key -> string, that know where they were read."""
+
+    def __init__(self, values, where: str):
+        super().__init__(values)
+        self.where = where
+
+    def number(self, key: str) -> float:
+        """The value of `key` as a float ("nan" is one); BagError naming the bag, the status and
+        the key if it is not a number (a damaged bag, or another tool's status of the same name)."""
+        value = self[key]
+        try:
+            return float(value)
+        except ValueError:
+            raise BagError(f"{self.where}: {key} = {value!r} is not a number") from None
+
+
+def diagnostics(data: BagData, node: str, name: str = DEFAULT_ROBOT_NAME) -> list[tuple[float, StatusValues]]:
+    """(stamp, values) of one node's DiagnosticStatus entries, in order (read once per bag: every
+    metric and figure asks again)."""
     key = ("diagnostics", node, name)
     if key not in data.cache:
         out, status_name = [], f"{name}/{node}"
@@ -380,7 +397,9 @@ def diagnostics(data: BagData, node: str, name: str = DEFAULT_ROBOT_NAME) -> lis
         for _, msg in arrays.mentioning(status_name) if arrays else ():
             for st in msg.status:
                 if st.name == status_name:
-                    out.append((stamp_s(msg), {kv.key: kv.value for kv in st.values}))
+                    stamp = stamp_s(msg)
+                    out.append((stamp, StatusValues(((kv.key, kv.value) for kv in st.values),
+                                                    f"{data.path}: /diagnostics: {status_name} at {stamp:.3f} s")))
         data.cache[key] = out
     return list(data.cache[key])
 
@@ -408,7 +427,7 @@ def mission_segments(data: BagData, name: str = DEFAULT_ROBOT_NAME, mission: Mis
             seq = int(d["mission_seq"])
             last_seq = max(last_seq, seq)
             if d.get("mission_start_s"):
-                starts.setdefault(seq, float(d["mission_start_s"]))
+                starts.setdefault(seq, d.number("mission_start_s"))
     if actives and 0 < len(actives) <= last_seq:
         # the recorded mission_active messages are the last len(actives) missions accepted
         first_seq = last_seq - len(actives) + 1
@@ -549,12 +568,12 @@ def flight_metrics(data: BagData, mission: Mission | None = None, name: str = DE
     started = [seg.start for seg in segments if seg.start is not None]
     ticks = tick_intervals(data, started[0] if started else None, name)
     planner = diagnostics(data, "planner_node", name)
-    solves = [float(d["solve_time_ms"]) * 1e-3 for _, d in planner if "solve_time_ms" in d]
+    solves = [d.number("solve_time_ms") * 1e-3 for _, d in planner if "solve_time_ms" in d]
     replans = sum(d.get("accepted") == "True" for _, d in planner)
     dropped = sum(d.get("accepted") == "False" for _, d in planner)
     mpc = diagnostics(data, "mpc_node", name)
-    mpc_solves = [float(d["solve_time_ms"]) * 1e-3 for _, d in mpc if d.get("solver_status")]
-    errors = [float(d["tracking_error_m"]) for _, d in mpc
+    mpc_solves = [d.number("solve_time_ms") * 1e-3 for _, d in mpc if d.get("solver_status")]
+    errors = [d.number("tracking_error_m") for _, d in mpc
               if d.get("mode") in ("tracking", "reference_ended") and d.get("tracking_error_m") not in (None, "nan")]
     run = data.get(RUN_INFO_TOPIC.format(name=name))
     info = json.loads(run[-1][1].data) if run else {}

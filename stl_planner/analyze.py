@@ -240,9 +240,9 @@ def figure_tracking(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
 def figure_solve_times(data, out: Path, name=DEFAULT_ROBOT_NAME) -> Path:
     plt = _plt()
     t0 = mission_start(data, name)
-    planner = [(t - t0, float(d["solve_time_ms"]), d.get("accepted") == "True")
+    planner = [(t - t0, d.number("solve_time_ms"), d.get("accepted") == "True")
                for t, d in diagnostics(data, "planner_node", name) if "solve_time_ms" in d]
-    mpc = [(t - t0, float(d["solve_time_ms"])) for t, d in diagnostics(data, "mpc_node", name)
+    mpc = [(t - t0, d.number("solve_time_ms")) for t, d in diagnostics(data, "mpc_node", name)
            if d.get("solver_status")]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     if planner:
@@ -274,7 +274,7 @@ def figure_robustness(data, mission, out: Path, name=DEFAULT_ROBOT_NAME) -> Path
     plt = _plt()
     grid, bounds = robustness_over_time(data, mission, name)
     t0 = mission_start(data, name)
-    pred = [(t - t0, float(d["robustness"])) for t, d in diagnostics(data, "planner_node", name)
+    pred = [(t - t0, d.number("robustness")) for t, d in diagnostics(data, "planner_node", name)
             if d.get("robustness") not in (None, "nan")]
     fig, ax = plt.subplots(figsize=(9, 4.5))
     worst = np.where(np.isfinite(bounds[:, 0]), bounds[:, 0], np.nan)

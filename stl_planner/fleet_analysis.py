@@ -74,9 +74,15 @@ def recorded_separation(data: BagData, namespaces) -> tuple[float, str]:
     """(the separation a fleet flew with, where it comes from) for a bag without the fleet's
     run_info (ros2 bag record of fleet.launch.py, or a bag cut short): the largest separation_m
     its planners report in their diagnostics, else planner_node's default, said as such."""
-    reported = [next((float(d["separation_m"]) for _, d in reversed(diagnostics(data, "planner_node", ns))
-                      if "separation_m" in d), None) for ns in namespaces]
-    reported = [r for r in reported if r is not None]
+    reported = []
+    for ns in namespaces:
+        last = next((d for _, d in reversed(diagnostics(data, "planner_node", ns)) if "separation_m" in d), None)
+        if last is None:
+            continue
+        value = last.number("separation_m")
+        if not (math.isfinite(value) and value > 0):    # (planner_node's parameter is > 0)
+            raise BagError(f"{last.where}: separation_m = {last['separation_m']!r} is not a distance > 0")
+        reported.append(value)
     if reported:
         return max(reported), "planner diagnostics"
     return DEFAULT_SEPARATION_M, "planner_node default (not recorded)"

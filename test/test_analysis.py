@@ -336,6 +336,46 @@ def test_compare_prints_one_row_per_bag(short_flight, capsys):
     assert len(lines) == 3 and "robustness" in lines[0] and "short_mission" in lines[1]
 
 
+def _with_status_value(bag: Path, out: Path, status: str, key: str, value: str) -> Path:
+    """A copy of `bag` whose first /diagnostics status named `status` that has `key` says `value`
+    for it (a damaged bag, or another tool publishing a status of the same name)."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+    from stl_planner.analysis import jazzy_typestore
+
+    ts = jazzy_typestore()
+    KeyValue = ts.types["diagnostic_msgs/msg/KeyValue"]
+    changed = False
+    with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=ts) for c in reader.connections}
+        for conn, stamp, raw in reader.messages():
+            if conn.topic == "/diagnostics" and not changed:
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+                for st in msg.status:
+                    if st.name == status and any(kv.key == key for kv in st.values):
+                        st.values = [KeyValue(key=kv.key, value=value if kv.key == key else kv.value)
+                                     for kv in st.values]
+                        changed = True
+                        raw = ts.serialize_cdr(msg, conn.msgtype)
+                        break
+            writer.write(conns[conn.id], stamp, raw)
+    assert changed
+    return out
+
+
+@pytest.mark.parametrize("node, key", [("mpc_node", "solve_time_ms"), ("planner_node", "solve_time_ms"),
+                                       ("planner_node", "mission_start_s"), ("planner_node", "robustness")])
+def test_a_status_value_that_is_not_a_number_is_a_bad_bag(short_flight, tmp_path, capsys, node, key):
+    """A recorded status value the analysis reads as a number but is not one (a damaged bag, or
+    another tool's status of the same name) ended stl-analyze with Python's ValueError and a
+    traceback: now one line naming the bag, the status, its key and value, and exit status 2."""
+    bag = _with_status_value(short_flight[0], tmp_path / "bag", f"cf1/{node}", key, "abc")
+    assert cli.main([str(bag), "--out", str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"stl-analyze: {bag}: /diagnostics: cf1/{node} at ")
+    assert line.endswith(f"s: {key} = 'abc' is not a number")
+
+
 def test_bad_input_is_one_line_and_nonzero(short_flight, tmp_path, capsys):
     bag, _, _ = short_flight
     assert cli.main([str(tmp_path / "missing")]) == 2

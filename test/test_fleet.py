@@ -595,7 +595,7 @@ def test_a_fleet_bag_without_run_info_is_judged_against_the_separation_its_plann
     default 0.3 m, under which a 0.4 m pass would have been "ok"; a bag that records none says so."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from stl_planner.analysis import jazzy_typestore, read_bag
+    from stl_planner.analysis import BagError, jazzy_typestore, read_bag
     from stl_planner.fleet_analysis import recorded_separation
     from stl_planner.separation import DEFAULT_SEPARATION_M
 
@@ -623,6 +623,13 @@ def test_a_fleet_bag_without_run_info_is_judged_against_the_separation_its_plann
     assert recorded_separation(flown, ["cf1", "cf2"]) == (0.5, "planner diagnostics")
     older = bag_of([("cf1", {"replans": "1"}), ("cf2", {"replans": "1"})], "older")
     assert recorded_separation(older, ["cf1", "cf2"]) == (DEFAULT_SEPARATION_M, "planner_node default (not recorded)")
+    # a value no planner_node flew with is a bad bag, named (not a ValueError, not a nan that
+    # every distance fails, not a 0 m that every distance passes)
+    for k, value in enumerate(("abc", "nan", "0", "-0.5")):
+        damaged = bag_of([("cf1", {"separation_m": "0.5"}), ("cf2", {"separation_m": value})], f"damaged{k}")
+        with pytest.raises(BagError, match=rf"damaged{k}: /diagnostics: cf2/planner_node at 1.000 s: "
+                                           rf"separation_m = '{value}' is not a (number|distance > 0)$"):
+            recorded_separation(damaged, ["cf1", "cf2"])
 
 
 def test_a_summary_without_the_run_s_record_says_dash_not_none(capsys):
